@@ -1,0 +1,68 @@
+"""The escaping target (paper Sec. IV-A, Fig. 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.geometry import TeamGeometry
+from rllib_encircle.sim.state import WorldState
+
+# Gaps within this angle (rad) of the largest count as tied.
+TIE_TOLERANCE = 1e-9
+
+
+def largest_gap(geom: TeamGeometry, rng: np.random.Generator) -> np.ndarray:
+    """(B,) bearing rank whose gap to its successor is the largest; ties broken at random.
+
+    The generator is drawn from only in worlds that have a tie, so a batch of worlds and the same
+    worlds stepped one by one give the same result.
+    """
+    gap = geom.gap  # (B, N)
+    widest = gap.max(axis=1, keepdims=True)
+    tied = geom.pair_valid & (gap >= widest - TIE_TOLERANCE)  # (B, N)
+    pick = np.argmax(tied, axis=1)
+    multi = np.flatnonzero(tied.sum(axis=1) > 1)
+    for b in multi:  # only worlds with exact ties; rare outside hand-built layouts
+        pick[b] = rng.choice(np.flatnonzero(tied[b]))
+    return pick
+
+
+def escape_direction(state: WorldState, geom: TeamGeometry, rng: np.random.Generator) -> np.ndarray:
+    """(B, 2) unit escape heading of each target.
+
+    Robots are sorted by bearing around the target and the largest angular gap between
+    bearing-adjacent robots is found. When that gap is below pi, the target heads for the midpoint of
+    the two robots that bound it (Fig. 5). When it is pi or more the midpoint lies behind the target,
+    on the robots' side, so the target heads along the gap's bisector instead.
+    """
+    b_idx = np.arange(state.num_worlds)
+    rank = largest_gap(geom, rng)
+    first = geom.order[b_idx, rank]
+    second = geom.successor[b_idx, rank]
+    gap = geom.gap[b_idx, rank]
+    midpoint = 0.5 * (state.robot_pos[b_idx, first] + state.robot_pos[b_idx, second]) - state.target_pos
+    mid_norm = np.linalg.norm(midpoint, axis=1)
+    bisector = geom.bearing[b_idx, first] + 0.5 * gap
+    heading = np.stack([np.cos(bisector), np.sin(bisector)], axis=1)
+    use_mid = (gap < np.pi - TIE_TOLERANCE) & (mid_norm > 1e-9)
+    return np.where(use_mid[:, None], midpoint / np.maximum(mid_norm, 1e-12)[:, None], heading)
+
+
+def move_target(state: WorldState, heading: np.ndarray, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """New target (pos, vel), each (B, 2), after moving at ``target_speed`` along ``heading`` (B, 2).
+
+    The target slides around obstacles (pushed back onto their surface) and stays inside the arena.
+    """
+    step = heading * (state.target_speed * config.dt)[:, None]
+    pos = state.target_pos + step
+    clearance = config.target_radius + config.obstacle_radius
+    for k in range(state.obstacle_pos.shape[1]):  # M is small; each obstacle pushes the target out
+        offset = pos - state.obstacle_pos[:, k]  # (B, 2)
+        dist = np.linalg.norm(offset, axis=1)
+        inside = state.obstacle_active[:, k] & (dist < clearance)
+        direction = np.where(dist[:, None] > 1e-12, offset / np.maximum(dist, 1e-12)[:, None], heading)
+        pos = np.where(inside[:, None], state.obstacle_pos[:, k] + direction * clearance, pos)
+    limit = config.arena_half_size - config.target_radius
+    pos = np.clip(pos, -limit, limit)
+    return pos, (pos - state.target_pos) / config.dt

@@ -1,0 +1,70 @@
+"""MPE double-integrator dynamics: damping, action force, speed clip, soft contacts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rllib_encircle.sim import EnvConfig
+from rllib_encircle.sim.geometry import team_geometry
+from rllib_encircle.sim.physics import contact_forces, step_robots
+from tests.layouts import layout
+
+CFG = EnvConfig()
+FAR = [[0.8, 0.8]]  # a second robot well away from the first
+
+
+def step_one(robot_vel, action, cfg=CFG):
+    state = layout([[0.0, -0.5], *FAR], robot_vel=[robot_vel, [0.0, 0.0]])
+    pos, vel = step_robots(state, team_geometry(state, cfg), np.array([[action, 0]]), cfg)
+    return pos[0, 0], vel[0, 0]
+
+
+def test_damping_and_action_force():
+    # v' = 0.75 * (0.4, 0) + 5 / 1 * 0.1 * (0, 1) = (0.3, 0.5); p' = p + 0.1 v'
+    pos, vel = step_one([0.4, 0.0], 2)
+    np.testing.assert_allclose(vel, [0.3, 0.5])
+    np.testing.assert_allclose(pos, [0.03, -0.45])
+
+
+@pytest.mark.parametrize(("action", "direction"), [(0, [1, 0]), (1, [-1, 0]), (2, [0, 1]), (3, [0, -1])])
+def test_each_action_pushes_along_its_axis(action, direction):
+    _, vel = step_one([0.0, 0.0], action)
+    np.testing.assert_allclose(vel, 0.5 * np.array(direction))
+
+
+def test_noop_action_only_damps():
+    _, vel = step_one([0.4, -0.2], 4, EnvConfig(noop_action=True))
+    np.testing.assert_allclose(vel, [0.3, -0.15])
+
+
+def test_noop_is_rejected_without_the_option():
+    with pytest.raises(ValueError, match=r"actions must be in \[0, 3\]"):
+        step_one([0.0, 0.0], 4)
+
+
+def test_speed_is_clipped_along_the_velocity():
+    _, vel = step_one([1.0, 0.0], 0)  # 0.75 + 0.5 = 1.25 -> 1.0
+    np.testing.assert_allclose(vel, [1.0, 0.0])
+    _, vel = step_one([0.8, 0.8], 0)  # (1.1, 0.6) -> unit length, same direction
+    assert math.hypot(*vel) == pytest.approx(1.0)
+    assert vel[1] / vel[0] == pytest.approx(0.6 / 1.1)
+
+
+def test_soft_contact_pushes_overlapping_robots_apart_symmetrically():
+    # centres 0.09 apart, radii 0.05: penetration ~0.01 -> force ~100 * 0.01 = 1 N each, opposite.
+    state = layout([[0.0, 0.0], [0.09, 0.0]], target=(-0.8, -0.8))
+    f = contact_forces(state, team_geometry(state, CFG), CFG)[0]
+    expected = 100 * 0.001 * np.logaddexp(0, 0.01 / 0.001)
+    np.testing.assert_allclose(f, [[-expected, 0.0], [expected, 0.0]], rtol=1e-9)
+
+
+def test_obstacles_and_the_target_push_robots_and_far_entities_do_not():
+    state = layout([[0.0, 0.14], [0.5, 0.0]], target=(0.0, 0.05), obstacles=[[0.64, 0.0]])
+    f = contact_forces(state, team_geometry(state, CFG), CFG)[0]
+    assert f[0, 1] > 0.9 and abs(f[0, 0]) < 1e-12  # target below robot 0, 0.01 overlap
+    assert f[1, 0] < -0.9 and abs(f[1, 1]) < 1e-12  # obstacle right of robot 1, 0.01 overlap
+    far = layout([[0.0, 0.5], [0.5, 0.0]], obstacles=[[-0.5, -0.5]])
+    assert np.abs(contact_forces(far, team_geometry(far, CFG), CFG)).max() == 0.0
