@@ -28,7 +28,9 @@ def pairwise_distances(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
         dist: (B, P, Q) Euclidean norms of ``delta``.
     """
     delta = a[:, :, None, :] - b[:, None, :, :]  # (B, P, Q, 2)
-    return delta, np.sqrt(np.einsum("bpqc,bpqc->bpq", delta, delta))
+    dx, dy = delta[..., 0], delta[..., 1]
+    # Split x and y: several times faster than a reduction over a trailing axis of length 2.
+    return delta, np.sqrt(dx * dx + dy * dy)
 
 
 def bearings(points: np.ndarray, centre: np.ndarray) -> np.ndarray:

@@ -79,15 +79,34 @@ def observe(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[st
     obstacles[..., 2:4] = obstacle_xy[np.arange(b)[:, None, None], order]  # (B, N, M, 2)
     obstacles *= seen_sorted[..., None]
 
-    reach = geom.reach  # (B, N_i, N_j) bool
-    reach_f = reach.astype(f32)
-    adjacency = geom.comm[:, None, :, :] & reach[:, :, :, None] & reach[:, :, None, :]  # (B, N_i, N_j, N_k)
+    hidden_mask = ~geom.reach  # (B, N_i, N_j): robot j is beyond robot i's K hops
+    hidden = np.flatnonzero(hidden_mask)
+    adjacency = team_view(geom.comm.astype(f32), hidden)  # (B, N_i, N_j, N_k)
+    adjacency.transpose(0, 1, 3, 2)[hidden_mask] = 0.0  # no edge into a hidden robot k either (a view)
     return {
         "target": target[:, None, :] * active[..., None].astype(f32),  # (B, N, 4)
-        "robots": reach_f[..., None] * local[:, None],  # (B, N_i, N_j, 5)
-        "obstacles": reach_f[..., None, None] * obstacles[:, None],  # (B, N_i, N_j, M, 4)
-        "obstacle_mask": (reach[..., None] & seen_sorted[:, None]).astype(f32),  # (B, N_i, N_j, M)
-        "robot_mask": reach_f,
-        "adjacency": adjacency.astype(f32),
-        "self_index": np.eye(n, dtype=f32)[None] * active[..., None].astype(f32),
+        "robots": team_view(local, hidden),  # (B, N_i, N_j, 5)
+        "obstacles": team_view(obstacles, hidden),  # (B, N_i, N_j, M, 4)
+        "obstacle_mask": team_view(seen_sorted.astype(f32), hidden),  # (B, N_i, N_j, M)
+        "robot_mask": geom.reach.astype(f32),  # (B, N_i, N_j)
+        "adjacency": adjacency,
+        "self_index": np.eye(n, dtype=f32)[None] * active[..., None].astype(f32),  # (B, N_i, N_j)
     }
+
+
+def team_view(per_robot: np.ndarray, hidden: np.ndarray) -> np.ndarray:
+    """Every robot i's copy of the per-robot rows, zeroed where i cannot hear robot j.
+
+    Args:
+        per_robot: (B, N_j, ...) one row per robot j.
+        hidden: flat indices into (B, N_i, N_j) where j is beyond i's K hops.
+
+    Returns:
+        (B, N_i, N_j, ...) float32.
+    """
+    b, n = per_robot.shape[:2]
+    # A broadcast copy then zeroing the (few) hidden rows is several times faster than multiplying
+    # by a mask: numpy's broadcast multiply runs slow inner loops over the short trailing axes.
+    view = np.broadcast_to(per_robot[:, None], (b, n, *per_robot.shape[1:])).copy()
+    view.reshape(b * n * n, -1)[hidden] = 0.0
+    return view
