@@ -65,9 +65,12 @@ def test_missing_action_is_a_clear_error():
 def test_episode_ends_for_all_with_truncation_at_the_time_limit():
     env = parallel_env(n_robots=2, max_steps=5)
     env.reset(seed=1)
-    for step in range(5):
+    ends = []
+    for _ in range(5):
         _, _, term, trunc, _ = env.step(dict.fromkeys(env.agents, 0))
-    assert step == 4 and all(trunc.values()) and not any(term.values()) and env.agents == []
+        ends.append(env.agents == [])
+    assert ends == [False] * 4 + [True]
+    assert all(trunc.values()) and not any(term.values())
 
 
 def test_rgb_render_is_a_picture():

@@ -119,9 +119,7 @@ def test_encirclement_terminates_the_episode():
 def test_unreachable_robot_rows_are_zero():
     # comm range 0.5, K = 3: on a line 0.45 apart, robot 0 hears 1, 2, 3 and not 4.
     cfg = EnvConfig(n_robots=5, n_obstacles=1, comm_range=0.5)
-    state = layout(
-        [[-0.9 + 0.45 * k, 0.6] for k in range(5)], target=(0.0, 0.0), obstacles=[[0.9, 0.3]], max_robots=8
-    )
+    state = layout([[-0.9 + 0.45 * k, 0.6] for k in range(5)], target=(0.0, 0.0), obstacles=[[0.9, 0.3]], max_robots=8)
     obs = observe(state, team_geometry(state, cfg), cfg)
     mine = {k: v[0, 0] for k, v in obs.items()}
     assert mine["robot_mask"].tolist() == [1, 1, 1, 1, 0, 0, 0, 0]

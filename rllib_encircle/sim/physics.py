@@ -73,9 +73,7 @@ def contact_forces(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> 
     return force
 
 
-def integrate(
-    pos: np.ndarray, vel: np.ndarray, force: np.ndarray, config: EnvConfig
-) -> tuple[np.ndarray, np.ndarray]:
+def integrate(pos: np.ndarray, vel: np.ndarray, force: np.ndarray, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     """One MPE integration step: damp, accelerate, clip speed, move.
 
     Args:
