@@ -12,8 +12,8 @@ from tests.layouts import layout
 def test_pairwise_distances_shapes_and_values():
     a = np.array([[[0.0, 0.0], [3.0, 4.0]]])
     b = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, -2.0]]])
-    delta, dist = pairwise_distances(a, b)
-    assert delta.shape == (1, 2, 3, 2) and dist.shape == (1, 2, 3)
+    dist = pairwise_distances(a, b)
+    assert dist.shape == (1, 2, 3)
     np.testing.assert_allclose(dist[0], [[0, 1, 2], [5, math.hypot(2, 4), math.hypot(3, 6)]])
 
 

@@ -16,21 +16,20 @@ from rllib_encircle.sim.state import WorldState
 TWO_PI = 2.0 * np.pi
 
 
-def pairwise_distances(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centre-to-centre offsets and distances.
+def pairwise_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Centre-to-centre distances.
 
     Args:
         a: (B, P, 2) points.
         b: (B, Q, 2) points.
 
     Returns:
-        delta: (B, P, Q, 2) = a[:, p] - b[:, q].
-        dist: (B, P, Q) Euclidean norms of ``delta``.
+        (B, P, Q) distances ``|a[:, p] - b[:, q]|``.
     """
-    delta = a[:, :, None, :] - b[:, None, :, :]  # (B, P, Q, 2)
-    dx, dy = delta[..., 0], delta[..., 1]
     # Split x and y: several times faster than a reduction over a trailing axis of length 2.
-    return delta, np.sqrt(dx * dx + dy * dy)
+    dx = a[:, :, None, 0] - b[:, None, :, 0]  # (B, P, Q)
+    dy = a[:, :, None, 1] - b[:, None, :, 1]
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def bearings(points: np.ndarray, centre: np.ndarray) -> np.ndarray:
@@ -128,9 +127,9 @@ def team_geometry(state: WorldState, config: EnvConfig) -> TeamGeometry:
 
     rel_target = state.robot_pos - state.target_pos[:, None, :]  # (B, N, 2)
     target_dist = np.where(active, np.sqrt(np.einsum("bnc,bnc->bn", rel_target, rel_target)), np.inf)
-    _, robot_dist = pairwise_distances(state.robot_pos, state.robot_pos)
+    robot_dist = pairwise_distances(state.robot_pos, state.robot_pos)
     robot_dist = np.where(both, robot_dist, np.inf)
-    _, obstacle_dist = pairwise_distances(state.robot_pos, state.obstacle_pos)  # (B, N, M)
+    obstacle_dist = pairwise_distances(state.robot_pos, state.obstacle_pos)  # (B, N, M)
     obstacle_dist = np.where(active[:, :, None] & state.obstacle_active[:, None, :], obstacle_dist, np.inf)
 
     comm = robot_dist < config.comm_range

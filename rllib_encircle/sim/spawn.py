@@ -50,7 +50,7 @@ def spawn(
     points = np.zeros((w, len(radii), 2))
     for _ in range(config.max_spawn_tries):
         draw = rng.uniform(-1.0, 1.0, size=(len(pending), len(radii), 2)) * limit[None, :, None]
-        _, dist = pairwise_distances(draw, draw)  # (W', E, E)
+        dist = pairwise_distances(draw, draw)  # (W', E, E)
         both = present[pending][:, :, None] & present[pending][:, None, :]
         overlap = both & (dist < min_dist[None]) & ~np.eye(len(radii), dtype=bool)[None]
         ok = ~overlap.any(axis=(1, 2))
