@@ -1,0 +1,280 @@
+"""The policy network of the paper (Sec. III-D, Fig. 4) as one RLlib ``TorchRLModule`` shared by all robots.
+
+Robot i's observation carries its whole team view (``rllib_encircle.sim.observe``): every robot row j it
+hears within K hops, their obstacles, the graph among them, a robot mask and i's one-hot index. The
+module encodes every row, runs K rounds of masked graph attention over the adjacency and reads out
+row i. Shapes: B observations, N = N_max robot rows, M = M_max obstacle slots; no weight depends on N
+or M, so a policy trained with one padding size drives teams padded to another.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from gymnasium import spaces
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.apis import ValueFunctionAPI
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.core.rl_module.torch import TorchRLModule
+from ray.rllib.utils.annotations import override
+
+from rllib_encircle.models.encoders import ACTIVATIONS, TeamEncoder
+from rllib_encircle.models.gacm import GACM, SIGMAS
+from rllib_encircle.models.heads import ActorHead, CriticHead
+
+OBS_KEYS: tuple[str, ...] = (
+    "target",
+    "robots",
+    "obstacles",
+    "obstacle_mask",
+    "robot_mask",
+    "adjacency",
+    "self_index",
+)
+# Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
+# ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
+# RLlib's default catalog models, not this one, so they are ignored rather than rejected.
+RLLIB_MODEL_KEYS = frozenset(f.name for f in dataclasses.fields(DefaultModelConfig))
+
+
+@dataclass(frozen=True)
+class EncircleModelConfig:
+    """Sizes of the policy network; defaults are the paper's (Sec. IV-B). Keys of ``model_config``."""
+
+    target_hidden: int = 20
+    """Size of s̃^T, the Encoder FC's output on the target state s^T (4)."""
+    obstacle_hidden: int = 10
+    """Size of s̃^o, the obstacle LSTM's hidden state."""
+    process_hidden: int = 32
+    """Size of s̃^jn, the Process FC's output on [s_i^r, s̃^T, s̃^o]."""
+    broadcast_hidden: int = 128
+    """Size of h, the Broadcast FC's output, and the GACM width (W is this × this)."""
+    gacm_rounds: int = 3
+    """K, communication rounds (hops) of GACM; match the env's ``comm_hops``."""
+    gacm_shared_weights: bool = True
+    """One GACM layer reused for all K rounds (the paper names one W and one a) or one per round."""
+    gacm_sigma: str = "elu"
+    """σ of eq. (4) on the aggregated message: elu (GAT's, the default), tanh, relu or silu."""
+    attention_slope: float = 0.2
+    """Negative slope of the LeakyReLU in the attention logits of eq. (4)."""
+    head_hidden: int = 128
+    """Hidden width of the two-layer actor and critic heads."""
+    trim_padding: bool = True
+    """Drop trailing robot rows / obstacle slots that are padding in the whole batch before encoding.
+    Exact (padding has no influence) and up to N_max/n times cheaper for small teams; one device sync."""
+    activation: str = "tanh"
+    """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
+
+    def __post_init__(self) -> None:
+        sizes = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden", "head_hidden")
+        for name, high in [*((s, 4096) for s in sizes), ("gacm_rounds", 64)]:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
+        for name in ("gacm_shared_weights", "trim_padding"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        slope = self.attention_slope
+        if isinstance(slope, bool) or not isinstance(slope, (int, float)) or not 0.0 <= slope < 1.0:
+            raise ValueError(f"attention_slope={self.attention_slope!r} is out of range [0, 1)")
+        if self.gacm_sigma not in SIGMAS:
+            raise ValueError(f"gacm_sigma={self.gacm_sigma!r} is not one of {SIGMAS}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation={self.activation!r} is not one of {sorted(ACTIVATIONS)}")
+
+    @classmethod
+    def from_dict(cls, model_config: Mapping[str, Any] | DefaultModelConfig | None) -> EncircleModelConfig:
+        """Read our keys from an RLlib ``model_config``; RLlib's own keys are ignored, others are errors.
+
+        Raises:
+            ValueError: an unknown key or a bad value.
+        """
+        if model_config is None:
+            model_config = {}
+        elif isinstance(model_config, DefaultModelConfig):
+            model_config = dataclasses.asdict(model_config)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(k for k in model_config if k not in known and k not in RLLIB_MODEL_KEYS)
+        if unknown:
+            raise ValueError(f"unknown EncircleRLModule model_config keys: {unknown}; known: {sorted(known)}")
+        return cls(**{k: v for k, v in model_config.items() if k in known})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of every field (a full ``model_config``)."""
+        return dataclasses.asdict(self)
+
+
+def padding_extent(real: torch.Tensor, seen: torch.Tensor, me: torch.Tensor) -> tuple[int, int]:
+    """How many leading robot rows and obstacle slots hold anything real in a batch.
+
+    Args:
+        real: (B, N) bool, real robot rows.
+        seen: (B, N, M) bool, real obstacle slots of real rows.
+        me: (B,) long, each observation's own row (kept even if not marked real).
+
+    Returns:
+        (n, m): rows past n and slots past m are padding in every observation; n >= 1.
+
+    Example:
+        >>> real = torch.tensor([[True, True, False, False], [True, False, True, False]])
+        >>> seen = torch.zeros(2, 4, 3, dtype=torch.bool)
+        >>> seen[0, 1, 1] = True
+        >>> padding_extent(real, seen, torch.tensor([0, 1]))
+        (3, 2)
+    """
+    rows_used = real.any(dim=0).index_fill(0, me, True)  # (N,)
+    slots_used = seen.flatten(0, 1).any(dim=0)  # (M,)
+    n, m = torch.stack([_count_to_last(rows_used), _count_to_last(slots_used)]).tolist()  # one host sync
+    return max(int(n), 1), int(m)
+
+
+def _count_to_last(used: torch.Tensor) -> torch.Tensor:
+    """1 + index of the last True of a (K,) bool tensor, 0 if none (a 0-dim long tensor)."""
+    ranks = torch.arange(1, used.numel() + 1, device=used.device) * used  # (K,), 0 where unused
+    return torch.cat([ranks.new_zeros(1), ranks]).amax()
+
+
+def _features(obs_space: spaces.Dict, key: str) -> int:
+    """Size of the trailing (feature) axis of one observation key."""
+    shape = obs_space[key].shape
+    if not shape:
+        raise ValueError(f"observation_space[{key!r}] must have a feature axis, got shape {shape}")
+    return int(shape[-1])
+
+
+class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
+    """Obstacle LSTM + encoders + K-round GACM + actor/critic heads, parameters shared by all robots.
+
+    ``batch[Columns.OBS]`` is a dict of float32 tensors with a leading batch axis B (RLlib does not
+    flatten dict observations): target (B, 4), robots (B, N, 5), obstacles (B, N, M, 4),
+    obstacle_mask (B, N, M), robot_mask (B, N), adjacency (B, N, N), self_index (B, N).
+
+    Masking: rows with ``robot_mask`` 0 and obstacle slots with ``obstacle_mask`` 0 are replaced by
+    zeros before encoding, take no part in attention (edges are kept only between real rows) and are
+    never read out, so they cannot influence any output. With ``trim_padding`` the trailing rows and
+    slots that are padding in the whole batch are sliced off first, which that invariance makes exact.
+    Positions may be in either env ``frame``: the module only sees features and assumes no origin.
+
+    Outputs: ``_forward`` (inference and exploration) gives ``Columns.ACTION_DIST_INPUTS`` (B, n_actions)
+    logits; ``_forward_train`` adds ``Columns.EMBEDDINGS``, s^l = [s̃_i^jn ‖ h̃^i] (B, 160), which PPO passes
+    back to :meth:`compute_values` so the value head reuses the features. Embeddings are left out on
+    env runners: RLlib stores every forward output in the episodes as extra model outputs.
+
+    Example:
+        >>> from rllib_encircle.envs.common import action_space, observation_space
+        >>> from rllib_encircle.sim.config import EnvConfig
+        >>> env_config = EnvConfig(max_robots=4, max_obstacles=2)
+        >>> module = EncircleRLModule(
+        ...     observation_space=observation_space(env_config), action_space=action_space(env_config)
+        ... )
+        >>> obs = {k: torch.zeros(3, *s.shape) for k, s in observation_space(env_config).items()}
+        >>> module.forward_inference({"obs": obs})["action_dist_inputs"].shape
+        torch.Size([3, 4])
+    """
+
+    @override(TorchRLModule)
+    def setup(self) -> None:
+        """Build the layers from ``self.model_config`` (see :class:`EncircleModelConfig`) and the spaces."""
+        cfg = EncircleModelConfig.from_dict(self.model_config)
+        self.encircle_config = cfg
+        obs_space = self.observation_space
+        if not isinstance(obs_space, spaces.Dict) or set(obs_space.spaces) != set(OBS_KEYS):
+            got = sorted(obs_space.spaces) if isinstance(obs_space, spaces.Dict) else obs_space
+            raise ValueError(f"observation_space must be a Dict with keys {sorted(OBS_KEYS)}, got {got}")
+        if not isinstance(self.action_space, spaces.Discrete):
+            raise ValueError(f"action_space must be Discrete, got {self.action_space}")
+        feature_sizes = {key: _features(obs_space, key) for key in ("robots", "target", "obstacles")}
+        self.encoder = TeamEncoder(
+            robot_features=feature_sizes["robots"],
+            target_features=feature_sizes["target"],
+            obstacle_features=feature_sizes["obstacles"],
+            target_hidden=cfg.target_hidden,
+            obstacle_hidden=cfg.obstacle_hidden,
+            process_hidden=cfg.process_hidden,
+            broadcast_hidden=cfg.broadcast_hidden,
+            activation=cfg.activation,
+        )
+        self.gacm = GACM(
+            hidden_size=cfg.broadcast_hidden,
+            rounds=cfg.gacm_rounds,
+            shared=cfg.gacm_shared_weights,
+            negative_slope=cfg.attention_slope,
+            activation=cfg.activation,
+            sigma=cfg.gacm_sigma,
+        )
+        embedding = cfg.process_hidden + cfg.broadcast_hidden  # s^l = [s̃^jn ‖ h̃]
+        self.actor = ActorHead(embedding, cfg.head_hidden, int(self.action_space.n), cfg.activation)
+        self.critic = CriticHead(embedding, cfg.head_hidden, cfg.activation)
+
+    def _embeddings(self, batch: dict[str, Any]) -> torch.Tensor:
+        """s^l of each observation's own robot: (B, process_hidden + broadcast_hidden)."""
+        obs = batch[Columns.OBS]
+        missing = [k for k in OBS_KEYS if k not in obs]
+        if missing:
+            raise ValueError(f"observation dict lacks keys {missing}; expected {list(OBS_KEYS)}")
+        robots = obs["robots"]  # (B, N, 5)
+        b, n, _ = robots.shape
+        if obs["obstacles"].shape[:2] != (b, n) or obs["adjacency"].shape != (b, n, n):
+            raise ValueError(
+                f"expected obstacles (B, N, M, F) and adjacency (B, N, N) with (B, N) = {(b, n)}, got "
+                f"{tuple(obs['obstacles'].shape)} and {tuple(obs['adjacency'].shape)}"
+            )
+        real = obs["robot_mask"] > 0.5  # (B, N)
+        seen = (obs["obstacle_mask"] > 0.5) & real[..., None]  # (B, N, M)
+        me = obs["self_index"].argmax(dim=-1)  # (B,) row of the observing robot
+        robots, obstacles, adjacency = robots, obs["obstacles"], obs["adjacency"]
+        if self.encircle_config.trim_padding:
+            n_used, m_used = padding_extent(real, seen, me)
+            real, seen, robots = real[:, :n_used], seen[:, :n_used, :m_used], robots[:, :n_used]
+            obstacles, adjacency = obstacles[:, :n_used, :m_used], adjacency[:, :n_used, :n_used]
+        # torch.where, not a multiply: whatever a padding row holds (even inf or NaN) becomes zero.
+        robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
+        obstacles = torch.where(seen[..., None], obstacles, 0.0)  # (B, N, M, 4)
+        s_jn, h = self.encoder(obs["target"], robots, obstacles, seen)  # (B, N, 32), (B, N, 128)
+        h_me = self.gacm(h, adjacency, real, query=me)  # (B, 128) h̃^i(K)
+        s_me = s_jn[torch.arange(b, device=me.device), me]  # (B, 32) s̃_i^jn
+        return torch.cat([s_me, h_me], dim=-1)  # (B, 32 + 128)
+
+    @override(TorchRLModule)
+    def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+        """Inference and exploration: action logits (B, n_actions)."""
+        return {Columns.ACTION_DIST_INPUTS: self.actor(self._embeddings(batch))}
+
+    @override(TorchRLModule)
+    def _forward_train(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+        """Training: action logits (B, n_actions) and the embeddings s^l (B, 160) for the value head."""
+        embeddings = self._embeddings(batch)
+        return {Columns.ACTION_DIST_INPUTS: self.actor(embeddings), Columns.EMBEDDINGS: embeddings}
+
+    @override(ValueFunctionAPI)
+    def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
+        """State values (B,), from ``embeddings`` (B, 160) when given, else from ``batch``."""
+        if embeddings is None:
+            embeddings = self._embeddings(batch)
+        return self.critic(embeddings)
+
+
+def module_spec(model_config: Mapping[str, Any] | None = None) -> RLModuleSpec:
+    """The ``RLModuleSpec`` of :class:`EncircleRLModule` for ``PPOConfig.rl_module(rl_module_spec=...)``.
+
+    Args:
+        model_config: keys of :class:`EncircleModelConfig` (validated here); missing keys take the paper's
+            values, and the spec carries the full resolved dict.
+
+    Returns:
+        A spec whose spaces RLlib fills in from the env.
+
+    Raises:
+        ValueError: an unknown key or a bad value.
+
+    Example:
+        >>> module_spec({"gacm_rounds": 2}).model_config["gacm_rounds"]
+        2
+    """
+    config = EncircleModelConfig.from_dict(model_config)
+    return RLModuleSpec(module_class=EncircleRLModule, model_config=config.to_dict())
