@@ -80,3 +80,25 @@ def test_target_does_not_pass_through_an_obstacle():
     state = layout([[0.0, 0.5], [0.0, -0.5]], obstacles=[[0.16, 0.0]], target_speed=0.5)
     pos, _ = move_target(state, np.array([[1.0, 0.0]]), CFG)
     np.testing.assert_allclose(pos[0], [0.01, 0.0], atol=1e-12)
+
+
+def test_target_never_enters_an_obstacle_next_to_a_wall():
+    # Fleeing down the right wall into an obstacle 0.07 from it: the gap is too narrow to pass.
+    cfg = EnvConfig()
+    state = layout([[0.0, 0.9], [-0.5, 0.9]], target=(0.95, 0.3), obstacles=[[0.88, 0.0]], target_speed=1.0)
+    for _ in range(10):
+        pos, _ = move_target(state, np.array([[0.0, -1.0]]), cfg)
+        state.target_pos = pos
+        assert np.linalg.norm(pos[0] - [0.88, 0.0]) >= 0.15 - 1e-9
+        assert (np.abs(pos[0]) <= 0.95 + 1e-12).all()
+    assert pos[0, 1] > 0.0  # it stopped above the obstacle instead of passing through
+
+
+def test_target_slides_around_a_free_obstacle():
+    cfg = EnvConfig()
+    state = layout([[0.0, 0.9], [-0.5, 0.9]], target=(0.0, 0.3), obstacles=[[0.01, 0.0]], target_speed=1.0)
+    for _ in range(12):
+        pos, _ = move_target(state, np.array([[0.0, -1.0]]), cfg)
+        state.target_pos = pos
+        assert np.linalg.norm(pos[0] - [0.01, 0.0]) >= 0.15 - 1e-9
+    assert pos[0, 1] < 0.0  # it got past the obstacle

@@ -53,16 +53,20 @@ def move_target(state: WorldState, heading: np.ndarray, config: EnvConfig) -> tu
     """New target (pos, vel), each (B, 2), after moving at ``target_speed`` along ``heading`` (B, 2).
 
     The target slides around obstacles (pushed back onto their surface) and stays inside the arena.
+    Where the push and the walls disagree (an obstacle close to a wall, or two obstacles close
+    together), the target keeps its place for this step: its previous position was clear.
     """
-    step = heading * (state.target_speed * config.dt)[:, None]
-    pos = state.target_pos + step
+    limit = config.arena_half_size - config.target_radius
     clearance = config.target_radius + config.obstacle_radius
+    pos = np.clip(state.target_pos + heading * (state.target_speed * config.dt)[:, None], -limit, limit)
     for k in range(state.obstacle_pos.shape[1]):  # M is small; each obstacle pushes the target out
         offset = pos - state.obstacle_pos[:, k]  # (B, 2)
         dist = np.linalg.norm(offset, axis=1)
         inside = state.obstacle_active[:, k] & (dist < clearance)
         direction = np.where(dist[:, None] > 1e-12, offset / np.maximum(dist, 1e-12)[:, None], heading)
         pos = np.where(inside[:, None], state.obstacle_pos[:, k] + direction * clearance, pos)
-    limit = config.arena_half_size - config.target_radius
-    pos = np.clip(pos, -limit, limit)
+    outside = (np.abs(pos) > limit + 1e-12).any(axis=1)
+    gap = np.linalg.norm(pos[:, None, :] - state.obstacle_pos, axis=2)  # (B, M)
+    overlap = (state.obstacle_active & (gap < clearance - 1e-9)).any(axis=1)
+    pos = np.where((outside | overlap)[:, None], state.target_pos, pos)
     return pos, (pos - state.target_pos) / config.dt

@@ -1,0 +1,206 @@
+"""The ``encircle`` command line: ``encircle <subcommand> --help`` explains each subcommand.
+
+Subcommands:
+    eval: run a policy for a number of episodes on the simulator and report S%, MPR, MEL and the
+        collision rate; optionally write them as JSON and draw the first episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.base import POLICY_NAMES, make_policy
+from rllib_encircle.sim.config import FRAMES, EnvConfig
+
+MAX_TEAM = 64  # EnvConfig's bound on max_robots
+MAX_EPISODES = 10_000_000
+MAX_SEED = 2**63 - 1
+
+# EnvConfig field -> the option that sets it, so that a config error names what the user typed.
+FIELD_OPTIONS = {
+    "n_robots": "--robots",
+    "max_robots": "--robots",
+    "n_obstacles": "--obstacles",
+    "max_obstacles": "--obstacles",
+    "target_speed": "--target-speed",
+    "frame": "--frame",
+}
+
+
+def _bounded(kind: Callable[[str], float], low: float, high: float) -> Callable[[str], float]:
+    """An argparse ``type`` that parses with ``kind`` and requires ``low <= value <= high``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {kind.__name__}, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is out of range [{low}, {high}]")
+        return value
+
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``encircle`` argument parser with all its subcommands."""
+    parser = argparse.ArgumentParser(
+        prog="encircle",
+        description="Multi-robot cooperative target encirclement (encircle_v0): tools.",
+        epilog="Run 'encircle COMMAND --help' for the options of a command.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    ev = sub.add_parser(
+        "eval",
+        help="evaluate a policy on the simulator: S%%, MPR, MEL and collision rate",
+        description=(
+            "Run a policy for --episodes episodes on the batched simulator and print the success rate "
+            "(S%), the mean per-step reward (MPR), the mean length of successful episodes (MEL) and the "
+            "collision rate. Episodes are counted when they start, so the estimate is unbiased."
+        ),
+    )
+    ev.add_argument(
+        "--policy", choices=POLICY_NAMES, default="scripted", help="which policy acts (default %(default)s)"
+    )
+    ev.add_argument(
+        "--robots",
+        type=_bounded(int, 2, MAX_TEAM),
+        default=4,
+        help=f"team size n, in [2, {MAX_TEAM}] (default %(default)s; above 8 the padding max_robots "
+        "is raised to match)",
+    )
+    ev.add_argument(
+        "--obstacles",
+        type=_bounded(int, 0, MAX_TEAM),
+        default=2,
+        help=f"static obstacles m, in [0, {MAX_TEAM}] (default %(default)s; above 4 the padding "
+        "max_obstacles is raised to match)",
+    )
+    ev.add_argument(
+        "--target-speed",
+        type=_bounded(float, 0.0, 10.0),
+        default=0.0,
+        help="escape speed of the target in m/s, in [0, 10] (default 0: stationary; the paper uses 0.2, 0.4, 0.6)",
+    )
+    ev.add_argument(
+        "--frame",
+        choices=FRAMES,
+        default="world",
+        help="observation frame: absolute positions or relative to the target (default %(default)s)",
+    )
+    ev.add_argument(
+        "--episodes",
+        type=_bounded(int, 1, MAX_EPISODES),
+        default=500,
+        help="episodes to run, at least 1 (default %(default)s)",
+    )
+    ev.add_argument(
+        "--seed",
+        type=_bounded(int, 0, MAX_SEED),
+        default=0,
+        help="seed of the simulator and the policy, >= 0 (default %(default)s)",
+    )
+    ev.add_argument(
+        "--num-worlds",
+        type=_bounded(int, 1, 100_000),
+        default=None,
+        help="worlds stepped together (default min(episodes, 100)); results depend on it",
+    )
+    ev.add_argument("--json", metavar="OUT", default=None, help="write the metrics as JSON to this file")
+    ev.add_argument("--render", metavar="OUT.png", default=None, help="save a picture of the first episode")
+    ev.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
+    ev.set_defaults(run=run_eval, subparser=ev)
+    return parser
+
+
+def eval_config(args: argparse.Namespace) -> EnvConfig:
+    """The EnvConfig that ``encircle eval`` options describe (padding raised to fit the task).
+
+    Raises:
+        ValueError: a value EnvConfig rejects; the message names the option.
+    """
+    defaults = EnvConfig()
+    try:
+        return EnvConfig(
+            n_robots=args.robots,
+            n_obstacles=args.obstacles,
+            target_speed=args.target_speed,
+            max_robots=max(defaults.max_robots, args.robots),
+            max_obstacles=max(defaults.max_obstacles, args.obstacles),
+            frame=args.frame,
+        )
+    except ValueError as err:
+        message = str(err)
+        field = message.split("=", 1)[0].split(" ", 1)[0]
+        option = FIELD_OPTIONS.get(field)
+        raise ValueError(f"argument {option}: {message}" if option else message) from None
+
+
+def _parent_dir(path: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+
+
+def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle eval``: evaluate, print the table, write JSON and the picture if asked."""
+    try:
+        config = eval_config(args)
+    except ValueError as err:
+        parser.error(str(err))
+    if args.render is not None:
+        try:
+            from rllib_encircle.render import render_trajectory
+        except ImportError as err:  # the renderer is optional at this layer
+            parser.error(f"argument --render: rendering is unavailable ({err})")
+    policy = make_policy(args.policy, config, seed=args.seed)
+    try:
+        result = evaluate(
+            policy,
+            config,
+            episodes=args.episodes,
+            seed=args.seed,
+            num_worlds=args.num_worlds,
+            progress=args.progress,
+            record_first=args.render is not None,
+        )
+    except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    print(
+        f"policy={args.policy} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
+        f"frame={config.frame} seed={args.seed}"
+    )
+    print(result.format_table())
+    if args.json is not None:
+        _parent_dir(args.json)
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(result.to_json_dict(), f, indent=2, allow_nan=False)
+            f.write("\n")
+        print(f"wrote {args.json}")
+    if args.render is not None:
+        _parent_dir(args.render)
+        render_trajectory(result.trajectory, config, args.render)
+        print(f"wrote {args.render}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``encircle`` console script.
+
+    Args:
+        argv: arguments without the program name (default ``sys.argv[1:]``).
+
+    Returns:
+        The exit status (0 on success); usage errors exit through ``SystemExit(2)`` with one line.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args.run(args, args.subparser)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

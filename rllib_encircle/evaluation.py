@@ -1,0 +1,213 @@
+"""Unbiased evaluation of a policy on the batched simulator (no Ray): S%, MPR, MEL and collisions.
+
+Episodes are counted when they *start*. Worlds that finish are reset (masked partial reset) only
+while fewer than ``episodes`` have started, and the run ends when every started episode has
+finished. Taking the first ``episodes`` episodes to *finish* instead would over-count short,
+successful episodes.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from rllib_encircle.policies.base import Policy
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.state import WorldState
+from rllib_encircle.sim.world import EncircleWorld
+
+DEFAULT_NUM_WORLDS = 100
+JSON_KEYS: tuple[str, ...] = (
+    "success_rate",
+    "collision_free_success_rate",
+    "mean_per_step_reward",
+    "mean_episode_length",
+    "collision_rate",
+    "episodes",
+    "config",
+)
+
+
+@dataclass
+class EvalResult:
+    """Metrics of an evaluation run, plus per-episode arrays (E = episodes, in start order).
+
+    Attributes:
+        success_rate: fraction of episodes in which the target was encircled (S%).
+        collision_free_success_rate: fraction encircled with no robot colliding at any step.
+        mean_per_step_reward: per episode the mean of R_i over steps and robots, then the mean over
+            episodes (MPR).
+        mean_episode_length: mean length in steps of the successful episodes (MEL); NaN if none.
+        collision_rate: fraction of episodes with a collision at any step.
+        episodes: E, the number of episodes run.
+        config: the environment config.
+        success: (E,) bool per episode.
+        collided: (E,) bool per episode.
+        length: (E,) int steps per episode.
+        per_step_reward: (E,) per-episode MPR.
+        trajectory: the states of every step of the first episode (B = 1 each, the reset state first)
+            when ``record_first``, else None.
+    """
+
+    success_rate: float
+    collision_free_success_rate: float
+    mean_per_step_reward: float
+    mean_episode_length: float
+    collision_rate: float
+    episodes: int
+    config: EnvConfig
+    success: np.ndarray = field(repr=False)
+    collided: np.ndarray = field(repr=False)
+    length: np.ndarray = field(repr=False)
+    per_step_reward: np.ndarray = field(repr=False)
+    trajectory: list[WorldState] | None = field(default=None, repr=False)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The metrics as a JSON-safe dict with exactly the keys of :data:`JSON_KEYS` (MEL None if NaN)."""
+        mel = None if math.isnan(self.mean_episode_length) else float(self.mean_episode_length)
+        return {
+            "success_rate": float(self.success_rate),
+            "collision_free_success_rate": float(self.collision_free_success_rate),
+            "mean_per_step_reward": float(self.mean_per_step_reward),
+            "mean_episode_length": mel,
+            "collision_rate": float(self.collision_rate),
+            "episodes": int(self.episodes),
+            "config": self.config.to_dict(),
+        }
+
+    def format_table(self) -> str:
+        """The paper's metrics as a small text table."""
+        mel = "n/a" if math.isnan(self.mean_episode_length) else f"{self.mean_episode_length:.2f}"
+        rows = [
+            ("S%", f"{100 * self.success_rate:.1f}"),
+            ("S% collision-free", f"{100 * self.collision_free_success_rate:.1f}"),
+            ("MPR", f"{self.mean_per_step_reward:.3f}"),
+            ("MEL", mel),
+            ("collision %", f"{100 * self.collision_rate:.1f}"),
+            ("episodes", str(self.episodes)),
+        ]
+        width = max(len(name) for name, _ in rows)
+        value_width = max(len(value) for _, value in rows)
+        rule = "-" * (width + value_width + 3)
+        lines = [rule, *(f"{name:<{width}} | {value:>{value_width}}" for name, value in rows), rule]
+        return "\n".join(lines)
+
+
+def flatten_robots(obs: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-robot observations of the selected robots, one leading axis R.
+
+    Args:
+        obs: batched observations with leading (B, N) axes.
+        rows: (B, N) bool, the robots to keep (R = rows.sum()).
+
+    Returns:
+        dict of arrays with leading axis R, in (world, robot) order.
+    """
+    return {key: value[rows] for key, value in obs.items()}  # (B, N, ...) -> (R, ...)
+
+
+def evaluate(
+    policy: Policy,
+    config: EnvConfig,
+    episodes: int = 500,
+    seed: int = 0,
+    num_worlds: int | None = None,
+    progress: bool = False,
+    record_first: bool = False,
+) -> EvalResult:
+    """Run ``episodes`` episodes of ``policy`` on ``config``'s task and measure them.
+
+    Args:
+        policy: maps R robot observations to R actions.
+        config: the task (n_robots, n_obstacles, target_speed) and every constant.
+        episodes: episodes to run (>= 1).
+        seed: seed of the simulator's generator (layouts and target tie-breaks).
+        num_worlds: worlds stepped together (default ``min(episodes, 100)``); results depend on it.
+        progress: show a tqdm bar of finished episodes on stderr.
+        record_first: keep the state of every step of the first episode, for rendering.
+
+    Returns:
+        The metrics and per-episode arrays.
+
+    Raises:
+        ValueError: ``episodes`` or ``num_worlds`` below 1.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes={episodes!r} is out of range [1, inf)")
+    if num_worlds is None:
+        num_worlds = min(episodes, DEFAULT_NUM_WORLDS)
+    if isinstance(num_worlds, bool) or not isinstance(num_worlds, int) or num_worlds < 1:
+        raise ValueError(f"num_worlds={num_worlds!r} is out of range [1, inf)")
+    b = min(num_worlds, episodes)  # more worlds than episodes would only idle
+    world = EncircleWorld(config, num_worlds=b, seed=seed)
+    obs = world.reset()
+
+    success = np.zeros(episodes, bool)
+    collided = np.zeros(episodes, bool)
+    length = np.zeros(episodes, np.int64)
+    per_step_reward = np.zeros(episodes)
+    episode_of = np.arange(b)  # (B,) index of the episode each world is running
+    running = np.ones(b, bool)  # (B,) False once a world idles
+    started = b
+    reward_sum = np.zeros(b)  # (B,) sum over steps of the team-mean reward
+    any_collision = np.zeros(b, bool)
+    trajectory = [world.state.select(0)] if record_first else None
+    recording = record_first
+
+    bar = tqdm(total=episodes, desc="eval", unit="ep", file=sys.stderr, disable=not progress)
+    while running.any():
+        rows = world.state.robot_active & running[:, None]  # (B, N) robots that act
+        actions = np.zeros(rows.shape, np.int64)
+        actions[rows] = policy.compute_actions(flatten_robots(obs, rows))  # (R,) -> (B, N)
+        result = world.step(actions)
+        obs = result.obs
+        if recording:
+            trajectory.append(world.state.select(0))
+
+        active = world.state.robot_active
+        reward_sum += (result.reward * active).sum(1) / np.maximum(active.sum(1), 1)
+        any_collision |= result.collided.any(axis=1)
+        done = running & (result.terminated | result.truncated)  # (B,)
+        if not done.any():
+            continue
+        finished = episode_of[done]
+        success[finished] = result.encircled[done]
+        collided[finished] = any_collision[done]
+        length[finished] = world.state.steps[done]
+        per_step_reward[finished] = reward_sum[done] / world.state.steps[done]
+        bar.update(len(finished))
+        if recording and done[0]:
+            recording = False
+
+        # Restart as many finished worlds as there are episodes left to start; the rest idle.
+        restart = done & (np.cumsum(done) <= episodes - started)
+        running &= ~(done & ~restart)
+        if restart.any():
+            count = int(restart.sum())
+            episode_of[restart] = np.arange(started, started + count)
+            started += count
+            reward_sum[restart] = 0.0
+            any_collision[restart] = False
+            obs = world.reset(restart)
+    bar.close()
+
+    mel = float(length[success].mean()) if success.any() else math.nan
+    return EvalResult(
+        success_rate=float(success.mean()),
+        collision_free_success_rate=float((success & ~collided).mean()),
+        mean_per_step_reward=float(per_step_reward.mean()),
+        mean_episode_length=mel,
+        collision_rate=float(collided.mean()),
+        episodes=episodes,
+        config=config,
+        success=success,
+        collided=collided,
+        length=length,
+        per_step_reward=per_step_reward,
+        trajectory=trajectory,
+    )

@@ -1,0 +1,462 @@
+"""The classical baseline: decentralised slot assignment on the rho circle plus a short action search.
+
+Each robot works from its own observation only (one row of the batch). It
+
+1. sorts the robots it hears by bearing around the target and gives rank k the slot
+   ``phase + 2 pi k / n`` on the rho circle, with ``phase`` fitted to the current bearings and nudged
+   so that slots keep clear of the obstacles the team sees. Robots that hear the same team compute the
+   same ring, so they agree without talking, and the bearing order is kept, so nobody has to pass;
+2. when the target escapes, widens the ring's gap that faces the nearest arena corner: the target
+   flees through the widest gap, so it runs into the corner, is clipped there and stops (herding);
+3. predicts the target's next move with its known escape rule (head for the midpoint of the largest
+   bearing gap, paper Fig. 5) at its observed speed;
+4. rolls every sequence of H discrete actions through the known MPE dynamics and takes the first action
+   of the sequence that best follows a polar path to its slot, moving with the target, while keeping
+   clear of the obstacles it sees and of the robots it hears, which it expects on their own way to
+   their slots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rllib_encircle.policies.base import check_observations
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.physics import ACTION_DIRECTIONS
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """``angle`` wrapped to [-pi, pi), any shape."""
+    return (angle + np.pi) % TWO_PI - np.pi
+
+
+@dataclass
+class Ring:
+    """The heard robots in counter-clockwise bearing order around the target, per observation row.
+
+    Attributes:
+        bearing: (R, N) bearing of each robot slot j.
+        order: (R, N) robot at rank k (heard robots first).
+        rank: (R, N) rank of robot j.
+        sorted_bearing: (R, N) bearing at rank k.
+        count: (R,) n, robots heard (at least 1).
+        valid: (R, N) bool, rank k < n.
+        next_rank: (R, N) rank k + 1, cyclic.
+        gap: (R, N) counter-clockwise angle from rank k to rank k + 1 (-inf past the team).
+    """
+
+    bearing: np.ndarray
+    order: np.ndarray
+    rank: np.ndarray
+    sorted_bearing: np.ndarray
+    count: np.ndarray
+    valid: np.ndarray
+    next_rank: np.ndarray
+    gap: np.ndarray
+
+
+def bearing_ring(rel: np.ndarray, known: np.ndarray) -> Ring:
+    """Sort the ``known`` (R, N) robots at ``rel`` (R, N, 2) (relative to the target) by bearing."""
+    n_slots = known.shape[1]
+    bearing = np.arctan2(rel[..., 1], rel[..., 0])  # (R, N)
+    order = np.argsort(np.where(known, bearing, np.inf), axis=1, kind="stable")
+    count = np.maximum(known.sum(axis=1), 1)
+    sorted_bearing = np.take_along_axis(bearing, order, axis=1)
+    k = np.arange(n_slots)[None, :]
+    valid = k < count[:, None]
+    next_rank = np.where(k + 1 < count[:, None], k + 1, 0)
+    gap = np.take_along_axis(sorted_bearing, next_rank, axis=1) - sorted_bearing
+    gap = np.where(k == count[:, None] - 1, gap + TWO_PI, gap)
+    return Ring(
+        bearing=bearing,
+        order=order,
+        rank=np.argsort(order, axis=1, kind="stable"),
+        sorted_bearing=sorted_bearing,
+        count=count,
+        valid=valid,
+        next_rank=next_rank,
+        gap=np.where(valid, gap, -np.inf),
+    )
+
+
+def heard_obstacles(obstacles: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct obstacles seen by any heard robot, packed into M slots.
+
+    Heard robots that see the same obstacle report the same coordinates, so duplicates are exact; and
+    at most M_max obstacles exist, so M slots hold them all.
+
+    Args:
+        obstacles: (R, N, M, 2) obstacle positions per heard robot.
+        mask: (R, N, M) bool, real entries.
+
+    Returns:
+        (R, M, 2) positions and (R, M) bool mask of the distinct obstacles.
+    """
+    r, n, m, _ = obstacles.shape
+    flat = obstacles.reshape(r, n * m, 2)  # (R, N, M, 2) -> (R, N*M, 2)
+    ok = mask.reshape(r, n * m)
+    same = np.all(np.abs(flat[:, :, None, :] - flat[:, None, :, :]) < 1e-6, axis=-1)  # (R, N*M, N*M)
+    earlier = np.tril(np.ones((n * m, n * m), bool), k=-1)[None]  # [e, e'] with e' < e
+    keep = ok & ~np.any(same & earlier & ok[:, None, :], axis=2)  # (R, N*M)
+    first = np.argsort(~keep, axis=1, kind="stable")[:, :m]  # kept entries first
+    return np.take_along_axis(flat, first[..., None], axis=1), np.take_along_axis(keep, first, axis=1)
+
+
+def widen_ring(aim: np.ndarray, count: np.ndarray, extra: np.ndarray, n_slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Deform even rings so that the gap facing ``aim`` is wider by ``extra``, the other n - 1 gaps
+    giving up the same angle evenly.
+
+    Args:
+        aim: (R, C) direction to widen toward, measured from each candidate ring's rank-0 slot (rad).
+        count: (R,) n, robots in the ring.
+        extra: (R,) widening (rad).
+        n_slots: N, rank slots.
+
+    Returns:
+        miss: (R, C) angle from ``aim`` to the widened gap's bisector.
+        shift: (R, C, N) angle to add to each rank's even slot.
+    """
+    n = count[:, None, None].astype(float)  # (R, 1, 1)
+    even = TWO_PI / n[:, :, 0]  # (R, 1)
+    wide = np.floor(np.mod(aim, TWO_PI) / even)  # (R, C) gap (k, k + 1) faces aim
+    # Rank k + 1 + j moves by extra * (1/2 - j / (n - 1)).
+    j = np.mod(np.arange(n_slots)[None, None, :] - wide[:, :, None] - 1, n)  # (R, C, N)
+    shift = extra[:, None, None] * (0.5 - j / np.maximum(n - 1, 1))
+    return wrap_angle(aim - (wide + 0.5) * even), shift
+
+
+@dataclass(frozen=True)
+class ScriptedParams:
+    """Gains and margins of :class:`ScriptedPolicy` (defaults tuned on n = 2, 4, 8, v_T = 0 and 0.6)."""
+
+    approach_rate: float = 5.0
+    """Share of the way to the slot the planned path should cover per second (1/s)."""
+    max_desired_speed: float = 1.0
+    """Cap on the planned speed toward the slot, relative to the target (m/s)."""
+    velocity_weight: float = 1.0
+    """Weight of the end-of-horizon velocity error against position errors in units of dt ((m/s)^2)."""
+    robot_clearance: float = 0.05
+    """Surface gap to another robot below which a planned path is penalised (m)."""
+    robot_weight: float = 5.0
+    """Weight of the robot-clearance penalty."""
+    obstacle_clearance: float = 0.05
+    """Surface gap to an obstacle below which a planned path is penalised (m)."""
+    obstacle_weight: float = 5.0
+    """Weight of the obstacle-clearance penalty."""
+    obstacle_slack: float = 0.02
+    """Where a slot overlaps an obstacle, the robot stops this much short of the slot's depth (m)."""
+    phase_candidates: int = 25
+    """Formation phases tried, spread over +-pi/n around the bearing fit."""
+    slot_clearance: float = 0.03
+    """Surface gap a slot should keep from every obstacle (m)."""
+    slot_weight: float = 100.0
+    """Weight of the slot-obstacle penalty against the squared bearing change (rad^2)."""
+    inner_radius: float = 0.1
+    """Inside this distance to the target a robot only moves outward; moves along the circle phase in
+    between here and rho (m)."""
+    herd: bool = True
+    """Drive a moving target into the nearest arena corner with a ring whose gap facing it is widest."""
+    chase_spacing: float = 0.9
+    """While herding, the other gaps shrink to this share of 2 pi / n (the horseshoe)."""
+    corner_radius: float = 0.3
+    """Within this distance of its corner the herded target is encircled, not chased (m)."""
+    close_rate: float = 0.15
+    """Near the corner the facing gap closes at most this much per step below its current width (rad)."""
+    herd_spacing: float = 0.03
+    """How much longer the widened gap's chord is than d (m); keep it below ``spacing_tolerance``."""
+    herd_max_angle: float = 0.35
+    """Cap on the widening in angle (rad); for n = 2 the chord barely changes with the gap."""
+    herd_weight: float = 1.0
+    """Weight of the squared angle between the widened gap and the herd direction (rad^2)."""
+    predict_team: bool = True
+    """Predict that the other robots follow their own planned way to their slots (else keep station)."""
+    predict_escape: bool = True
+    """Predict the target's next move from its escape rule (else assume its last velocity goes on)."""
+    horizon: int = 3
+    """H: steps of the action-sequence search (n_actions ** H sequences)."""
+
+
+class ScriptedPolicy:
+    """Decentralised scripted encirclement controller, vectorised over R robot observations.
+
+    Example:
+        >>> from rllib_encircle.sim import EncircleWorld
+        >>> config = EnvConfig(n_robots=4)
+        >>> obs = EncircleWorld(config, seed=0).reset()
+        >>> ScriptedPolicy(config).compute_actions({k: v[0] for k, v in obs.items()}).shape
+        (8,)
+    """
+
+    def __init__(self, config: EnvConfig, params: ScriptedParams | None = None) -> None:
+        self.config = config
+        self.params = params or ScriptedParams()
+        grids = np.meshgrid(*[np.arange(config.n_actions)] * self.params.horizon, indexing="ij")
+        self._sequences = np.stack([g.ravel() for g in grids], axis=1)  # (S, H), S = n_actions ** H
+        self._obstacle_contact = config.robot_radius + config.obstacle_radius  # centre distance at touch
+
+    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R,) int64 actions for R robot observations (leading axis R on every key)."""
+        r = check_observations(obs, self.config)
+        rows = np.arange(r)
+        own = np.argmax(obs["self_index"], axis=1)  # (R,)
+        known = obs["robot_mask"] > 0.5  # (R, N)
+        target = obs["target"].astype(np.float64)  # (R, 4)
+        robots = obs["robots"].astype(np.float64)  # (R, N, 5)
+        # Work relative to the target in both frames; the target row always has its absolute position.
+        origin = target[:, 2:4] if self.config.frame == "world" else np.zeros((r, 2))  # (R, 2)
+        rel = robots[..., 2:4] - origin[:, None, :]  # (R, N, 2)
+        vel = robots[..., 0:2]  # (R, N, 2)
+        obstacles = obs["obstacles"][..., 2:4].astype(np.float64) - origin[:, None, None, :]  # (R, N, M, 2)
+        obstacle_mask = obs["obstacle_mask"] > 0.5  # (R, N, M)
+
+        ring = bearing_ring(rel, known)
+        herd = self._herd(target, ring) if self.params.herd else (None, None)
+        slot_angles = self._slot_angles(ring, *heard_obstacles(obstacles, obstacle_mask), *herd)  # (R, N) by rank
+        team_angle = np.take_along_axis(slot_angles, ring.rank, axis=1)  # (R, N) slot of robot j
+        team_slot = self.config.encircle_radius * np.stack([np.cos(team_angle), np.sin(team_angle)], axis=-1)
+        team_offset = self._slot_offset(rel.reshape(-1, 2), team_slot.reshape(-1, 2)).reshape(rel.shape)  # (R, N, 2)
+        slot, offset = team_slot[rows, own], team_offset[rows, own]  # (R, 2)
+        target_vel = self._target_velocity(ring, rel, target) if self.params.predict_escape else target[:, 0:2]
+
+        others = known.copy()
+        others[rows, own] = False
+        if not self.params.predict_team:
+            team_offset = np.zeros_like(team_offset)  # the others keep station relative to the target
+        own_obstacles, own_obstacle_mask = obstacles[rows, own], obstacle_mask[rows, own]  # (R, M, 2), (R, M)
+        # Where no phase keeps every slot clear (an obstacle on a crowded circle), a robot may go nearly as
+        # close to an obstacle as its slot is: encircling with a touch beats not encircling.
+        slot_gap = np.linalg.norm(slot[:, None, :] - own_obstacles, axis=-1) - self._obstacle_contact  # (R, M)
+        allowed = np.minimum(self.params.obstacle_clearance, slot_gap + self.params.obstacle_slack)
+        return self._search(
+            rel[rows, own],
+            vel[rows, own],
+            offset,
+            target_vel,
+            rel,
+            team_offset,
+            others,
+            own_obstacles,
+            own_obstacle_mask,
+            allowed,
+        )
+
+    def _slot_angles(
+        self,
+        ring: Ring,
+        obstacles: np.ndarray,
+        obstacle_mask: np.ndarray,
+        herd: np.ndarray | None,
+        extra: np.ndarray | None,
+    ) -> np.ndarray:
+        """(R, N) angle of the slot of each rank on the rho circle.
+
+        The ring is evenly spaced, rotated by the phase that moves the robots least while keeping slots
+        clear of obstacles. When ``herd`` is given, the gap facing the herd direction is widened: the
+        target always flees through the widest gap, so a clearly widest gap makes its course steady and
+        points it where the team wants (see :meth:`_herd`).
+
+        Args:
+            ring: the heard robots in bearing order.
+            obstacles: (R, M, 2) distinct obstacles heard of, relative to the target.
+            obstacle_mask: (R, M) bool, real obstacle slots.
+            herd: (R,) direction to drive the target in (rad), NaN where the target is not herded.
+            extra: (R,) widening of the gap facing ``herd`` (rad).
+        """
+        cfg, prm = self.config, self.params
+        r, n_slots = ring.order.shape
+        n = ring.count[:, None]  # (R, 1)
+        valid = ring.valid
+        even = TWO_PI / n  # (R, 1) gap of an even ring
+        rank = np.arange(n_slots)[None, :]
+        # Least-motion phase of an even ring: the circular mean of bearing_k - 2 pi k / n.
+        offset = ring.sorted_bearing - rank * even
+        phase0 = np.arctan2((np.sin(offset) * valid).sum(1), (np.cos(offset) * valid).sum(1))  # (R,)
+        # Shifting by more than pi/n never helps: a shift of 2 pi/n is the same ring relabelled.
+        phases = phase0[:, None] + np.linspace(-1.0, 1.0, prm.phase_candidates)[None, :] * (np.pi / n)  # (R, C)
+        angles = phases[:, :, None] + (rank * even)[:, None, :]  # (R, C, N)
+        cost = np.zeros(phases.shape)
+
+        if herd is not None:
+            herding = np.isfinite(herd)[:, None]  # (R, 1)
+            aim = np.where(herding, herd[:, None], 0.0) - phases  # (R, C) herd direction seen from the phase
+            miss, shift = widen_ring(aim, ring.count, extra, n_slots)
+            cost += np.where(herding, prm.herd_weight * miss**2, 0.0)
+            angles = angles + np.where(herding[:, :, None], shift, 0.0)
+
+        cost += (wrap_angle(ring.sorted_bearing[:, None, :] - angles) ** 2 * valid[:, None, :]).sum(2)
+        slots = cfg.encircle_radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (R, C, N, 2)
+        dist = np.sqrt(((slots[:, :, :, None, :] - obstacles[:, None, None, :, :]) ** 2).sum(-1))  # (R, C, N, M)
+        clearance = self._obstacle_contact + prm.slot_clearance
+        intrusion = np.maximum(clearance - dist, 0.0) * obstacle_mask[:, None, None, :] * valid[:, None, :, None]
+        cost += prm.slot_weight * (intrusion**2).sum(axis=(2, 3)) / clearance**2
+        best = np.argmin(cost, axis=1)  # (R,)
+        return angles[np.arange(r), best]
+
+    def _herd(self, target: np.ndarray, ring: Ring) -> tuple[np.ndarray, np.ndarray]:
+        """Where to drive the target, and how much to widen the ring's gap that faces that way.
+
+        An escaping target always flees through the widest gap. While it runs, the team follows it in a
+        horseshoe (one gap much wider than the rest) that sends it into the arena corner nearest to it,
+        where it is clipped on both axes and stops. Near the corner the horseshoe closes, by at most
+        ``close_rate`` per step below the gap the robots actually leave, so that the facing gap stays
+        the widest and the target stays pinned, down to an even ring whose facing gap is only slightly
+        wider (within the spacing tolerance). A target that is still (speed 0, away from the walls) is
+        left alone: an even ring is the most tolerant.
+
+        Args:
+            target: (R, 4) the target row [v, p] (absolute position).
+            ring: the heard robots in bearing order.
+
+        Returns:
+            (R,) herd direction (rad), NaN where the target is not herded, and (R,) widening (rad).
+        """
+        cfg, prm = self.config, self.params
+        count = ring.count
+        pos = target[:, 2:4]
+        limit = cfg.arena_half_size - cfg.target_radius
+        sign = np.where(pos >= 0.0, 1.0, -1.0)  # (R, 2) quadrant of the nearest corner
+        at_wall = np.abs(pos) >= limit - 1e-6  # (R, 2)
+        moving = (np.linalg.norm(target[:, 0:2], axis=1) > 1e-6) | at_wall.any(axis=1)
+        to_corner = sign * limit - pos
+        distance = np.linalg.norm(to_corner, axis=1)
+        toward = np.where((distance < 1e-6)[:, None], sign, to_corner)  # in the corner: diagonally into it
+        direction = np.arctan2(toward[:, 1], toward[:, 0])
+
+        even = TWO_PI / count
+        chase = (count - 1) * (1.0 - prm.chase_spacing) * even  # others shrink to chase_spacing * even
+        chord_slope = cfg.encircle_radius * np.cos(np.pi / count)  # d(chord)/d(gap angle)
+        capture = np.minimum(prm.herd_max_angle, prm.herd_spacing / np.maximum(chord_slope, 1e-9))
+        # The gap the robots leave now around the herd direction: the rank just clockwise of it.
+        behind = np.argmin(np.where(ring.valid, np.mod(direction[:, None] - ring.sorted_bearing, TWO_PI), np.inf), 1)
+        facing = ring.gap[np.arange(len(count)), behind]
+        closing = np.clip(facing - prm.close_rate - even, capture, np.maximum(chase, capture))
+        extra = np.where(distance <= prm.corner_radius, closing, chase)
+        return np.where(moving, direction, np.nan), extra
+
+    def _target_velocity(self, ring: Ring, rel: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """(R, 2) the target's velocity over the coming step, from its escape rule (paper Fig. 5).
+
+        The target heads for the midpoint of the two robots bounding the largest bearing gap (along the
+        gap's bisector when the gap is pi or more), at the speed it was last seen moving, and stays in
+        the arena. This is the simulator's rule applied to the robots this robot hears.
+
+        Args:
+            ring: the heard robots in bearing order.
+            rel: (R, N, 2) robot positions relative to the target.
+            target: (R, 4) the target row [v, p] (absolute position).
+        """
+        cfg = self.config
+        rows = np.arange(ring.order.shape[0])
+        nxt, gap = ring.next_rank, ring.gap
+        widest = np.argmax(gap, axis=1)  # (R,)
+        first = ring.order[rows, widest]
+        second = ring.order[rows, nxt[rows, widest]]
+        midpoint = 0.5 * (rel[rows, first] + rel[rows, second])  # (R, 2)
+        mid_norm = np.linalg.norm(midpoint, axis=1, keepdims=True)
+        bisector = ring.sorted_bearing[rows, widest] + 0.5 * gap[rows, widest]
+        use_mid = (gap[rows, widest] < np.pi)[:, None] & (mid_norm > 1e-9)
+        heading = np.where(
+            use_mid, midpoint / np.maximum(mid_norm, 1e-12), np.stack([np.cos(bisector), np.sin(bisector)], 1)
+        )
+        speed = np.linalg.norm(target[:, 0:2], axis=1, keepdims=True)  # unknown (0) before it first moves
+        limit = cfg.arena_half_size - cfg.target_radius
+        next_pos = np.clip(target[:, 2:4] + heading * speed * cfg.dt, -limit, limit)
+        return (next_pos - target[:, 2:4]) / cfg.dt
+
+    def _slot_offset(self, own_rel: np.ndarray, slot: np.ndarray) -> np.ndarray:
+        """(R, 2) the way to ``slot`` (R, 2) in polar form: the radius error along the radial direction plus
+        the arc length to the slot along the tangent.
+
+        Steering along this polar offset rather than the straight line to the slot keeps robots from
+        cutting across the target and through each other on their way around the circle.
+        """
+        prm = self.params
+        rho = np.linalg.norm(slot, axis=1)  # (R,) the slot's radius
+        slot_angle = np.arctan2(slot[:, 1], slot[:, 0])
+        radius = np.linalg.norm(own_rel, axis=1)  # (R,)
+        # A robot sitting on the target has no bearing: use its slot's direction.
+        bearing = np.where(radius > 1e-6, np.arctan2(own_rel[:, 1], own_rel[:, 0]), slot_angle)
+        radial_dir = np.stack([np.cos(bearing), np.sin(bearing)], axis=1)  # (R, 2)
+        tangent_dir = np.stack([-radial_dir[:, 1], radial_dir[:, 0]], axis=1)
+        arc = rho * wrap_angle(slot_angle - bearing)
+        # Near the target a robot's bearing swings with every small move, and with it the bearing order
+        # that assigns the slots; so a robot deep inside the circle first moves out radially.
+        arc *= np.clip((radius - prm.inner_radius) / (self.config.encircle_radius - prm.inner_radius), 0.0, 1.0)
+        return (rho - radius)[:, None] * radial_dir + arc[:, None] * tangent_dir
+
+    def _planned(self, start: np.ndarray, offset: np.ndarray, target_vel: np.ndarray, lead: float) -> np.ndarray:
+        """Where a robot at ``start`` should be ``lead`` seconds on (relative to the target now).
+
+        It covers a growing share of its polar ``offset`` to the slot, no faster than
+        ``max_desired_speed``, while moving with the target. Shapes (..., 2), broadcast together.
+        """
+        prm = self.params
+        distance = np.linalg.norm(offset, axis=-1, keepdims=True)
+        share = np.minimum(prm.approach_rate * lead, prm.max_desired_speed * lead / np.maximum(distance, 1e-12))
+        return start + target_vel * lead + offset * np.minimum(share, 1.0)
+
+    def _search(
+        self,
+        own_rel: np.ndarray,
+        own_vel: np.ndarray,
+        offset: np.ndarray,
+        target_vel: np.ndarray,
+        rel: np.ndarray,
+        team_offset: np.ndarray,
+        others: np.ndarray,
+        obstacles: np.ndarray,
+        obstacle_mask: np.ndarray,
+        obstacle_allowed: np.ndarray,
+    ) -> np.ndarray:
+        """(R,) first action of the action sequence whose predicted path best follows the way to the slot.
+
+        Every sequence of H actions is rolled out with the known MPE dynamics (no contacts). Planning
+        positions a few steps ahead matters: with only four fixed pushes of 0.5 m/s, a one-step
+        velocity tracker falls into a two-step flutter whose mean velocity is zero and stalls short of
+        its slot.
+
+        Args:
+            own_rel, own_vel: (R, 2) the robot's position (relative to the target) and velocity.
+            offset: (R, 2) polar way to the slot (see :meth:`_slot_offset`).
+            target_vel: (R, 2) predicted target velocity, assumed to hold over the horizon.
+            rel: (R, N, 2) heard robots' positions relative to the target.
+            team_offset: (R, N, 2) the polar way of each heard robot to its slot (zero: keep station).
+            others: (R, N) bool, heard robots other than itself.
+            obstacles: (R, M, 2) obstacles the robot sees, relative to the target.
+            obstacle_mask: (R, M) bool, real obstacle slots.
+            obstacle_allowed: (R, M) smallest surface gap to each obstacle that goes unpenalised (m).
+        """
+        cfg, prm = self.config, self.params
+        forces = ACTION_DIRECTIONS[: cfg.n_actions] * cfg.action_force  # (A, 2)
+        dv = forces[self._sequences] / cfg.robot_mass * cfg.dt  # (S, H, 2)
+        r = own_rel.shape[0]
+        pos = np.broadcast_to(own_rel[:, None, :], (r, len(dv), 2))  # (R, S, 2)
+        v = own_vel[:, None, :]
+        cost = np.zeros((r, len(dv)))
+        for t in range(prm.horizon):  # a loop over H time steps, not over robots
+            v = v * (1.0 - cfg.damping) + dv[None, :, t]  # (R, S, 2)
+            speed = np.sqrt((v**2).sum(-1, keepdims=True))
+            v = v * np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-12))
+            pos = pos + v * cfg.dt
+            lead = (t + 1) * cfg.dt
+            goal = self._planned(own_rel, offset, target_vel, lead)  # (R, 2)
+            cost += ((pos - goal[:, None, :]) ** 2).sum(-1) / cfg.dt**2
+
+            # The others are expected on their own planned way, not extrapolated from their velocity:
+            # that is mostly the +-0.3 m/s flutter of the discrete pushes and raises false alarms.
+            others_t = self._planned(rel, team_offset, target_vel[:, None, :], lead)  # (R, N, 2)
+            gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - 2 * cfg.robot_radius
+            close = np.maximum(prm.robot_clearance - gap, 0.0) / prm.robot_clearance * others[:, None, :]
+            cost += prm.robot_weight * (close**2).sum(-1)  # (R, S)
+
+            gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - self._obstacle_contact
+            close = np.maximum(obstacle_allowed[:, None] - gap, 0.0) / prm.obstacle_clearance * obstacle_mask[:, None]
+            cost += prm.obstacle_weight * (close**2).sum(-1)
+        # Arrive moving with the target: a path that ends fast overshoots after the horizon.
+        cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
+        best = np.argmin(cost, axis=1)  # (R,)
+        return self._sequences[best, 0].astype(np.int64)

@@ -1,0 +1,87 @@
+"""The ``encircle`` command line, run in-process (main) and as a program (--help)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rllib_encircle.cli import eval_config, main
+from rllib_encircle.evaluation import JSON_KEYS
+
+
+def run_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    """Run ``main(argv)``, expect a usage error, and return its last stderr line."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code not in (0, None), f"expected a non-zero exit for {argv}"
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return err.strip().splitlines()[-1]
+
+
+def test_eval_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "sub" / "metrics.json"
+    argv = ["eval", "--policy", "scripted", "--robots", "3", "--obstacles", "1", "--episodes", "20"]
+    assert main([*argv, "--seed", "1", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert set(data) == set(JSON_KEYS)
+    assert data["episodes"] == 20
+    assert data["config"]["n_robots"] == 3 and data["config"]["n_obstacles"] == 1
+    assert 0.0 <= data["collision_free_success_rate"] <= data["success_rate"] <= 1.0
+    assert data["success_rate"] > 0.5
+    printed = capsys.readouterr().out
+    assert "S%" in printed and "MEL" in printed
+
+
+def test_eval_raises_max_robots_for_large_teams(tmp_path: Path) -> None:
+    out = tmp_path / "big.json"
+    argv = ["eval", "--policy", "random", "--robots", "12", "--obstacles", "0", "--episodes", "2", "--json", str(out)]
+    assert main([*argv, "--frame", "target", "--target-speed", "0.4"]) == 0
+    config = json.loads(out.read_text())["config"]
+    assert config["n_robots"] == 12 and config["max_robots"] == 12
+    assert config["frame"] == "target" and config["target_speed"] == 0.4
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--robots", "1"], ["--robots", "[2, 64]"]),
+        (["--robots", "65"], ["--robots", "[2, 64]"]),
+        (["--episodes", "-5"], ["--episodes", "[1,"]),
+        (["--target-speed", "-0.1"], ["--target-speed", "[0.0, 10.0]"]),
+        (["--robots", "two"], ["--robots", "int"]),
+        (["--policy", "learned"], ["--policy", "scripted"]),
+    ],
+)
+def test_bad_values_give_a_one_line_error(capsys: pytest.CaptureFixture[str], argv: list[str], words: list[str]):
+    line = run_error(capsys, ["eval", *argv])
+    for word in words:
+        assert word in line, f"expected {word!r} in the error line, got {line!r}"
+
+
+def test_config_errors_name_the_option() -> None:
+    args = argparse.Namespace(robots=3, obstacles=2, target_speed=-1.0, frame="world")
+    with pytest.raises(ValueError, match="--target-speed"):
+        eval_config(args)
+
+
+def test_help_lists_eval() -> None:
+    top = subprocess.run([sys.executable, "-m", "rllib_encircle.cli", "--help"], capture_output=True, text=True)
+    assert top.returncode == 0, top.stderr
+    assert "eval" in top.stdout and "evaluate a policy" in top.stdout
+    sub = subprocess.run([sys.executable, "-m", "rllib_encircle.cli", "eval", "--help"], capture_output=True, text=True)
+    assert sub.returncode == 0, sub.stderr
+    for option in ("--policy", "--robots", "--obstacles", "--target-speed", "--episodes", "--json", "--render"):
+        assert option in sub.stdout
+
+
+def test_render_saves_a_png(tmp_path: Path) -> None:
+    pytest.importorskip("rllib_encircle.render")
+    out = tmp_path / "first.png"
+    assert main(["eval", "--robots", "3", "--obstacles", "1", "--episodes", "2", "--render", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

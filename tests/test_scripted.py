@@ -1,0 +1,132 @@
+"""The scripted baseline on the real simulator: good, decentralised, frame-independent, well-formed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rllib_encircle.evaluation import evaluate, flatten_robots
+from rllib_encircle.policies import Policy, RandomPolicy, ScriptedPolicy, make_policy
+from rllib_encircle.sim import EncircleWorld, EnvConfig
+
+
+def rollout_states(config: EnvConfig, steps: int, num_worlds: int = 16, seed: int = 0):
+    """Yield (world, observations) for ``steps`` steps of the scripted policy on ``config``."""
+    world = EncircleWorld(config, num_worlds=num_worlds, seed=seed)
+    obs = world.reset()
+    policy = ScriptedPolicy(config)
+    for _ in range(steps):
+        yield world, obs
+        rows = world.state.robot_active
+        actions = np.zeros(rows.shape, np.int64)
+        actions[rows] = policy.compute_actions(flatten_robots(obs, rows))
+        obs = world.step(actions).obs
+
+
+def test_scripted_encircles_four_robots_two_obstacles() -> None:
+    config = EnvConfig(n_robots=4, n_obstacles=2)
+    result = evaluate(ScriptedPolicy(config), config, episodes=200, seed=123)
+    assert result.success_rate > 0.8, f"expected S% > 80 on n=4, m=2, stationary; got {100 * result.success_rate}"
+
+
+def test_scripted_far_better_than_random() -> None:
+    config = EnvConfig(n_robots=4, n_obstacles=2)
+    scripted = evaluate(make_policy("scripted", config), config, episodes=100, seed=7)
+    random = evaluate(make_policy("random", config, seed=7), config, episodes=100, seed=7)
+    assert random.success_rate < 0.1, f"random should almost never encircle, got S% {100 * random.success_rate}"
+    assert scripted.success_rate - random.success_rate > 0.7, (
+        f"expected scripted far above random, got {scripted.success_rate} vs {random.success_rate}"
+    )
+    assert scripted.mean_per_step_reward > random.mean_per_step_reward
+
+
+@pytest.mark.parametrize(
+    "task",
+    [
+        {"n_robots": 4, "n_obstacles": 2, "target_speed": 0.0},
+        {"n_robots": 6, "n_obstacles": 3, "target_speed": 0.4},
+    ],
+)
+def test_target_frame_gives_same_actions_as_world_frame(task: dict) -> None:
+    world_config = EnvConfig(**task, frame="world")
+    target_config = world_config.replace(frame="target")
+    mirror = EncircleWorld(target_config, num_worlds=16)
+    world_policy, target_policy = ScriptedPolicy(world_config), ScriptedPolicy(target_config)
+    checked = 0
+    for world, obs in rollout_states(world_config, steps=25, seed=3):
+        mirror.load_state(world.state)
+        target_obs = mirror.observe()
+        rows = world.state.robot_active
+        assert not np.allclose(obs["robots"][rows], target_obs["robots"][rows]), "frames should differ"
+        expected = world_policy.compute_actions(flatten_robots(obs, rows))
+        got = target_policy.compute_actions(flatten_robots(target_obs, rows))
+        np.testing.assert_array_equal(got, expected, err_msg="target frame changed the scripted actions")
+        checked += len(expected)
+    assert checked > 1000
+
+
+def test_actions_depend_only_on_each_robots_own_observation() -> None:
+    config = EnvConfig(n_robots=5, n_obstacles=2, target_speed=0.2)
+    policy = ScriptedPolicy(config)
+    for world, obs in rollout_states(config, steps=10, seed=11):
+        flat = flatten_robots(obs, world.state.robot_active)
+        full = policy.compute_actions(flat)
+        picked = np.arange(0, len(full), 3)
+        alone = policy.compute_actions({key: value[picked] for key, value in flat.items()})
+        np.testing.assert_array_equal(alone, full[picked], err_msg="a row's action changed with the batch")
+
+
+def test_permuting_robots_permutes_actions() -> None:
+    config = EnvConfig(n_robots=5, n_obstacles=2)
+    policy = ScriptedPolicy(config)
+    permuted_world = EncircleWorld(config, num_worlds=16)
+    perm = np.array([3, 0, 4, 1, 2, 5, 6, 7])  # active slots 0..4 shuffled, padding kept
+    for world, obs in rollout_states(config, steps=15, seed=5):
+        state = world.state.copy()
+        state.robot_pos = state.robot_pos[:, perm]
+        state.robot_vel = state.robot_vel[:, perm]
+        permuted_world.load_state(state)
+        rows = world.state.robot_active
+        actions = np.zeros(rows.shape, np.int64)
+        actions[rows] = policy.compute_actions(flatten_robots(obs, rows))
+        permuted = np.zeros(rows.shape, np.int64)
+        permuted[rows] = policy.compute_actions(flatten_robots(permuted_world.observe(), rows))
+        np.testing.assert_array_equal(permuted, actions[:, perm], err_msg="robot slot order changed actions")
+
+
+@pytest.mark.parametrize("noop", [False, True])
+@pytest.mark.parametrize("name", ["scripted", "random"])
+def test_actions_have_shape_r_and_are_in_range(name: str, noop: bool) -> None:
+    config = EnvConfig(n_robots=3, n_obstacles=1, noop_action=noop)
+    policy = make_policy(name, config, seed=0)
+    assert isinstance(policy, Policy)
+    obs = EncircleWorld(config, num_worlds=4, seed=1).reset()
+    rows = np.zeros((4, config.max_robots), bool)
+    rows[:, :3] = True
+    for count in (1, 5, 12):
+        subset = np.argwhere(rows)[:count]
+        flat = {key: value[subset[:, 0], subset[:, 1]] for key, value in obs.items()}
+        actions = policy.compute_actions(flat)
+        assert actions.shape == (count,), f"expected shape ({count},), got {actions.shape}"
+        assert np.issubdtype(actions.dtype, np.integer)
+        assert ((actions >= 0) & (actions < config.n_actions)).all(), f"actions out of range: {actions}"
+
+
+def test_policies_reject_a_batch_without_the_robot_axis() -> None:
+    config = EnvConfig(n_robots=3)
+    obs = EncircleWorld(config, num_worlds=2, seed=0).reset()  # (B, N, ...): one axis too many
+    for policy in (ScriptedPolicy(config), RandomPolicy(config)):
+        with pytest.raises(ValueError, match="shape"):
+            policy.compute_actions(obs)
+
+
+def test_random_policy_is_seeded() -> None:
+    config = EnvConfig(n_robots=3)
+    flat = {key: value[0] for key, value in EncircleWorld(config, seed=0).reset().items()}
+    first = RandomPolicy(config, seed=4).compute_actions(flat)
+    np.testing.assert_array_equal(RandomPolicy(config, seed=4).compute_actions(flat), first)
+
+
+def test_make_policy_rejects_unknown_names() -> None:
+    with pytest.raises(ValueError, match="scripted"):
+        make_policy("learned", EnvConfig())
