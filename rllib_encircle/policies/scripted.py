@@ -24,6 +24,7 @@ import numpy as np
 
 from rllib_encircle.policies.base import check_observations
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import ACTION_DIRECTIONS
 
 TWO_PI = 2.0 * np.pi
@@ -63,23 +64,18 @@ def bearing_ring(rel: np.ndarray, known: np.ndarray) -> Ring:
     """Sort the ``known`` (R, N) robots at ``rel`` (R, N, 2) (relative to the target) by bearing."""
     n_slots = known.shape[1]
     bearing = np.arctan2(rel[..., 1], rel[..., 0])  # (R, N)
-    order = np.argsort(np.where(known, bearing, np.inf), axis=1, kind="stable")
+    order, _, gap, valid = bearing_cycle(bearing, known)  # the simulator's own bearing order
     count = np.maximum(known.sum(axis=1), 1)
-    sorted_bearing = np.take_along_axis(bearing, order, axis=1)
     k = np.arange(n_slots)[None, :]
-    valid = k < count[:, None]
-    next_rank = np.where(k + 1 < count[:, None], k + 1, 0)
-    gap = np.take_along_axis(sorted_bearing, next_rank, axis=1) - sorted_bearing
-    gap = np.where(k == count[:, None] - 1, gap + TWO_PI, gap)
     return Ring(
         bearing=bearing,
         order=order,
         rank=np.argsort(order, axis=1, kind="stable"),
-        sorted_bearing=sorted_bearing,
+        sorted_bearing=np.take_along_axis(bearing, order, axis=1),
         count=count,
         valid=valid,
-        next_rank=next_rank,
-        gap=np.where(valid, gap, -np.inf),
+        next_rank=np.where(k + 1 < count[:, None], k + 1, 0),
+        gap=gap,
     )
 
 
