@@ -26,6 +26,7 @@ from rllib_encircle.policies.base import check_observations
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import ACTION_DIRECTIONS
+from rllib_encircle.sim.target import gap_heading
 
 TWO_PI = 2.0 * np.pi
 
@@ -351,13 +352,8 @@ class ScriptedPolicy:
         widest = np.argmax(gap, axis=1)  # (R,)
         first = ring.order[rows, widest]
         second = ring.order[rows, nxt[rows, widest]]
-        midpoint = 0.5 * (rel[rows, first] + rel[rows, second])  # (R, 2)
-        mid_norm = np.linalg.norm(midpoint, axis=1, keepdims=True)
-        bisector = ring.sorted_bearing[rows, widest] + 0.5 * gap[rows, widest]
-        use_mid = (gap[rows, widest] < np.pi)[:, None] & (mid_norm > 1e-9)
-        heading = np.where(
-            use_mid, midpoint / np.maximum(mid_norm, 1e-12), np.stack([np.cos(bisector), np.sin(bisector)], 1)
-        )
+        widest_gap = np.where(np.isfinite(gap[rows, widest]), gap[rows, widest], 2 * np.pi)  # lone robot rows
+        heading = gap_heading(rel[rows, first], rel[rows, second], ring.sorted_bearing[rows, widest], widest_gap)
         speed = np.linalg.norm(target[:, 0:2], axis=1, keepdims=True)  # unknown (0) before it first moves
         limit = cfg.arena_half_size - cfg.target_radius
         next_pos = np.clip(target[:, 2:4] + heading * speed * cfg.dt, -limit, limit)

@@ -28,25 +28,36 @@ def largest_gap(geom: TeamGeometry, rng: np.random.Generator) -> np.ndarray:
     return pick
 
 
-def escape_direction(state: WorldState, geom: TeamGeometry, rng: np.random.Generator) -> np.ndarray:
-    """(B, 2) unit escape heading of each target.
+def gap_heading(first_rel: np.ndarray, second_rel: np.ndarray, start: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """(B, 2) unit heading through a bearing gap (paper Fig. 5).
 
-    Robots are sorted by bearing around the target and the largest angular gap between
-    bearing-adjacent robots is found. When that gap is below pi, the target heads for the midpoint of
-    the two robots that bound it (Fig. 5). When it is pi or more the midpoint lies behind the target,
-    on the robots' side, so the target heads along the gap's bisector instead.
+    Below pi the heading points at the midpoint of the two robots that bound the gap. At pi or more
+    that midpoint lies behind the target, on the robots' side, so the heading follows the gap's
+    bisector instead.
+
+    Args:
+        first_rel: (B, 2) position of the robot that opens the gap, relative to the target.
+        second_rel: (B, 2) position of the robot that closes it, relative to the target.
+        start: (B,) bearing of ``first_rel``.
+        gap: (B,) counter-clockwise angle of the gap (finite).
     """
+    midpoint = 0.5 * (first_rel + second_rel)
+    mid_norm = np.linalg.norm(midpoint, axis=1)
+    bisector = start + 0.5 * gap
+    along = np.stack([np.cos(bisector), np.sin(bisector)], axis=1)
+    use_mid = (gap < np.pi - TIE_TOLERANCE) & (mid_norm > 1e-9)
+    return np.where(use_mid[:, None], midpoint / np.maximum(mid_norm, 1e-12)[:, None], along)
+
+
+def escape_direction(state: WorldState, geom: TeamGeometry, rng: np.random.Generator) -> np.ndarray:
+    """(B, 2) unit escape heading of each target: through the largest angular gap between
+    bearing-adjacent robots (see :func:`gap_heading`), ties broken at random."""
     b_idx = np.arange(state.num_worlds)
     rank = largest_gap(geom, rng)
     first = geom.order[b_idx, rank]
     second = geom.successor[b_idx, rank]
-    gap = geom.gap[b_idx, rank]
-    midpoint = 0.5 * (state.robot_pos[b_idx, first] + state.robot_pos[b_idx, second]) - state.target_pos
-    mid_norm = np.linalg.norm(midpoint, axis=1)
-    bisector = geom.bearing[b_idx, first] + 0.5 * gap
-    heading = np.stack([np.cos(bisector), np.sin(bisector)], axis=1)
-    use_mid = (gap < np.pi - TIE_TOLERANCE) & (mid_norm > 1e-9)
-    return np.where(use_mid[:, None], midpoint / np.maximum(mid_norm, 1e-12)[:, None], heading)
+    rel = state.robot_pos - state.target_pos[:, None, :]  # (B, N, 2)
+    return gap_heading(rel[b_idx, first], rel[b_idx, second], geom.bearing[b_idx, first], geom.gap[b_idx, rank])
 
 
 def move_target(state: WorldState, heading: np.ndarray, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
