@@ -9,6 +9,8 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from rllib_encircle.envs import parallel_env
 
 
+# With n < max_robots the kit warns that some possible agents never ended: they never started, by design.
+@pytest.mark.filterwarnings("ignore:No agents present but not all possible_agents")
 @pytest.mark.parametrize("kwargs", [{"n_robots": 8}, {"n_robots": 3, "target_speed": 0.4, "frame": "target"}])
 def test_parallel_api_test_passes(kwargs):
     parallel_api_test(parallel_env(**kwargs), num_cycles=100)
