@@ -3,6 +3,8 @@
 Subcommands:
     eval: run a policy for a number of episodes on the simulator and report S%, MPR, MEL and the
         collision rate; optionally write them as JSON and draw the first episode.
+    rollout: run a policy (scripted, random or a checkpoint) for K episodes and write each one as an
+        MCAP file for Foxglove (layout: foxglove/encircle_layout.json).
 """
 
 from __future__ import annotations
@@ -13,8 +15,11 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
+from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
+from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.policies.base import POLICY_NAMES, make_policy
+from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
+from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 from rllib_encircle.sim.config import FRAMES, EnvConfig
 
 MAX_TEAM = 64  # EnvConfig's bound on max_robots
@@ -67,43 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--policy", choices=POLICY_NAMES, default="scripted", help="which policy acts (default %(default)s)"
     )
-    ev.add_argument(
-        "--robots",
-        type=_bounded(int, 2, MAX_TEAM),
-        default=4,
-        help=f"team size n, in [2, {MAX_TEAM}] (default %(default)s; above 8 the padding max_robots "
-        "is raised to match)",
-    )
-    ev.add_argument(
-        "--obstacles",
-        type=_bounded(int, 0, MAX_TEAM),
-        default=2,
-        help=f"static obstacles m, in [0, {MAX_TEAM}] (default %(default)s; above 4 the padding "
-        "max_obstacles is raised to match)",
-    )
-    ev.add_argument(
-        "--target-speed",
-        type=_bounded(float, 0.0, 10.0),
-        default=0.0,
-        help="escape speed of the target in m/s, in [0, 10] (default 0: stationary; the paper uses 0.2, 0.4, 0.6)",
-    )
-    ev.add_argument(
-        "--frame",
-        choices=FRAMES,
-        default="world",
-        help="observation frame: absolute positions or relative to the target (default %(default)s)",
-    )
+    _add_task_arguments(ev)
     ev.add_argument(
         "--episodes",
         type=_bounded(int, 1, MAX_EPISODES),
         default=500,
         help="episodes to run, at least 1 (default %(default)s)",
-    )
-    ev.add_argument(
-        "--seed",
-        type=_bounded(int, 0, MAX_SEED),
-        default=0,
-        help="seed of the simulator and the policy, >= 0 (default %(default)s)",
     )
     ev.add_argument(
         "--num-worlds",
@@ -115,7 +89,86 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--render", metavar="OUT.png", default=None, help="save a picture of the first episode")
     ev.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     ev.set_defaults(run=run_eval, subparser=ev)
+
+    ro = sub.add_parser(
+        "rollout",
+        help="record episodes as MCAP files for Foxglove",
+        description=(
+            "Run a policy for --episodes episodes and write each one to --out as an MCAP file "
+            "(RUN_sSTAGE_eEPISODE.mcap, so a listing sorts by run, stage, episode): a top-down scene, "
+            "per-step metrics and the config, seeds and outcome as metadata. Open them in Foxglove with "
+            "foxglove/encircle_layout.json; check them with tools/mcap_info.py. A file is renamed from "
+            ".mcap.part to .mcap only once its episode is complete."
+        ),
+    )
+    source = ro.add_mutually_exclusive_group()
+    source.add_argument("--policy", choices=POLICY_NAMES, default=None, help="a built-in policy (default scripted)")
+    source.add_argument(
+        "--checkpoint", metavar="PATH", default=None, help="a trained checkpoint (algorithm or module dir)"
+    )
+    ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
+    ro.add_argument(
+        "--episodes",
+        type=_bounded(int, 1, MAX_EPISODE + 1),
+        default=5,
+        help="episodes to record, one file each (default %(default)s)",
+    )
+    _add_task_arguments(ro)
+    ro.add_argument(
+        "--run",
+        dest="run_name",  # "run" holds the subcommand's function
+        metavar="NAME",
+        default=None,
+        help="run name at the start of every file name (default: the policy name or the checkpoint's folder name; "
+        "characters other than letters, digits and '-' become '-')",
+    )
+    ro.add_argument(
+        "--stage",
+        type=_bounded(int, 0, MAX_STAGE),
+        default=0,
+        help=f"curriculum stage in the file names, in [0, {MAX_STAGE}] (default %(default)s)",
+    )
+    ro.add_argument(
+        "--compression", choices=tuple(COMPRESSIONS), default="zstd", help="chunk compression (default %(default)s)"
+    )
+    ro.set_defaults(run=run_rollout, subparser=ro)
     return parser
+
+
+def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
+    """The task and seed options shared by ``eval`` and ``rollout`` (read by :func:`eval_config`)."""
+    sub.add_argument(
+        "--robots",
+        type=_bounded(int, 2, MAX_TEAM),
+        default=4,
+        help=f"team size n, in [2, {MAX_TEAM}] (default %(default)s; above 8 the padding max_robots "
+        "is raised to match)",
+    )
+    sub.add_argument(
+        "--obstacles",
+        type=_bounded(int, 0, MAX_TEAM),
+        default=2,
+        help=f"static obstacles m, in [0, {MAX_TEAM}] (default %(default)s; above 4 the padding "
+        "max_obstacles is raised to match)",
+    )
+    sub.add_argument(
+        "--target-speed",
+        type=_bounded(float, 0.0, 10.0),
+        default=0.0,
+        help="escape speed of the target in m/s, in [0, 10] (default 0: stationary; the paper uses 0.2, 0.4, 0.6)",
+    )
+    sub.add_argument(
+        "--frame",
+        choices=FRAMES,
+        default="world",
+        help="observation frame: absolute positions or relative to the target (default %(default)s)",
+    )
+    sub.add_argument(
+        "--seed",
+        type=_bounded(int, 0, MAX_SEED),
+        default=0,
+        help="seed of the simulator and the policy, >= 0 (default %(default)s)",
+    )
 
 
 def eval_config(args: argparse.Namespace) -> EnvConfig:
@@ -185,6 +238,76 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         _parent_dir(args.render)
         render_trajectory(result.trajectory, config, args.render)
         print(f"wrote {args.render}")
+    return 0
+
+
+def _load_checkpoint(path: str, parser: argparse.ArgumentParser) -> Policy:
+    """The greedy policy of a checkpoint; a bad path is a usage error naming ``--checkpoint``."""
+    try:
+        from rllib_encircle.policies.learned import load_policy
+
+        return load_policy(path)
+    except (FileNotFoundError, ValueError, ImportError) as err:
+        parser.error(f"argument --checkpoint: {err}")
+
+
+def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle rollout``: record episodes as MCAP files, one line per file."""
+    try:
+        config = eval_config(args)
+    except ValueError as err:
+        parser.error(str(err))
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        parser.error(f"argument --out: {args.out!r} exists and is not a folder")
+    if args.checkpoint is not None:
+        policy = _load_checkpoint(args.checkpoint, parser)
+        label, kind = os.path.abspath(args.checkpoint), "checkpoint"
+        folder, base = os.path.split(os.path.normpath(os.path.abspath(args.checkpoint)))
+        # Tune and the trainer name checkpoints checkpoint_00000N inside the run folder: keep the run's name.
+        default_run = f"{os.path.basename(folder)}-{base}" if base.startswith("checkpoint") else base
+    else:
+        label = kind = args.policy or "scripted"
+        policy = make_policy(label, config, seed=args.seed)
+        default_run = label
+    run = run_name(args.run_name if args.run_name is not None else default_run)
+
+    def report(result: RolloutResult) -> None:
+        o = result.outcome
+        verdict = f"encircled in {o.length} steps" if o.success else f"not encircled in {o.length} steps"
+        collisions = f", collisions at {o.collision_steps} steps" if o.collided else ""
+        print(f"wrote {result.path} ({verdict}{collisions})", flush=True)
+
+    print(
+        f"policy={label} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
+        f"frame={config.frame} seed={args.seed} -> {args.out}"
+    )
+    try:
+        with catch_stop_signals() as stop:
+            results = rollout_episodes(
+                policy,
+                config,
+                args.out,
+                args.episodes,
+                seed=args.seed,
+                run=run,
+                stage=args.stage,
+                policy_label=label,
+                policy_kind=kind,
+                compression=args.compression,
+                on_episode=report,
+                check=stop.check,
+            )
+    except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    except Interrupted as interrupted:
+        print(
+            f"encircle rollout: {interrupted}; finished files are complete, the episode in progress is left as "
+            f"*{PART_SUFFIX}",
+            file=sys.stderr,
+        )
+        return 128 + interrupted.signum
+    successes = sum(r.outcome.success for r in results)
+    print(f"{len(results)} files in {args.out}, {successes} encircled")
     return 0
 
 
