@@ -1,8 +1,9 @@
 """The ``encircle`` command line: ``encircle <subcommand> --help`` explains each subcommand.
 
 Subcommands:
-    eval: run a policy for a number of episodes on the simulator and report S%, MPR, MEL and the
-        collision rate; optionally write them as JSON and draw the first episode.
+    eval: run a policy (built-in or a trained checkpoint) for a number of episodes on the simulator
+        and report S%, MPR, MEL and the collision rate; optionally write JSON and draw the first episode.
+    rollout: record episodes as MCAP files for Foxglove.
     rollout: run a policy (scripted, random or a checkpoint) for K episodes and write each one as an
         MCAP file for Foxglove (layout: foxglove/encircle_layout.json).
 """
@@ -69,9 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
             "collision rate. Episodes are counted when they start, so the estimate is unbiased."
         ),
     )
-    ev.add_argument(
-        "--policy", choices=POLICY_NAMES, default="scripted", help="which policy acts (default %(default)s)"
-    )
+    _add_policy_arguments(ev)
     _add_task_arguments(ev)
     ev.add_argument(
         "--episodes",
@@ -87,7 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", metavar="OUT", default=None, help="write the metrics as JSON to this file")
     ev.add_argument("--render", metavar="OUT.png", default=None, help="save a picture of the first episode")
-    ev.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
+    ev.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress bar on stderr (default: when stderr is a terminal)",
+    )
     ev.set_defaults(run=run_eval, subparser=ev)
 
     ro = sub.add_parser(
@@ -101,11 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
             ".mcap.part to .mcap only once its episode is complete."
         ),
     )
-    source = ro.add_mutually_exclusive_group()
-    source.add_argument("--policy", choices=POLICY_NAMES, default=None, help="a built-in policy (default scripted)")
-    source.add_argument(
-        "--checkpoint", metavar="PATH", default=None, help="a trained checkpoint (algorithm or module dir)"
-    )
+    _add_policy_arguments(ro)
     ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
     ro.add_argument(
         "--episodes",
@@ -133,6 +133,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ro.set_defaults(run=run_rollout, subparser=ro)
     return parser
+
+
+def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
+    """``--policy`` or ``--checkpoint``: which policy acts (read by :func:`_policy_of`)."""
+    source = sub.add_mutually_exclusive_group()
+    source.add_argument("--policy", choices=POLICY_NAMES, default=None, help="a built-in policy (default scripted)")
+    source.add_argument(
+        "--checkpoint",
+        metavar="PATH",
+        default=None,
+        help="a trained policy: an algorithm checkpoint or a module dir (greedy actions; no Ray needed)",
+    )
+
+
+def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.ArgumentParser) -> tuple[Policy, str]:
+    """The acting policy and its label (the checkpoint's absolute path or the built-in name)."""
+    if args.checkpoint is not None:
+        return _load_checkpoint(args.checkpoint, parser), os.path.abspath(args.checkpoint)
+    name = args.policy or "scripted"
+    return make_policy(name, config, seed=args.seed), name
 
 
 def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
@@ -210,7 +230,8 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             from rllib_encircle.render import render_trajectory
         except ImportError as err:  # the renderer is optional at this layer
             parser.error(f"argument --render: rendering is unavailable ({err})")
-    policy = make_policy(args.policy, config, seed=args.seed)
+    policy, label = _policy_of(args, config, parser)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
         result = evaluate(
             policy,
@@ -218,13 +239,13 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             episodes=args.episodes,
             seed=args.seed,
             num_worlds=args.num_worlds,
-            progress=args.progress,
+            progress=progress,
             record_first=args.render is not None,
         )
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
         parser.error(f"arguments --robots/--obstacles: {err}")
     print(
-        f"policy={args.policy} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
+        f"policy={label} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
         f"frame={config.frame} seed={args.seed}"
     )
     print(result.format_table())
@@ -259,16 +280,14 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         parser.error(str(err))
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         parser.error(f"argument --out: {args.out!r} exists and is not a folder")
+    policy, label = _policy_of(args, config, parser)
     if args.checkpoint is not None:
-        policy = _load_checkpoint(args.checkpoint, parser)
-        label, kind = os.path.abspath(args.checkpoint), "checkpoint"
-        folder, base = os.path.split(os.path.normpath(os.path.abspath(args.checkpoint)))
+        kind = "checkpoint"
+        folder, base = os.path.split(os.path.normpath(label))
         # Tune and the trainer name checkpoints checkpoint_00000N inside the run folder: keep the run's name.
         default_run = f"{os.path.basename(folder)}-{base}" if base.startswith("checkpoint") else base
     else:
-        label = kind = args.policy or "scripted"
-        policy = make_policy(label, config, seed=args.seed)
-        default_run = label
+        kind = default_run = label
     run = run_name(args.run_name if args.run_name is not None else default_run)
 
     def report(result: RolloutResult) -> None:

@@ -85,3 +85,27 @@ def test_render_saves_a_png(tmp_path: Path) -> None:
     out = tmp_path / "first.png"
     assert main(["eval", "--robots", "3", "--obstacles", "1", "--episodes", "2", "--render", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_eval_of_a_saved_module_uses_the_same_table_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    from rllib_encircle.envs.common import action_space, observation_space
+    from rllib_encircle.models import EncircleRLModule
+    from rllib_encircle.sim.config import EnvConfig
+
+    config = EnvConfig()
+    module = EncircleRLModule(observation_space=observation_space(config), action_space=action_space(config))
+    module.save_to_path(tmp_path / "module")
+    out = tmp_path / "learned.json"
+    argv = ["eval", "--checkpoint", str(tmp_path / "module"), "--robots", "12", "--obstacles", "1"]
+    assert main([*argv, "--episodes", "4", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "S%" in printed and "MEL" in printed and str(tmp_path / "module") in printed
+    data = json.loads(out.read_text())
+    assert set(data) == set(JSON_KEYS) and data["episodes"] == 4 and data["config"]["n_robots"] == 12
+
+
+def test_eval_checkpoint_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    line = run_error(capsys, ["eval", "--checkpoint", str(tmp_path / "nowhere"), "--episodes", "2"])
+    assert "--checkpoint" in line and "does not exist" in line
+    line = run_error(capsys, ["eval", "--checkpoint", str(tmp_path), "--policy", "random"])
+    assert "not allowed" in line
