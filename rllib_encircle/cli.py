@@ -4,6 +4,7 @@ Subcommands:
     eval: run a policy (built-in or a trained checkpoint) for a number of episodes on the simulator
         and report S%, MPR, MEL and the collision rate; optionally write JSON and draw the first episode.
     rollout: record episodes as MCAP files for Foxglove.
+    train: train the shared policy with PPO, with checkpoints and per-iteration progress.
     rollout: run a policy (scripted, random or a checkpoint) for K episodes and write each one as an
         MCAP file for Foxglove (layout: foxglove/encircle_layout.json).
 """
@@ -14,14 +15,16 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
+from rllib_encircle.argtypes import bounded
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
 from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 from rllib_encircle.sim.config import FRAMES, EnvConfig
+from rllib_encircle.training.command import add_train_arguments, run_from_args
 
 MAX_TEAM = 64  # EnvConfig's bound on max_robots
 MAX_EPISODES = 10_000_000
@@ -36,21 +39,6 @@ FIELD_OPTIONS = {
     "target_speed": "--target-speed",
     "frame": "--frame",
 }
-
-
-def _bounded(kind: Callable[[str], float], low: float, high: float) -> Callable[[str], float]:
-    """An argparse ``type`` that parses with ``kind`` and requires ``low <= value <= high``."""
-
-    def parse(text: str) -> float:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {kind.__name__}, got {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"{value} is out of range [{low}, {high}]")
-        return value
-
-    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -74,13 +62,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_task_arguments(ev)
     ev.add_argument(
         "--episodes",
-        type=_bounded(int, 1, MAX_EPISODES),
+        type=bounded(int, 1, MAX_EPISODES),
         default=500,
         help="episodes to run, at least 1 (default %(default)s)",
     )
     ev.add_argument(
         "--num-worlds",
-        type=_bounded(int, 1, 100_000),
+        type=bounded(int, 1, 100_000),
         default=None,
         help="worlds stepped together (default min(episodes, 100)); results depend on it",
     )
@@ -109,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
     ro.add_argument(
         "--episodes",
-        type=_bounded(int, 1, MAX_EPISODE + 1),
+        type=bounded(int, 1, MAX_EPISODE + 1),
         default=5,
         help="episodes to record, one file each (default %(default)s)",
     )
@@ -124,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ro.add_argument(
         "--stage",
-        type=_bounded(int, 0, MAX_STAGE),
+        type=bounded(int, 0, MAX_STAGE),
         default=0,
         help=f"curriculum stage in the file names, in [0, {MAX_STAGE}] (default %(default)s)",
     )
@@ -132,6 +120,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--compression", choices=tuple(COMPRESSIONS), default="zstd", help="chunk compression (default %(default)s)"
     )
     ro.set_defaults(run=run_rollout, subparser=ro)
+
+    tr = sub.add_parser(
+        "train",
+        help="train the shared GAT+LSTM policy with PPO and write checkpoints",
+        description=(
+            "Train the shared policy with PPO on encircle_v0 (2 env runners at 0.5 CPU by default, fits a "
+            "2-core laptop). Each iteration prints env steps, success, mean per-step reward, episode length "
+            "and throughput; --out gets config.json, results.jsonl, checkpoints and final_test.json."
+        ),
+    )
+    add_train_arguments(tr)
+    tr.set_defaults(run=run_from_args, subparser=tr)
     return parser
 
 
@@ -159,21 +159,21 @@ def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
     """The task and seed options shared by ``eval`` and ``rollout`` (read by :func:`eval_config`)."""
     sub.add_argument(
         "--robots",
-        type=_bounded(int, 2, MAX_TEAM),
+        type=bounded(int, 2, MAX_TEAM),
         default=4,
         help=f"team size n, in [2, {MAX_TEAM}] (default %(default)s; above 8 the padding max_robots "
         "is raised to match)",
     )
     sub.add_argument(
         "--obstacles",
-        type=_bounded(int, 0, MAX_TEAM),
+        type=bounded(int, 0, MAX_TEAM),
         default=2,
         help=f"static obstacles m, in [0, {MAX_TEAM}] (default %(default)s; above 4 the padding "
         "max_obstacles is raised to match)",
     )
     sub.add_argument(
         "--target-speed",
-        type=_bounded(float, 0.0, 10.0),
+        type=bounded(float, 0.0, 10.0),
         default=0.0,
         help="escape speed of the target in m/s, in [0, 10] (default 0: stationary; the paper uses 0.2, 0.4, 0.6)",
     )
@@ -185,7 +185,7 @@ def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
     )
     sub.add_argument(
         "--seed",
-        type=_bounded(int, 0, MAX_SEED),
+        type=bounded(int, 0, MAX_SEED),
         default=0,
         help="seed of the simulator and the policy, >= 0 (default %(default)s)",
     )

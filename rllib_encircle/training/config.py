@@ -1,0 +1,394 @@
+"""The training configuration: one typed, frozen, validated ``TrainConfig`` and the one ``PPOConfig`` built from it.
+
+``TrainConfig`` nests the task (:class:`~rllib_encircle.sim.config.EnvConfig`), the network sizes
+(``model_config`` of :class:`~rllib_encircle.models.encircle_module.EncircleModelConfig`), the PPO
+hyperparameters, the env runners, the evaluation and the stop criteria. Every value is checked once,
+in ``__post_init__``; a bad value raises ``ValueError`` naming the field, the value and the allowed
+range. :meth:`TrainConfig.from_dict` fills it from a plain (YAML) dict and rejects unknown keys.
+
+:func:`build_ppo_config` is the only place a ``PPOConfig`` is built.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from rllib_encircle.sim.config import EnvConfig
+
+if TYPE_CHECKING:  # Ray is imported only when a PPOConfig is built.
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+EVAL_BACKENDS: tuple[str, ...] = ("sim", "rllib")
+MODULE_ID = "shared"
+"""The single RLModule id every robot maps to (all parameters shared, paper Sec. III-D)."""
+
+
+def _check(
+    name: str, value: Any, low: float, high: float = math.inf, *, integer: bool = False, low_open: bool = False
+) -> None:
+    """Raise ``ValueError`` unless ``value`` is a number (an int if ``integer``) in the range.
+
+    The range is ``[low, high]``, or ``(low, high]`` when ``low_open``.
+    """
+    kind = numbers.Integral if integer else numbers.Real
+    if isinstance(value, bool) or not isinstance(value, kind):
+        raise ValueError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r}")
+    if math.isnan(value) or (value < low or (low_open and value == low)) or value > high:
+        left = "(" if low_open else "["
+        right = "]" if math.isfinite(high) else ")"
+        raise ValueError(
+            f"{name}={value!r} is out of range {left}{low}, {high if math.isfinite(high) else 'inf'}{right}"
+        )
+
+
+def _from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    """Build dataclass ``cls`` from ``data``; unknown keys raise ``ValueError`` naming ``where``."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
+    known = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(k for k in data if k not in known)
+    if unknown:
+        raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
+    return cls(**data)
+
+
+@dataclass(frozen=True)
+class PPOParams:
+    """PPO hyperparameters (paper Sec. III-E: clip 0.2, 4096 env steps per update)."""
+
+    lr: float = 5e-4
+    """Adam learning rate."""
+    reward_scale: float = 0.1
+    """Rewards are multiplied by this for learning only (metrics stay unscaled); see ``scaled_env``."""
+    gamma: float = 0.99
+    """Discount factor."""
+    lambda_: float = 0.95
+    """GAE lambda."""
+    clip_param: float = 0.2
+    """PPO ratio clip epsilon (the paper's 0.2)."""
+    entropy_coeff: float = 0.01
+    """Weight of the entropy bonus."""
+    vf_loss_coeff: float = 0.5
+    """Weight of the value loss."""
+    vf_clip_param: float = 1e6
+    """RLlib clips the *squared* value error at this; RLlib's default 10 zeroes the value gradient of every
+    sample whose return error exceeds sqrt(10) ~ 3.2, which our 50-step returns (-10 .. -60) always do at
+    first, so it is effectively off by default."""
+    use_kl_loss: bool = False
+    """Add RLlib's adaptive KL penalty on top of the clipped objective (the paper uses the clip only)."""
+    kl_coeff: float = 0.2
+    """Initial KL coefficient when ``use_kl_loss``."""
+    grad_clip: float = 0.5
+    """Global gradient-norm clip."""
+    train_batch_size_per_learner: int = 4096
+    """Env steps per update (the paper's 128 x 32); the learner trains on n times as many agent steps."""
+    minibatch_size: int = 1024
+    """SGD minibatch, in agent steps."""
+    num_epochs: int = 6
+    """Passes over each train batch (the learner is ~25% of an iteration here; sampling dominates)."""
+
+    def __post_init__(self) -> None:
+        _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
+        _check("ppo.reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
+        _check("ppo.gamma", self.gamma, 0.0, 1.0)
+        _check("ppo.lambda_", self.lambda_, 0.0, 1.0)
+        _check("ppo.clip_param", self.clip_param, 0.0, 10.0, low_open=True)
+        _check("ppo.entropy_coeff", self.entropy_coeff, 0.0, 10.0)
+        _check("ppo.vf_loss_coeff", self.vf_loss_coeff, 0.0, 100.0)
+        _check("ppo.vf_clip_param", self.vf_clip_param, 0.0, low_open=True)
+        if not isinstance(self.use_kl_loss, bool):
+            raise ValueError(f"ppo.use_kl_loss must be a bool, got {self.use_kl_loss!r}")
+        _check("ppo.kl_coeff", self.kl_coeff, 0.0, 100.0)
+        _check("ppo.grad_clip", self.grad_clip, 0.0, low_open=True)
+        _check("ppo.train_batch_size_per_learner", self.train_batch_size_per_learner, 1, 10**8, integer=True)
+        _check("ppo.minibatch_size", self.minibatch_size, 1, 10**8, integer=True)
+        _check("ppo.num_epochs", self.num_epochs, 1, 1000, integer=True)
+
+
+@dataclass(frozen=True)
+class RunnerParams:
+    """Env runners: the defaults fit 2 CPUs (1 for the driver + learner, 2 x 0.5 for runners)."""
+
+    num_env_runners: int = 2
+    """Remote env-runner actors (0: sample on the driver)."""
+    num_envs_per_env_runner: int = 16
+    """Sub-envs each runner steps together (one batched forward pass per step)."""
+    num_cpus_per_env_runner: float = 0.5
+    """CPUs Ray reserves per runner; 0.5 keeps 2 runners + the driver within 2 CPUs, with or without Tune."""
+    rollout_fragment_length: int | str = "auto"
+    """Env steps per runner per sample call ("auto": the train batch split evenly)."""
+    episodes_to_numpy: bool = False
+    """RLlib's numpy conversion of finished episodes inside the sampling loop; off is faster here."""
+
+    def __post_init__(self) -> None:
+        _check("env_runners.num_env_runners", self.num_env_runners, 0, 256, integer=True)
+        _check("env_runners.num_envs_per_env_runner", self.num_envs_per_env_runner, 1, 4096, integer=True)
+        _check("env_runners.num_cpus_per_env_runner", self.num_cpus_per_env_runner, 0.0, 64.0)
+        if self.rollout_fragment_length != "auto":
+            _check("env_runners.rollout_fragment_length", self.rollout_fragment_length, 1, 10**7, integer=True)
+        if not isinstance(self.episodes_to_numpy, bool):
+            raise ValueError(f"env_runners.episodes_to_numpy must be a bool, got {self.episodes_to_numpy!r}")
+
+
+@dataclass(frozen=True)
+class EvalParams:
+    """Greedy evaluation (paper: 100 episodes; the paper evaluates every 50 updates)."""
+
+    backend: str = "sim"
+    """"sim": the trainer runs ``rllib_encircle.evaluation.evaluate`` on the batched simulator with the
+    current module (100 episodes in ~1 s); "rllib": RLlib's own evaluation on env runners (results in
+    ``result["evaluation"]["env_runners"]``, ~20 s per 100 episodes on the driver here)."""
+
+    interval: int = 5
+    """Evaluate every this many training iterations (0: never)."""
+    episodes: int = 100
+    """Episodes per evaluation."""
+    explore: bool = False
+    """False: greedy (argmax) actions, as in the paper."""
+    num_env_runners: int = 0
+    """Evaluation env runners; 0 evaluates on the driver and asks Ray for no extra CPU."""
+    num_envs_per_env_runner: int = 20
+    """Sub-envs of each evaluation runner ("rllib" backend)."""
+    final_episodes: int = 500
+    """Episodes of the final greedy test on the simulator, with a new seed (paper: 500; 0: none)."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in EVAL_BACKENDS:
+            raise ValueError(f"evaluation.backend={self.backend!r} is not one of {EVAL_BACKENDS}")
+        _check("evaluation.interval", self.interval, 0, 10**6, integer=True)
+        _check("evaluation.final_episodes", self.final_episodes, 0, 10**6, integer=True)
+        _check("evaluation.episodes", self.episodes, 1, 10**6, integer=True)
+        if not isinstance(self.explore, bool):
+            raise ValueError(f"evaluation.explore must be a bool, got {self.explore!r}")
+        _check("evaluation.num_env_runners", self.num_env_runners, 0, 256, integer=True)
+        _check("evaluation.num_envs_per_env_runner", self.num_envs_per_env_runner, 1, 4096, integer=True)
+
+
+@dataclass(frozen=True)
+class StopParams:
+    """When training stops: whichever criterion is met first (None: not used)."""
+
+    success: float | None = 0.9
+    """Greedy-evaluation success rate to stop at (the curriculum's 90%)."""
+    env_steps: int | None = 2_000_000
+    """Env steps sampled."""
+    minutes: float | None = 60.0
+    """Wall-clock minutes of training."""
+    iterations: int | None = None
+    """Training iterations."""
+
+    def __post_init__(self) -> None:
+        if self.success is not None:
+            _check("stop.success", self.success, 0.0, 1.0)
+        if self.env_steps is not None:
+            _check("stop.env_steps", self.env_steps, 1, 10**12, integer=True)
+        if self.minutes is not None:
+            _check("stop.minutes", self.minutes, 0.0, 10**6, low_open=True)
+        if self.iterations is not None:
+            _check("stop.iterations", self.iterations, 1, 10**9, integer=True)
+
+
+def _default_model() -> dict[str, Any]:
+    """The paper's network sizes, as the module resolves them."""
+    from rllib_encircle.models.encircle_module import EncircleModelConfig
+
+    return EncircleModelConfig().to_dict()
+
+
+# n = 2, m = 2, stationary target: the curriculum's first stage (paper Table I). Target-relative positions:
+# the task is translation invariant, and this frame reached the bar (the paper's "world" frame is an option).
+DEFAULT_ENV = EnvConfig(n_robots=2, n_obstacles=2, frame="target")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything one PPO training run needs; ``TrainConfig.from_dict`` reads it from plain data.
+
+    Example:
+        >>> cfg = TrainConfig.from_dict({"env": {"n_robots": 3}, "ppo": {"lr": 1e-3}})
+        >>> cfg.env.n_robots, cfg.ppo.lr, cfg.env_runners.num_env_runners
+        (3, 0.001, 2)
+        >>> TrainConfig.from_dict({"ppo": {"lr": -1}})
+        Traceback (most recent call last):
+        ...
+        ValueError: ppo.lr=-1 is out of range (0.0, 1.0]
+    """
+
+    env: EnvConfig = DEFAULT_ENV
+    """The task and every simulator constant (RLlib's ``env_config``)."""
+    model: Mapping[str, Any] = field(default_factory=_default_model)
+    """``model_config`` of EncircleRLModule (keys of EncircleModelConfig; missing keys take the paper's)."""
+    ppo: PPOParams = PPOParams()
+    """PPO hyperparameters."""
+    env_runners: RunnerParams = RunnerParams()
+    """Sampling actors."""
+    evaluation: EvalParams = EvalParams()
+    """Greedy evaluation."""
+    stop: StopParams = StopParams()
+    """Stop criteria."""
+    seed: int = 0
+    """Seed of RLlib (env runners' envs and torch)."""
+    checkpoint_interval: int = 10
+    """Save a checkpoint every this many iterations (and always at the end); 0: only at the end."""
+    metrics_window: int = 100
+    """Episodes over which the training custom metrics are averaged."""
+    torch_threads: int = 1
+    """torch intra-op threads in the driver/learner and every env runner (small batches: 1 is fastest)."""
+
+    def __post_init__(self) -> None:
+        for name, cls in (
+            ("env", EnvConfig),
+            ("ppo", PPOParams),
+            ("env_runners", RunnerParams),
+            ("evaluation", EvalParams),
+            ("stop", StopParams),
+        ):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.model, Mapping):
+            raise ValueError(f"model must be a mapping of model_config keys, got {type(self.model).__name__}")
+        from rllib_encircle.models.encircle_module import EncircleModelConfig
+
+        try:
+            resolved = EncircleModelConfig.from_dict(self.model).to_dict()
+        except ValueError as err:
+            raise ValueError(f"model: {err}") from None
+        object.__setattr__(self, "model", resolved)  # frozen: store the full, resolved dict once
+        _check("seed", self.seed, 0, 2**31 - 1, integer=True)
+        _check("checkpoint_interval", self.checkpoint_interval, 0, 10**6, integer=True)
+        _check("metrics_window", self.metrics_window, 1, 10**6, integer=True)
+        _check("torch_threads", self.torch_threads, 1, 256, integer=True)
+        if self.model["gacm_rounds"] != self.env.comm_hops:
+            raise ValueError(
+                f"model.gacm_rounds={self.model['gacm_rounds']} must equal env.comm_hops={self.env.comm_hops} "
+                "(K: the observation carries robots up to K hops away)"
+            )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
+        """Build from plain data (e.g. YAML): nested dicts for the sections; unknown keys are errors.
+
+        Raises:
+            ValueError: an unknown key at any level, or a bad value (the message names the field).
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"TrainConfig must be a mapping, got {type(data).__name__}")
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(k for k in data if k not in known)
+        if unknown:
+            raise ValueError(f"unknown TrainConfig keys: {unknown}; known: {known}")
+        kwargs: dict[str, Any] = dict(data)
+        if "env" in data and not isinstance(data["env"], EnvConfig):
+            if not isinstance(data["env"], Mapping):
+                raise ValueError(f"env must be a mapping, got {type(data['env']).__name__}")
+            kwargs["env"] = DEFAULT_ENV.replace(**data["env"])
+        sections = {"ppo": PPOParams, "env_runners": RunnerParams, "evaluation": EvalParams, "stop": StopParams}
+        for name, section in sections.items():
+            if name in data and not isinstance(data[name], section):
+                kwargs[name] = _from_mapping(section, data[name], name)
+        return cls(**kwargs)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (JSON-safe) that :meth:`from_dict` reads back."""
+        return {
+            "env": self.env.to_dict(),
+            "model": dict(self.model),
+            "ppo": dataclasses.asdict(self.ppo),
+            "env_runners": dataclasses.asdict(self.env_runners),
+            "evaluation": dataclasses.asdict(self.evaluation),
+            "stop": dataclasses.asdict(self.stop),
+            "seed": self.seed,
+            "checkpoint_interval": self.checkpoint_interval,
+            "metrics_window": self.metrics_window,
+            "torch_threads": self.torch_threads,
+        }
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with top-level fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def build_ppo_config(cfg: TrainConfig) -> PPOConfig:
+    """The ``PPOConfig`` of a training run: the one place it is built.
+
+    Multi-agent with one module id (:data:`MODULE_ID`) for every robot, ``EncircleRLModule`` from
+    ``module_spec(cfg.model)``, the metrics callback, and resources that fit 2 CPUs: the driver (which
+    also hosts the learner, ``num_learners=0``) takes 1 CPU, each env runner ``num_cpus_per_env_runner``,
+    and evaluation runs on the driver (``evaluation.num_env_runners=0``), so a Tune trial asks for
+    1 + 2 x 0.5 = 2 CPUs.
+
+    Args:
+        cfg: the validated training configuration.
+
+    Returns:
+        A PPOConfig on the new API stack; ``.build_algo()`` builds the algorithm.
+    """
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+
+    from rllib_encircle.models.encircle_module import module_spec
+    from rllib_encircle.training import scaled_env  # registers the training env
+    from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
+
+    ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
+    config = (
+        PPOConfig()
+        .environment(
+            scaled_env.TRAIN_ENV_ID, env_config={**cfg.env.to_dict(), scaled_env.REWARD_SCALE_KEY: ppo.reward_scale}
+        )
+        .framework("torch")
+        .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_map_to_shared, policies_to_train=[MODULE_ID])
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: module_spec(cfg.model)}))
+        .env_runners(
+            num_env_runners=runners.num_env_runners,
+            num_envs_per_env_runner=runners.num_envs_per_env_runner,
+            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,
+            rollout_fragment_length=runners.rollout_fragment_length,
+            episodes_to_numpy=runners.episodes_to_numpy,
+        )
+        .learners(num_learners=0, num_gpus_per_learner=0)
+        .resources(num_cpus_for_main_process=1)
+        .training(
+            lr=ppo.lr,
+            gamma=ppo.gamma,
+            lambda_=ppo.lambda_,
+            clip_param=ppo.clip_param,
+            entropy_coeff=ppo.entropy_coeff,
+            vf_loss_coeff=ppo.vf_loss_coeff,
+            vf_clip_param=ppo.vf_clip_param,
+            use_kl_loss=ppo.use_kl_loss,
+            kl_coeff=ppo.kl_coeff,
+            grad_clip=ppo.grad_clip,
+            grad_clip_by="global_norm",
+            train_batch_size_per_learner=ppo.train_batch_size_per_learner,
+            minibatch_size=ppo.minibatch_size,
+            num_epochs=ppo.num_epochs,
+        )
+        .callbacks([EncircleMetricsCallback, functools.partial(TorchThreadsCallback, cfg.torch_threads)])
+        .reporting(metrics_num_episodes_for_smoothing=cfg.metrics_window)
+        .debugging(seed=cfg.seed)
+    )
+    if ev.interval > 0 and ev.backend == "rllib":
+        config = config.evaluation(
+            evaluation_interval=ev.interval,
+            evaluation_duration=ev.episodes,
+            evaluation_duration_unit="episodes",
+            evaluation_num_env_runners=ev.num_env_runners,
+            evaluation_config={
+                "explore": ev.explore,
+                "num_envs_per_env_runner": ev.num_envs_per_env_runner,
+                "metrics_num_episodes_for_smoothing": ev.episodes,
+            },
+        )
+    return config
+
+
+def _map_to_shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
+    """Every robot acts with the shared module (a named function, so configs pickle cleanly)."""
+    return MODULE_ID

@@ -1,0 +1,250 @@
+"""Training layer: TrainConfig validation, the PPOConfig, and a real tiny RLlib run end to end.
+
+The end-to-end fixture starts Ray (2 CPUs), trains 2 tiny iterations with greedy evaluation, continues
+the checkpoint on n = 3 in a second algorithm, shuts Ray down, and then loads the checkpoint without Ray.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import EncircleWorld
+from rllib_encircle.training import callbacks as cb
+from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+
+TINY = {
+    "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
+    "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
+    "evaluation": {
+        "backend": "rllib",
+        "interval": 1,
+        "episodes": 4,
+        "num_envs_per_env_runner": 2,
+        "final_episodes": 20,
+    },
+    "stop": {"success": None, "env_steps": None, "minutes": None, "iterations": 2},
+    "checkpoint_interval": 1,
+    "metrics_window": 20,
+}
+TRAIN_KEYS = (cb.SUCCESS, cb.COLLISION_FREE_SUCCESS, cb.COLLISION, cb.MPR, cb.EPISODE_LENGTH, cb.N_ROBOTS)
+
+
+# ------------------------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize(
+    ("data", "named"),
+    [
+        ({"ppo": {"lr": -1.0}}, "ppo.lr"),
+        ({"ppo": {"clip_param": 0}}, "ppo.clip_param"),
+        ({"ppo": {"minibatch_size": 1.5}}, "ppo.minibatch_size"),
+        ({"env_runners": {"num_env_runners": -1}}, "env_runners.num_env_runners"),
+        ({"evaluation": {"episodes": 0}}, "evaluation.episodes"),
+        ({"evaluation": {"backend": "tune"}}, "evaluation.backend"),
+        ({"ppo": {"reward_scale": 0.0}}, "ppo.reward_scale"),
+        ({"stop": {"success": 1.5}}, "stop.success"),
+        ({"env": {"n_robots": 1}}, "n_robots"),
+        ({"seed": -3}, "seed"),
+        ({"model": {"gacm_rounds": 2}}, "gacm_rounds"),
+        ({"model": {"no_such_size": 3}}, "no_such_size"),
+        ({"ppo": {"learning_rate": 1e-3}}, "learning_rate"),
+        ({"optimiser": {}}, "optimiser"),
+        ({"env": {"robots": 3}}, "robots"),
+    ],
+)
+def test_bad_config_names_the_field(data: dict, named: str) -> None:
+    with pytest.raises(ValueError, match=named):
+        TrainConfig.from_dict(data)
+
+
+def test_config_round_trips_through_a_dict() -> None:
+    cfg = TrainConfig.from_dict({"env": {"n_robots": 3, "frame": "target"}, "ppo": {"lr": 1e-3}, "seed": 7})
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    json.dumps(cfg.to_dict())  # JSON-safe
+    assert cfg.model["broadcast_hidden"] == 128, f"expected the paper's sizes by default, got {cfg.model}"
+
+
+def test_default_ppo_config_fits_two_cpus() -> None:
+    config = build_ppo_config(TrainConfig())
+    assert config.num_env_runners == 2, f"expected 2 env runners, got {config.num_env_runners}"
+    assert config.num_cpus_per_env_runner == 0.5, f"expected 0.5 CPU per runner, got {config.num_cpus_per_env_runner}"
+    assert config.num_learners == 0 and config.num_cpus_for_main_process == 1
+    rllib_eval = build_ppo_config(TrainConfig.from_dict({"evaluation": {"backend": "rllib"}}))
+    assert rllib_eval.evaluation_num_env_runners == 0 and rllib_eval.evaluation_interval == 5
+    assert rllib_eval.evaluation_config["explore"] is False
+    assert config.evaluation_interval is None, "the default (sim) evaluation runs in the trainer, not in RLlib"
+    assert config.clip_param == 0.2
+    assert set(config.policies) == {MODULE_ID}
+    assert {config.policy_mapping_fn(f"robot_{i}", None) for i in range(8)} == {MODULE_ID}
+    assert config.env_config == {**TrainConfig().env.to_dict(), "reward_scale": TrainConfig().ppo.reward_scale}
+    # driver 1 CPU + 2 x 0.5: a Tune trial's bundles sum to 2 CPUs
+    assert config.num_cpus_for_main_process + config.num_env_runners * config.num_cpus_per_env_runner <= 2
+
+
+# ------------------------------------------------------------------------------------- command line
+
+
+def test_train_arguments_build_the_config(tmp_path: Path) -> None:
+    from rllib_encircle.training.command import add_train_arguments, config_from_args
+
+    parser = add_train_arguments(argparse.ArgumentParser())
+    args = parser.parse_args(["--robots", "3", "--frame", "target", "--stop-success", "0.8", "--out", str(tmp_path)])
+    cfg = config_from_args(args)
+    assert (cfg.env.n_robots, cfg.env.frame, cfg.stop.success) == (3, "target", 0.8)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--robots", "1", "--out", str(tmp_path)])
+    bad = parser.parse_args(["--restore", str(tmp_path / "missing"), "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="--restore"):
+        config_from_args(bad)
+
+
+# ------------------------------------------------------------------------------------- real training
+
+
+def _fixed_obs(n_robots: int) -> dict[str, np.ndarray]:
+    """Per-robot observations (R = 20 x n_robots) from 20 random layouts of a fixed seed."""
+    world = EncircleWorld(EnvConfig(n_robots=n_robots, n_obstacles=2), num_worlds=20, seed=123)
+    obs = world.reset()
+    rows = world.state.robot_active
+    return {key: value[rows] for key, value in obs.items()}
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """Train 2 tiny iterations; continue the checkpoint on n = 3; record greedy actions; stop Ray."""
+    ray = pytest.importorskip("ray")
+    import torch
+
+    from rllib_encircle.training.trainer import build_algo, restore_module_weights, sim_evaluate, train
+
+    out = tmp_path_factory.mktemp("run")
+    cfg = TrainConfig.from_dict(TINY)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        outcome = train(cfg, out, verbose=False)
+        cfg3 = cfg.replace(env=cfg.env.replace(n_robots=3))
+        algo = build_algo(cfg3)
+        try:
+            fresh = {k: v.clone() for k, v in algo.get_module(MODULE_ID).state_dict().items()}
+            restore_module_weights(algo, outcome.checkpoint)
+            module = algo.get_module(MODULE_ID)
+            restored = module.state_dict()
+            changed = any(not torch.equal(fresh[k], restored[k]) for k in fresh)
+            obs = _fixed_obs(3)
+            with torch.no_grad():
+                logits = module.forward_inference({"obs": {k: torch.as_tensor(v) for k, v in obs.items()}})
+            expected = logits["action_dist_inputs"].argmax(-1).numpy()
+            sim_eval = sim_evaluate(algo, cfg3, episodes=10, seed=0)
+            runner_n = algo.env_runner_group.foreach_env_runner(
+                lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
+            )
+        finally:
+            algo.stop()
+    finally:
+        ray.shutdown()
+    return {
+        "out": out,
+        "outcome": outcome,
+        "changed": changed,
+        "obs": obs,
+        "expected": expected,
+        "runner_n": runner_n,
+        "sim_eval": sim_eval,
+    }
+
+
+def test_custom_metrics_reach_train_and_eval_results(trained: dict) -> None:
+    result = trained["outcome"].result
+    for key in TRAIN_KEYS:
+        assert key in result["env_runners"], (
+            f"expected {key} in result['env_runners'], got {sorted(result['env_runners'])}"
+        )
+        assert key in result["evaluation"]["env_runners"], f"expected {key} in evaluation results"
+    assert result["env_runners"][cb.N_ROBOTS] == 2.0
+    assert result["env_runners"][cb.N_OBSTACLES] == 2.0
+    assert 0.0 <= result["evaluation"]["env_runners"][cb.SUCCESS] <= 1.0
+    assert -10.0 < result["env_runners"][cb.MPR] < 0.0, "MPR is a per-robot, per-step reward (negative, small)"
+
+
+def test_results_jsonl_and_checkpoints(trained: dict) -> None:
+    out: Path = trained["out"]
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [1, 2]
+    assert all(r["train_success"] is not None and r["eval_success"] is not None for r in rows), rows
+    assert rows[-1]["env_steps"] >= 400
+    checkpoint = trained["outcome"].checkpoint
+    assert checkpoint.name == "checkpoint_000002" and checkpoint.is_dir()
+    assert (out / "latest_checkpoint.txt").read_text().strip() == checkpoint.name
+    assert not list(out.glob(".tmp_*")), "no half-written checkpoint may remain"
+    assert (checkpoint / "learner_group" / "learner" / "rl_module" / MODULE_ID).is_dir()
+    assert TrainConfig.from_dict(json.loads((out / "config.json").read_text())) == TrainConfig.from_dict(TINY)
+    final = json.loads((out / "final_test.json").read_text())
+    assert final["test_episodes"] == 20 and 0.0 <= final["test_success"] <= 1.0, final
+
+
+def test_sim_evaluation_of_the_current_module(trained: dict) -> None:
+    figures = trained["sim_eval"]
+    assert figures["eval_episodes"] == 10
+    for key in ("eval_success", "eval_collision_free_success", "eval_collision_rate", "eval_mpr"):
+        assert figures[key] is not None, f"expected {key} in {figures}"
+    assert figures["eval_collision_free_success"] <= figures["eval_success"]
+
+
+def test_restore_continues_on_a_new_task(trained: dict) -> None:
+    assert trained["changed"], "restoring the checkpoint should replace the fresh module's weights"
+    assert trained["runner_n"] == [3], f"the continued run's envs should run n=3, got {trained['runner_n']}"
+
+
+def test_load_policy_without_ray_matches_trained_module(trained: dict) -> None:
+    import ray
+
+    from rllib_encircle.models.encircle_module import EncircleRLModule
+    from rllib_encircle.policies.base import Policy
+    from rllib_encircle.policies.learned import load_policy
+
+    assert not ray.is_initialized()
+    checkpoint = trained["outcome"].checkpoint
+    policy = load_policy(checkpoint)
+    assert isinstance(policy, Policy) and isinstance(policy.module, EncircleRLModule)
+    actions = policy.compute_actions(trained["obs"])
+    np.testing.assert_array_equal(actions, trained["expected"], err_msg="greedy actions differ from the module's")
+    # the module dir itself is accepted too
+    module_dir = checkpoint / "learner_group" / "learner" / "rl_module" / MODULE_ID
+    np.testing.assert_array_equal(load_policy(module_dir).compute_actions(trained["obs"]), actions)
+    assert (policy.trained_max_robots, policy.trained_max_obstacles) == (8, 4)
+    assert not ray.is_initialized(), "load_policy must not start Ray"
+
+
+def test_load_policy_bad_paths(tmp_path: Path) -> None:
+    from rllib_encircle.policies.learned import load_policy
+
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_policy(tmp_path / "nope")
+    with pytest.raises(ValueError, match="no RLModule checkpoint"):
+        load_policy(tmp_path)
+    (tmp_path / "file.txt").write_text("x")
+    with pytest.raises(ValueError, match="is a file"):
+        load_policy(tmp_path / "file.txt")
+
+
+def test_reward_scaled_env_scales_rewards_only() -> None:
+    from rllib_encircle.envs.rllib_env import EncircleMultiAgentEnv
+    from rllib_encircle.training.scaled_env import RewardScaledEnv
+
+    plain, scaled = EncircleMultiAgentEnv({"n_robots": 3}), RewardScaledEnv({"n_robots": 3, "reward_scale": 0.1})
+    plain.reset(seed=4)
+    scaled.reset(seed=4)
+    actions = {agent: 0 for agent in plain.agents}
+    _, r_plain, _, _, i_plain = plain.step(actions)
+    _, r_scaled, _, _, i_scaled = scaled.step(actions)
+    for agent in plain.agents:
+        assert r_scaled[agent] == pytest.approx(0.1 * r_plain[agent])
+        assert i_scaled[agent]["reward_terms"] == i_plain[agent]["reward_terms"], "infos must stay unscaled"
+    with pytest.raises(ValueError, match="reward_scale"):
+        RewardScaledEnv({"reward_scale": 0})
