@@ -27,18 +27,19 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from rllib_encircle.colours import (
+    ARENA_COLOUR,
+    BACKGROUND,
+    EDGE_COLOUR,
+    OBSTACLE_COLOUR,
+    RHO_COLOUR,
+    ROBOT_COLOUR,
+    TARGET_COLOUR,
+)
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import team_geometry
 from rllib_encircle.sim.reward import encircled
 from rllib_encircle.sim.state import WorldState
-
-ROBOT_COLOUR = "#2ca02c"
-TARGET_COLOUR = "#d62728"
-OBSTACLE_COLOUR = "#000000"
-EDGE_COLOUR = "#1f77b4"
-RHO_COLOUR = "#7f7f7f"
-ARENA_COLOUR = "#000000"
-BACKGROUND = "#ffffff"
 
 VIEW_PAD = 0.05
 """Space shown outside the arena on each side, as a fraction of ``arena_half_size``."""

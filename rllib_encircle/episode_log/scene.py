@@ -43,19 +43,19 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 
+from rllib_encircle.colours import (  # shared with render.py
+    ARENA_COLOUR,
+    EDGE_COLOUR,
+    LABEL_COLOUR,
+    OBSTACLE_COLOUR,
+    RHO_COLOUR,
+    ROBOT_COLOUR,
+    TARGET_COLOUR,
+)
 from rllib_encircle.episode_log.schema import FRAME_ID, SIM_EPOCH_NS, timestamp
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import TeamGeometry, team_geometry
 from rllib_encircle.sim.state import WorldState
-
-# The colours of render.py (tests check that they agree); not imported, that would load matplotlib.
-ROBOT_COLOUR = "#2ca02c"
-TARGET_COLOUR = "#d62728"
-OBSTACLE_COLOUR = "#000000"
-EDGE_COLOUR = "#1f77b4"
-RHO_COLOUR = "#7f7f7f"
-ARENA_COLOUR = "#000000"
-LABEL_COLOUR = "#000000"
 
 DISC_HEIGHT = 0.02
 """Height (m) of the flat robot and target cylinders; they stand on z = 0."""

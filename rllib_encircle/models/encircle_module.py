@@ -26,16 +26,8 @@ from ray.rllib.utils.annotations import override
 from rllib_encircle.models.encoders import ACTIVATIONS, TeamEncoder
 from rllib_encircle.models.gacm import GACM, SIGMAS
 from rllib_encircle.models.heads import ActorHead, CriticHead
+from rllib_encircle.sim.observe import OBS_KEYS
 
-OBS_KEYS: tuple[str, ...] = (
-    "target",
-    "robots",
-    "obstacles",
-    "obstacle_mask",
-    "robot_mask",
-    "adjacency",
-    "self_index",
-)
 # Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
 # ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
 # RLlib's default catalog models, not this one, so they are ignored rather than rejected.

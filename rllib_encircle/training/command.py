@@ -13,7 +13,14 @@ from typing import Any
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.sim.config import FRAMES
-from rllib_encircle.training.config import EvalParams, RunnerParams, StopParams, TrainConfig
+from rllib_encircle.training.config import (
+    MAX_RECORD_EPISODES,
+    EvalParams,
+    RecordParams,
+    RunnerParams,
+    StopParams,
+    TrainConfig,
+)
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -86,6 +93,21 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         default=EvalParams().interval,
         help="greedy evaluation on 100 episodes every this many iterations, 0 = never (default %(default)s)",
     )
+    record = parser.add_mutually_exclusive_group()
+    record.add_argument(
+        "--record-episodes",
+        metavar="K",
+        type=bounded(int, 1, MAX_RECORD_EPISODES),
+        default=RecordParams().episodes,
+        help="record the first K greedy episodes of every evaluation round as MCAP files in OUT/episodes/ "
+        "(default %(default)s)",
+    )
+    record.add_argument(
+        "--no-record-episodes",
+        dest="record_enabled",
+        action="store_false",
+        help="record no episodes during training",
+    )
     return parser
 
 
@@ -119,6 +141,11 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
                 "env_runners": {**_asdict(base.env_runners), "num_env_runners": args.num_env_runners},
                 "evaluation": {**_asdict(base.evaluation), "interval": args.eval_interval},
                 "stop": {"success": args.stop_success, "env_steps": args.stop_env_steps, "minutes": args.stop_minutes},
+                "record": {
+                    **_asdict(base.record),
+                    "enabled": getattr(args, "record_enabled", True),
+                    "episodes": args.record_episodes,
+                },
                 "seed": args.seed,
             }
         )

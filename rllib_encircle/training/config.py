@@ -2,9 +2,9 @@
 
 ``TrainConfig`` nests the task (:class:`~rllib_encircle.sim.config.EnvConfig`), the network sizes
 (``model_config`` of :class:`~rllib_encircle.models.encircle_module.EncircleModelConfig`), the PPO
-hyperparameters, the env runners, the evaluation and the stop criteria. Every value is checked once,
-in ``__post_init__``; a bad value raises ``ValueError`` naming the field, the value and the allowed
-range. :meth:`TrainConfig.from_dict` fills it from a plain (YAML) dict and rejects unknown keys.
+hyperparameters, the env runners, the evaluation, the episode recording and the stop criteria. Every
+value is checked once, in ``__post_init__``; a bad value raises ``ValueError`` naming the field, the
+value and the allowed range. :meth:`TrainConfig.from_dict` fills it from a plain (YAML) dict and rejects unknown keys.
 
 :func:`build_ppo_config` is the only place a ``PPOConfig`` is built.
 """
@@ -15,8 +15,10 @@ import dataclasses
 import functools
 import math
 import numbers
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rllib_encircle.sim.config import EnvConfig
@@ -27,6 +29,8 @@ if TYPE_CHECKING:  # Ray is imported only when a PPOConfig is built.
 EVAL_BACKENDS: tuple[str, ...] = ("sim", "rllib")
 MODULE_ID = "shared"
 """The single RLModule id every robot maps to (all parameters shared, paper Sec. III-D)."""
+MAX_RECORD_EPISODES = 100
+"""Most episodes recorded per round (``recording.EPISODE_SLOTS``: episode numbers per iteration)."""
 
 
 def _check(
@@ -171,6 +175,27 @@ class EvalParams:
 
 
 @dataclass(frozen=True)
+class RecordParams:
+    """Greedy episodes of the policy being trained, recorded as MCAP files in ``<trial dir>/episodes/``.
+
+    See :mod:`rllib_encircle.training.recording` (names, seeds, where the trial dir is).
+    """
+
+    enabled: bool = True
+    """Record; False registers no callback at all, so training runs exactly as without recording."""
+    episodes: int = 2
+    """Episodes recorded per recorded evaluation round (the round's first K)."""
+    interval: int = 1
+    """Record every this many evaluation rounds (rounds come every ``evaluation.interval`` iterations)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"record.enabled must be a bool, got {self.enabled!r}")
+        _check("record.episodes", self.episodes, 1, MAX_RECORD_EPISODES, integer=True)
+        _check("record.interval", self.interval, 1, 10**6, integer=True)
+
+
+@dataclass(frozen=True)
 class StopParams:
     """When training stops: whichever criterion is met first (None: not used)."""
 
@@ -232,6 +257,8 @@ class TrainConfig:
     """Greedy evaluation."""
     stop: StopParams = StopParams()
     """Stop criteria."""
+    record: RecordParams = RecordParams()
+    """Greedy episodes recorded as MCAP files during training."""
     seed: int = 0
     """Seed of RLlib (env runners' envs and torch)."""
     checkpoint_interval: int = 10
@@ -248,6 +275,7 @@ class TrainConfig:
             ("env_runners", RunnerParams),
             ("evaluation", EvalParams),
             ("stop", StopParams),
+            ("record", RecordParams),
         ):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
@@ -288,7 +316,13 @@ class TrainConfig:
             if not isinstance(data["env"], Mapping):
                 raise ValueError(f"env must be a mapping, got {type(data['env']).__name__}")
             kwargs["env"] = DEFAULT_ENV.replace(**data["env"])
-        sections = {"ppo": PPOParams, "env_runners": RunnerParams, "evaluation": EvalParams, "stop": StopParams}
+        sections = {
+            "ppo": PPOParams,
+            "env_runners": RunnerParams,
+            "evaluation": EvalParams,
+            "stop": StopParams,
+            "record": RecordParams,
+        }
         for name, section in sections.items():
             if name in data and not isinstance(data[name], section):
                 kwargs[name] = _from_mapping(section, data[name], name)
@@ -303,6 +337,7 @@ class TrainConfig:
             "env_runners": dataclasses.asdict(self.env_runners),
             "evaluation": dataclasses.asdict(self.evaluation),
             "stop": dataclasses.asdict(self.stop),
+            "record": dataclasses.asdict(self.record),
             "seed": self.seed,
             "checkpoint_interval": self.checkpoint_interval,
             "metrics_window": self.metrics_window,
@@ -314,17 +349,20 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
-def build_ppo_config(cfg: TrainConfig) -> PPOConfig:
+def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None = None) -> PPOConfig:
     """The ``PPOConfig`` of a training run: the one place it is built.
 
     Multi-agent with one module id (:data:`MODULE_ID`) for every robot, ``EncircleRLModule`` from
     ``module_spec(cfg.model)``, the metrics callback, and resources that fit 2 CPUs: the driver (which
     also hosts the learner, ``num_learners=0``) takes 1 CPU, each env runner ``num_cpus_per_env_runner``,
     and evaluation runs on the driver (``evaluation.num_env_runners=0``), so a Tune trial asks for
-    1 + 2 x 0.5 = 2 CPUs.
+    1 + 2 x 0.5 = 2 CPUs. With ``cfg.record.enabled`` (and evaluation on) the episode-recording
+    callback is added; otherwise it is not registered at all.
 
     Args:
         cfg: the validated training configuration.
+        trial_dir: where the recording callback writes ``episodes/``; None: ``algorithm.logdir`` (Tune's
+            trial working dir; see :mod:`rllib_encircle.training.recording`).
 
     Returns:
         A PPOConfig on the new API stack; ``.build_algo()`` builds the algorithm.
@@ -337,6 +375,22 @@ def build_ppo_config(cfg: TrainConfig) -> PPOConfig:
     from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
 
     ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
+    callbacks: list[Any] = [EncircleMetricsCallback, functools.partial(TorchThreadsCallback, cfg.torch_threads)]
+    if cfg.record.enabled and ev.interval > 0:
+        from rllib_encircle.training.recording import EpisodeRecordingCallback
+
+        callbacks.append(
+            functools.partial(
+                EpisodeRecordingCallback,
+                env=cfg.env,
+                episodes=cfg.record.episodes,
+                interval=cfg.record.interval,
+                eval_interval=ev.interval,
+                seed=cfg.seed,
+                module_id=MODULE_ID,
+                trial_dir=None if trial_dir is None else str(Path(trial_dir).resolve()),
+            )
+        )
     config = (
         PPOConfig()
         .environment(
@@ -370,7 +424,7 @@ def build_ppo_config(cfg: TrainConfig) -> PPOConfig:
             minibatch_size=ppo.minibatch_size,
             num_epochs=ppo.num_epochs,
         )
-        .callbacks([EncircleMetricsCallback, functools.partial(TorchThreadsCallback, cfg.torch_threads)])
+        .callbacks(callbacks)
         .reporting(metrics_num_episodes_for_smoothing=cfg.metrics_window)
         .debugging(seed=cfg.seed)
     )

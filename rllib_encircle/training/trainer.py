@@ -7,6 +7,7 @@ Layout of ``out_dir``::
     checkpoint_000010/        algo.save_to_path, renamed into place from a temp dir (last two kept)
     latest_checkpoint.txt     name of the newest complete checkpoint
     final_test.json           greedy test at the end (evaluation.final_episodes episodes, a new seed)
+    episodes/                 greedy episodes of evaluation rounds as MCAP files (record.*; see recording)
 
 Greedy evaluation runs every ``evaluation.interval`` iterations; with the default "sim" backend it is
 :func:`rllib_encircle.evaluation.evaluate` on the current module (about 0.5 s per 100 episodes here,
@@ -259,7 +260,7 @@ def train(
     started_ray = not ray.is_initialized()
     if started_ray:
         ray.init(include_dashboard=False, log_to_driver=False)
-    algo = build_algo(cfg)
+    algo = build_algo(cfg, out)
     try:
         if restore is not None:
             loaded = restore_module_weights(algo, restore)
@@ -322,8 +323,8 @@ def train(
             ray.shutdown()
 
 
-def build_algo(cfg: TrainConfig) -> Any:
-    """The PPO algorithm of ``cfg`` (Ray must be running)."""
+def build_algo(cfg: TrainConfig, trial_dir: str | Path | None = None) -> Any:
+    """The PPO algorithm of ``cfg`` (Ray must be running); recorded episodes go to ``trial_dir/episodes``."""
     from rllib_encircle.training.config import build_ppo_config
 
-    return build_ppo_config(cfg).build_algo()
+    return build_ppo_config(cfg, trial_dir=trial_dir).build_algo()
