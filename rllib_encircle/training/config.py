@@ -374,6 +374,9 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
     from rllib_encircle.training import scaled_env  # registers the training env
     from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
 
+    # Again on every build: Tune's registry lives in the Ray session, so a registration made at import is
+    # gone after ray.shutdown() + ray.init() in the same process (e.g. two test modules).
+    scaled_env.register()
     ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
     callbacks: list[Any] = [EncircleMetricsCallback, functools.partial(TorchThreadsCallback, cfg.torch_threads)]
     if cfg.record.enabled and ev.interval > 0:

@@ -56,7 +56,7 @@ logger = logging.getLogger(__name__)
 def eval_round_seed(seed: int, iteration: int) -> int:
     """The seed of the greedy evaluation after training iteration ``iteration`` of a run seeded ``seed``.
 
-    The trainer's "sim" evaluation uses the same formula (``trainer.train``).
+    The trainer's "sim" evaluation seeds its rounds with this function.
 
     Example:
         >>> eval_round_seed(0, 3), eval_round_seed(2, 3)

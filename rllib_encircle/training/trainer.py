@@ -29,10 +29,12 @@ from typing import Any
 
 from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.config import MODULE_ID, StopParams, TrainConfig
+from rllib_encircle.training.recording import eval_round_seed
 
 CHECKPOINT_PREFIX = "checkpoint_"
 LATEST = "latest_checkpoint.txt"
 KEEP_CHECKPOINTS = 2
+FINAL_TEST_ROUND = 99_991  # the final test's seed is that of a round no run reaches: new layouts
 
 
 @dataclass
@@ -278,7 +280,7 @@ def train(
                 row = summarize(result, now - t_iter, now - t0, rllib_eval_fresh=due)
                 if due and ev.backend == "sim":
                     t_eval = time.perf_counter()
-                    row.update(sim_evaluate(algo, cfg, ev.episodes, seed=cfg.seed * 100_003 + row["iteration"]))
+                    row.update(sim_evaluate(algo, cfg, ev.episodes, seed=eval_round_seed(cfg.seed, row["iteration"])))
                     row["eval_s"] = round(time.perf_counter() - t_eval, 2)
                     now = time.perf_counter()
                     row["time_s"] = round(now - t0, 2)
@@ -300,7 +302,8 @@ def train(
         final = None
         if cfg.evaluation.final_episodes:
             # the paper's final test: more episodes, a seed no periodic evaluation used
-            final = sim_evaluate(algo, cfg, cfg.evaluation.final_episodes, seed=cfg.seed * 100_003 + 99_991)
+            test_seed = eval_round_seed(cfg.seed, FINAL_TEST_ROUND)
+            final = sim_evaluate(algo, cfg, cfg.evaluation.final_episodes, seed=test_seed)
             final = {k.replace("eval_", "test_"): v for k, v in final.items()}
             (out / "final_test.json").write_text(json.dumps(final, indent=2) + "\n", encoding="utf-8")
             if verbose:

@@ -1,0 +1,125 @@
+"""Episode recording during training: the config, the options, and two short real runs (recording on and off).
+
+The real runs use ``train()`` (Ray on 2 CPUs, no remote env runners, a tiny batch, the "sim" evaluation
+every iteration) and read the files back with the episode-log reader and validator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from rllib_encircle.training.config import TrainConfig, build_ppo_config
+from rllib_encircle.training.recording import EPISODE_SLOTS, RUN, EpisodeRecordingCallback, recording_due, stage_of
+
+K = 2
+ITERATIONS = 2
+TINY = {
+    "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
+    "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
+    "evaluation": {"backend": "sim", "interval": 1, "episodes": 4, "final_episodes": 0},
+    "stop": {"success": None, "env_steps": None, "minutes": None, "iterations": ITERATIONS},
+    "record": {"enabled": True, "episodes": K, "interval": 1},
+    "checkpoint_interval": 0,
+}
+
+
+def _callback_classes(cfg: TrainConfig) -> list[type]:
+    callbacks = build_ppo_config(cfg).callbacks_class
+    return [getattr(c, "func", c) for c in callbacks]
+
+
+# ------------------------------------------------------------------------------------------- config
+
+
+@pytest.mark.parametrize(
+    ("record", "named"),
+    [
+        ({"episodes": 0}, "record.episodes"),
+        ({"episodes": EPISODE_SLOTS + 1}, "record.episodes"),
+        ({"interval": 0}, "record.interval"),
+        ({"enabled": "yes"}, "record.enabled"),
+        ({"every": 2}, "every"),
+    ],
+)
+def test_bad_record_config_names_the_field(record: dict, named: str) -> None:
+    with pytest.raises(ValueError, match=named):
+        TrainConfig.from_dict({"record": record})
+
+
+def test_record_config_round_trips_and_registers_the_callback_only_when_on() -> None:
+    on = TrainConfig.from_dict(TINY)
+    assert TrainConfig.from_dict(on.to_dict()) == on
+    assert EpisodeRecordingCallback in _callback_classes(on)
+    off = TrainConfig.from_dict({**TINY, "record": {"enabled": False}})
+    assert EpisodeRecordingCallback not in _callback_classes(off), "recording off must register no callback"
+    no_eval = TrainConfig.from_dict({**TINY, "evaluation": {"interval": 0}})
+    assert EpisodeRecordingCallback not in _callback_classes(no_eval), "no evaluation rounds: nothing to record"
+
+
+def test_due_rounds_and_stage() -> None:
+    assert [i for i in range(1, 7) if recording_due(i, 1, 1)] == [1, 2, 3, 4, 5, 6]
+    assert [i for i in range(1, 13) if recording_due(i, 2, 3)] == [6, 12]
+    assert not any(recording_due(i, 0, 1) for i in range(1, 10))
+    assert stage_of({}) == 0 and stage_of({"curriculum/stage": 3}) == 3 and stage_of({"curriculum": {"stage": 2}}) == 2
+
+
+def test_record_options() -> None:
+    from rllib_encircle.training.command import add_train_arguments, config_from_args
+
+    parser = add_train_arguments(argparse.ArgumentParser())
+    assert config_from_args(parser.parse_args(["--out", "x"])).record == TrainConfig().record
+    assert not config_from_args(parser.parse_args(["--out", "x", "--no-record-episodes"])).record.enabled
+    assert config_from_args(parser.parse_args(["--out", "x", "--record-episodes", "5"])).record.episodes == 5
+    for bad in (["--record-episodes", "0"], ["--record-episodes", "3", "--no-record-episodes"]):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--out", "x", *bad])
+
+
+# ------------------------------------------------------------------------------------- real training
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Train ITERATIONS tiny iterations with recording on, then off, in one Ray session; stop Ray."""
+    ray = pytest.importorskip("ray")
+    from rllib_encircle.training.trainer import train
+
+    out = {"on": tmp_path_factory.mktemp("record_on"), "off": tmp_path_factory.mktemp("record_off")}
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        train(TrainConfig.from_dict(TINY), out["on"], verbose=False)
+        train(TrainConfig.from_dict({**TINY, "record": {"enabled": False}}), out["off"], verbose=False)
+    finally:
+        ray.shutdown()
+    for name, folder in out.items():  # timings are printed (run with -s), never asserted
+        rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
+        print(f"recording {name}: iteration_s {[r['iteration_s'] for r in rows]}")
+    return out
+
+
+def test_training_writes_the_expected_episode_files(runs: dict[str, Path]) -> None:
+    from rllib_encircle.episode_log import read_episode
+    from rllib_encircle.episode_log.check import check_file
+
+    folder = runs["on"] / "episodes"
+    files = sorted(p.name for p in folder.iterdir())
+    expected = [f"{RUN}_s000_e{i * EPISODE_SLOTS + k:08d}.mcap" for i in range(1, ITERATIONS + 1) for k in range(K)]
+    assert files == expected, f"expected rounds x K = {ITERATIONS} x {K} files {expected}, got {files}"
+    for path in folder.iterdir():
+        report = check_file(path)
+        assert report.status == "ok", f"{path.name}: expected ok, got {report.status}: {report.problems}"
+    episode = read_episode(folder / expected[-1])
+    cfg = TrainConfig.from_dict(TINY)
+    assert episode.meta.policy_kind == "training", f"expected policy kind training, got {episode.meta.policy_kind}"
+    assert (episode.meta.run, episode.meta.stage, episode.meta.episode) == (RUN, 0, ITERATIONS * EPISODE_SLOTS + 1)
+    assert episode.config == cfg.env, f"expected the training task {cfg.env}, got {episode.config}"
+    assert episode.meta.seed == cfg.seed * 100_003 + ITERATIONS, "files carry the evaluation round's seed"
+
+
+def test_no_part_files_and_nothing_when_off(runs: dict[str, Path]) -> None:
+    assert not list(runs["on"].rglob("*.part")), "every recording must be complete"
+    assert not (runs["off"] / "episodes").exists(), "recording off must write no episodes/ folder"
