@@ -150,6 +150,9 @@ def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
 def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.ArgumentParser) -> tuple[Policy, str]:
     """The acting policy and its label (the checkpoint's absolute path or the built-in name)."""
     if args.checkpoint is not None:
+        frame = trained_frame(args.checkpoint)
+        if frame is not None and frame != config.frame:
+            parser.error(f"argument --frame: the checkpoint was trained with frame={frame!r}, not {config.frame!r}")
         return _load_checkpoint(args.checkpoint, parser), os.path.abspath(args.checkpoint)
     name = args.policy or "scripted"
     return make_policy(name, config, seed=args.seed), name
@@ -180,8 +183,9 @@ def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument(
         "--frame",
         choices=FRAMES,
-        default="world",
-        help="observation frame: absolute positions or relative to the target (default %(default)s)",
+        default=None,
+        help="observation frame: absolute positions or relative to the target (default: the frame a "
+        "--checkpoint was trained in, else world)",
     )
     sub.add_argument(
         "--seed",
@@ -205,13 +209,32 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
             target_speed=args.target_speed,
             max_robots=max(defaults.max_robots, args.robots),
             max_obstacles=max(defaults.max_obstacles, args.obstacles),
-            frame=args.frame,
+            frame=args.frame or trained_frame(getattr(args, "checkpoint", None)) or "world",
         )
     except ValueError as err:
         message = str(err)
         field = message.split("=", 1)[0].split(" ", 1)[0]
         option = FIELD_OPTIONS.get(field)
         raise ValueError(f"argument {option}: {message}" if option else message) from None
+
+
+def trained_frame(checkpoint: str | None) -> str | None:
+    """The observation frame a checkpoint was trained in, from the ``config.json`` that ``encircle train``
+    writes in the run folder (searched upward from the checkpoint); None if there is none."""
+    if checkpoint is None:
+        return None
+    folder = os.path.abspath(checkpoint)
+    for _ in range(6):  # run/checkpoint_N/learner_group/learner/rl_module/shared
+        path = os.path.join(folder, "config.json")
+        if os.path.isfile(path):
+            try:
+                with open(path, encoding="utf-8") as f:
+                    frame = json.load(f).get("env", {}).get("frame")
+            except (OSError, ValueError, AttributeError):
+                return None
+            return frame if frame in FRAMES else None
+        folder = os.path.dirname(folder)
+    return None
 
 
 def _parent_dir(path: str) -> None:

@@ -109,3 +109,19 @@ def test_eval_checkpoint_errors_are_one_line(tmp_path: Path, capsys: pytest.Capt
     assert "--checkpoint" in line and "does not exist" in line
     line = run_error(capsys, ["eval", "--checkpoint", str(tmp_path), "--policy", "random"])
     assert "not allowed" in line
+
+
+def test_a_checkpoint_brings_its_training_frame(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rllib_encircle.envs.common import action_space, observation_space
+    from rllib_encircle.models import EncircleRLModule
+    from rllib_encircle.sim.config import EnvConfig
+
+    config = EnvConfig(frame="target")
+    module = EncircleRLModule(observation_space=observation_space(config), action_space=action_space(config))
+    checkpoint = tmp_path / "run" / "checkpoint_000001"
+    module.save_to_path(checkpoint)
+    (tmp_path / "run" / "config.json").write_text(json.dumps({"env": {"frame": "target"}}))
+    assert main(["eval", "--checkpoint", str(checkpoint), "--robots", "2", "--episodes", "2"]) == 0
+    assert "frame=target" in capsys.readouterr().out
+    line = run_error(capsys, ["eval", "--checkpoint", str(checkpoint), "--episodes", "2", "--frame", "world"])
+    assert "--frame" in line and "trained with frame='target'" in line
