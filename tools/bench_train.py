@@ -1,0 +1,248 @@
+"""Env steps/s and agent steps/s of full PPO iterations (sampling + learning) at n = 8 robots, m = 2 obstacles.
+
+Three setups, measured one after another in the same run, each in a fresh algorithm on the same 2-CPU Ray
+instance and with the same PPO and env-runner settings (``TrainConfig``'s, recording and evaluation off):
+
+    a  encircle (reward-scaled training env) + EncircleRLModule: ``build_ppo_config`` itself
+    b  encircle_v0 + RLlib's default MLP on flattened observations (only the model differs from a)
+    c  mpe2 simple_spread_v3 (N = 8, discrete) via ``ParallelPettingZooEnv`` + the default MLP
+
+Each ``algo.train()`` is timed with ``time.perf_counter`` after ``--warmup`` untimed iterations. RLlib's
+timers are smoothed (EMA 0.01), so the learning time is measured too, around ``learner_group.update``;
+"sample+sync" is the rest of the iteration (sampling, weight sync, metrics).
+
+Usage:
+    .venv/bin/python tools/bench_train.py                # a, b, c: 1 warm-up + 3 timed iterations each (~6 min)
+    .venv/bin/python tools/bench_train.py --iterations 1 --warmup 0 --setups a c --json out/bench_train.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+
+N_ROBOTS, N_OBSTACLES, NUM_ENV_RUNNERS = 8, 2, 2
+GOAL_RATIO = 2.0
+"""Setup a must reach this many times setup c's agent-steps per second."""
+MPE2_ENV_ID = "mpe2_simple_spread_v3_n8"
+BATCH_KEYS = ("train_batch_size_per_learner", "minibatch_size", "num_epochs")
+"""The PPO settings b and c take from TrainConfig (the rest only changes what is learned, not how fast)."""
+SETUPS = {"a": "encircle + EncircleRLModule", "b": "encircle_v0 + default MLP", "c": "mpe2 simple_spread + MLP"}
+
+
+@dataclass
+class Measurement:
+    """Throughput of one setup over its timed iterations (totals over those iterations)."""
+
+    setup: str
+    name: str
+    iterations: int
+    env_steps: int
+    agent_steps: int
+    seconds: float
+    learn_seconds: float
+    build_seconds: float
+
+    @property
+    def env_steps_per_s(self) -> float:
+        return self.env_steps / self.seconds
+
+    @property
+    def agent_steps_per_s(self) -> float:
+        return self.agent_steps / self.seconds
+
+
+def train_config(args: argparse.Namespace) -> TrainConfig:
+    """Our TrainConfig at n = 8, m = 2, 2 env runners, with recording and evaluation off."""
+    runners: dict[str, Any] = {"num_env_runners": NUM_ENV_RUNNERS}
+    if args.num_envs_per_env_runner is not None:
+        runners["num_envs_per_env_runner"] = args.num_envs_per_env_runner
+    env, off = {"n_robots": N_ROBOTS, "n_obstacles": N_OBSTACLES}, {"interval": 0}
+    return TrainConfig.from_dict({"env": env, "env_runners": runners, "evaluation": off, "record": {"enabled": False}})
+
+
+def _shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
+    return MODULE_ID
+
+
+def _flatten(env: Any = None, spaces: Any = None, device: Any = None) -> Any:
+    from ray.rllib.connectors.env_to_module import FlattenObservations
+
+    return FlattenObservations(multi_agent=True)
+
+
+def _mpe2_env(env_config: dict) -> Any:
+    from mpe2 import simple_spread_v3
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    return ParallelPettingZooEnv(simple_spread_v3.parallel_env(N=N_ROBOTS, continuous_actions=False))
+
+
+def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
+    """A plain PPOConfig with RLlib's default MLP, with the PPO and runner settings of ``cfg`` (setups b, c)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.tune.registry import register_env
+
+    from rllib_encircle.envs import rllib_env
+    from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
+
+    callbacks: list[Any] = [functools.partial(TorchThreadsCallback, cfg.torch_threads)]
+    if setup == "b":  # our env: keep our metrics callback too, so only the model differs from a
+        rllib_env.register()  # again: the registry lives in the Ray session
+        env_id, env_config = rllib_env.ENV_ID, cfg.env.to_dict()
+        callbacks.insert(0, EncircleMetricsCallback)
+    else:
+        register_env(MPE2_ENV_ID, _mpe2_env)
+        env_id, env_config = MPE2_ENV_ID, {}
+    return (
+        PPOConfig()
+        .environment(env_id, env_config=env_config)
+        .framework("torch")
+        .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_shared, policies_to_train=[MODULE_ID])
+        # RunnerParams' fields are named as PPOConfig.env_runners' arguments (build_ppo_config passes them all).
+        .env_runners(**asdict(cfg.env_runners), env_to_module_connector=_flatten)
+        .learners(num_learners=0, num_gpus_per_learner=0)
+        .resources(num_cpus_for_main_process=1)
+        .training(**{key: getattr(cfg.ppo, key) for key in BATCH_KEYS})
+        .callbacks(callbacks)
+        .debugging(seed=cfg.seed)
+    )
+
+
+def _lifetime(result: dict, key: str) -> int:
+    """A lifetime step count from ``result["env_runners"]`` (per-agent dicts are summed)."""
+    value = result.get("env_runners", {}).get(key, 0)
+    return int(sum(value.values()) if isinstance(value, dict) else value)
+
+
+def measure(setup: str, cfg: TrainConfig, args: argparse.Namespace) -> Measurement:
+    """Build setup ``setup``, run ``--warmup`` then ``--iterations`` timed iterations, and stop it."""
+    start = time.perf_counter()
+    config = build_ppo_config(cfg) if setup == "a" else default_mlp_config(cfg, setup)
+    algo = config.build_algo()
+    build_seconds = time.perf_counter() - start
+    try:
+        learn = [0.0]
+        update = algo.learner_group.update
+
+        def timed_update(*a: Any, **kw: Any) -> Any:  # the learner is local (num_learners=0): same process
+            t0 = time.perf_counter()
+            out = update(*a, **kw)
+            learn[0] += time.perf_counter() - t0
+            return out
+
+        algo.learner_group.update = timed_update
+        result: dict = {}
+        for _ in range(args.warmup):
+            result = algo.train()
+        env0 = _lifetime(result, "num_env_steps_sampled_lifetime")
+        agent0 = _lifetime(result, "num_agent_steps_sampled_lifetime")
+        learn[0], seconds = 0.0, 0.0
+        for i in range(args.iterations):
+            t0 = time.perf_counter()
+            result = algo.train()
+            seconds += time.perf_counter() - t0
+            print(f"  {setup}: iteration {i + 1}/{args.iterations}: {seconds:.1f} s", file=sys.stderr, flush=True)
+        env_steps = _lifetime(result, "num_env_steps_sampled_lifetime") - env0
+        agent_steps = _lifetime(result, "num_agent_steps_sampled_lifetime") - agent0
+    finally:
+        algo.stop()
+    return Measurement(setup, SETUPS[setup], args.iterations, env_steps, agent_steps, seconds, learn[0], build_seconds)
+
+
+def ratio_a_over_c(rows: list[Measurement]) -> float | None:
+    by = {r.setup: r for r in rows}
+    return by["a"].agent_steps_per_s / by["c"].agent_steps_per_s if "a" in by and "c" in by else None
+
+
+def format_table(rows: list[Measurement]) -> str:
+    """The results as an aligned text table (per-iteration times are means over the timed iterations)."""
+    header = (
+        f"{'setup':<33} {'iters':>5} {'env-steps/s':>11} {'agent-steps/s':>13} "
+        f"{'s/iter':>7} {'sample+sync s':>13} {'learn s':>8} {'learn %':>7}"
+    )
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        per, learn = r.seconds / r.iterations, r.learn_seconds / r.iterations
+        lines.append(
+            f"{r.setup + ' ' + r.name:<33} {r.iterations:>5} {r.env_steps_per_s:>11,.0f} {r.agent_steps_per_s:>13,.0f} "
+            f"{per:>7.2f} {per - learn:>13.2f} {learn:>8.2f} {100 * learn / per:>6.0f}%"
+        )
+    ratio = ratio_a_over_c(rows)
+    if ratio is not None:
+        verdict = "met" if ratio >= GOAL_RATIO else "NOT met"
+        lines.append(f"\na / c agent-steps/s: {ratio:.2f}x  (goal >= {GOAL_RATIO:.0f}x: {verdict})")
+    return "\n".join(lines)
+
+
+def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argparse.Namespace) -> None:
+    """The figures and the conditions they were measured under, as JSON."""
+    import ray
+    import torch
+
+    payload = {
+        "robots": N_ROBOTS,
+        "obstacles": N_OBSTACLES,
+        "warmup": args.warmup,
+        "env_runners": asdict(cfg.env_runners),
+        "ppo": {key: getattr(cfg.ppo, key) for key in BATCH_KEYS},
+        "results": [
+            {**asdict(r), "env_steps_per_s": r.env_steps_per_s, "agent_steps_per_s": r.agent_steps_per_s} for r in rows
+        ],
+        "a_over_c": {"ratio": ratio_a_over_c(rows), "goal": GOAL_RATIO},
+        **{"python": platform.python_version(), "ray": ray.__version__, "torch": torch.__version__},
+        "cpu_count": os.cpu_count(),
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w") as handle:
+        json.dump(payload, handle, indent=2)
+        handle.write("\n")
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description="Env and agent steps per second of full PPO iterations at n=8, m=2 with 2 env runners: "
+        "a) our env + our module, b) our env + RLlib's default MLP, c) mpe2 simple_spread_v3 + MLP.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--iterations", type=int, default=3, help="timed PPO iterations per setup")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed PPO iterations per setup first")
+    parser.add_argument("--setups", nargs="+", choices=sorted(SETUPS), default=sorted(SETUPS), help="which setups")
+    parser.add_argument("--num-envs-per-env-runner", type=int, help="sub-envs per runner (default: TrainConfig's)")
+    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
+    args = parser.parse_args(argv)
+    if args.iterations < 1:
+        parser.error(f"--iterations must be >= 1, got {args.iterations}")
+    if args.warmup < 0:
+        parser.error(f"--warmup must be >= 0, got {args.warmup}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    cfg = train_config(args)
+    import ray
+
+    # address="local": a new 2-CPU instance of our own, never another job's cluster.
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        rows = [measure(setup, cfg, args) for setup in dict.fromkeys(args.setups)]
+    finally:
+        ray.shutdown()
+    print(format_table(rows))
+    if args.json:
+        write_json(args.json, rows, cfg, args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
