@@ -95,7 +95,7 @@ class PPOParams:
     minibatch_size: int = 1024
     """SGD minibatch, in agent steps."""
     num_epochs: int = 6
-    """Passes over each train batch (the learner is ~25% of an iteration here; sampling dominates)."""
+    """Passes over each train batch (learning is ~70% of an iteration at n = 8: tools/bench_train.py)."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
