@@ -224,7 +224,7 @@ def trained_frame(checkpoint: str | None) -> str | None:
     if checkpoint is None:
         return None
     folder = os.path.abspath(checkpoint)
-    for _ in range(6):  # run/checkpoint_N/learner_group/learner/rl_module/shared
+    for _ in range(8):  # run/[trial/]checkpoint_N/learner_group/learner/rl_module/shared
         path = os.path.join(folder, "config.json")
         if os.path.isfile(path):
             try:

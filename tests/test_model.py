@@ -15,8 +15,9 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from rllib_encircle.envs import parallel_env
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.models import GACM, EncircleRLModule, ObstacleLSTM, masked_softmax, module_spec
-from rllib_encircle.models.encircle_module import padding_extent
+from rllib_encircle.models.encircle_module import padding_extent, team_view_groups
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.observe import OBS_KEYS
 
 Obs = dict[str, torch.Tensor]
 ATOL = 1e-5
@@ -372,3 +373,37 @@ def test_checkpoint_round_trip(tmp_path):
     assert torch.equal(logits(restored, obs), logits(module, obs)), "restored logits must be identical"
     values = [m.compute_values({Columns.OBS: obs}).detach() for m in (module, restored)]
     assert torch.equal(values[0], values[1])
+
+
+def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
+    # n = 8 robots at 16 padding rows: the robots of one step share a view whenever they hear the whole team.
+    obs = env_batch(n_robots=8, n_obstacles=3, episodes=4, steps=6, max_robots=16)
+    view = torch.cat([obs[k].reshape(len(obs["target"]), -1) for k in OBS_KEYS if k != "self_index"], dim=1)
+    first, inverse = team_view_groups(view)
+    assert first.numel() < len(view) // 4, "the views of one world step should mostly coincide"
+    assert torch.equal(view[first][inverse], view)
+    assert torch.equal(first, torch.sort(first).values)  # representatives in batch order
+    results = {}
+    for share in (True, False):
+        module = make_module(max_robots=16, share_team_views=share)
+        out = module.forward_train({Columns.OBS: obs})
+        values = module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS])
+        (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
+        grads = torch.cat([p.grad.flatten() for p in module.parameters()])
+        results[share] = (out[Columns.ACTION_DIST_INPUTS].detach(), values.detach(), grads)
+    for (a, b), what in zip(zip(results[True], results[False]), ("logits", "values", "gradients")):
+        assert_close(a, b, f"{what}: shared team views vs one pass per observation")
+
+
+def test_sharing_respects_partial_views():
+    # Robots 0 and 5 of one chain world see different parts of it: their views differ and are not merged.
+    a, b = chain_obs(), chain_obs()
+    b["self_index"] = torch.zeros_like(b["self_index"])
+    b["self_index"][0, 1] = 1.0  # robot 1, same view as robot 0: shared
+    c = chain_obs(seed=1)  # another world
+    obs = {k: torch.cat([a[k], b[k], c[k], a[k]]) for k in a}
+    view = torch.cat([obs[k].reshape(4, -1) for k in OBS_KEYS if k != "self_index"], dim=1)
+    first, inverse = team_view_groups(view)
+    assert first.tolist() == [0, 2] and inverse.tolist() == [0, 0, 1, 0]
+    shared, plain = make_module(share_team_views=True), make_module(share_team_views=False)
+    assert_close(logits(shared, obs), logits(plain, obs), "shared vs not, partial views")

@@ -7,6 +7,7 @@ the checkpoint on n = 3 in a second algorithm, shuts Ray down, and then loads th
 from __future__ import annotations
 
 import argparse
+import re
 import json
 from pathlib import Path
 
@@ -28,7 +29,7 @@ TINY = {
         "num_envs_per_env_runner": 2,
         "final_episodes": 20,
     },
-    "stop": {"success": None, "env_steps": None, "minutes": None, "iterations": 2},
+    "stop": {"env_steps": None, "minutes": None, "iterations": 2},
     "checkpoint_interval": 1,
     "metrics_window": 20,
 }
@@ -48,7 +49,11 @@ TRAIN_KEYS = (cb.SUCCESS, cb.COLLISION_FREE_SUCCESS, cb.COLLISION, cb.MPR, cb.EP
         ({"evaluation": {"episodes": 0}}, "evaluation.episodes"),
         ({"evaluation": {"backend": "tune"}}, "evaluation.backend"),
         ({"ppo": {"reward_scale": 0.0}}, "ppo.reward_scale"),
-        ({"stop": {"success": 1.5}}, "stop.success"),
+        ({"curriculum": {"threshold": 1.5}}, "curriculum.threshold"),
+        ({"curriculum": {"stages": [{"n_robots": 9}]}}, "curriculum.stages[0]"),
+        ({"curriculum": {"stages": [{"n_robots": 3}, {"frame": "world"}]}}, "curriculum.stages[1]"),
+        ({"curriculum": {"stages": "n_robots"}}, "curriculum.stages"),
+        ({"stop": {"success": 0.9}}, "success"),
         ({"env": {"n_robots": 1}}, "n_robots"),
         ({"seed": -3}, "seed"),
         ({"model": {"gacm_rounds": 2}}, "gacm_rounds"),
@@ -59,7 +64,7 @@ TRAIN_KEYS = (cb.SUCCESS, cb.COLLISION_FREE_SUCCESS, cb.COLLISION, cb.MPR, cb.EP
     ],
 )
 def test_bad_config_names_the_field(data: dict, named: str) -> None:
-    with pytest.raises(ValueError, match=named):
+    with pytest.raises(ValueError, match=re.escape(named)):
         TrainConfig.from_dict(data)
 
 
@@ -94,9 +99,11 @@ def test_train_arguments_build_the_config(tmp_path: Path) -> None:
     from rllib_encircle.training.command import add_train_arguments, config_from_args
 
     parser = add_train_arguments(argparse.ArgumentParser())
-    args = parser.parse_args(["--robots", "3", "--frame", "target", "--stop-success", "0.8", "--out", str(tmp_path)])
-    cfg = config_from_args(args)
-    assert (cfg.env.n_robots, cfg.env.frame, cfg.stop.success) == (3, "target", 0.8)
+    argv = ["--robots", "3", "--frame", "target", "--stop", "success=0.8", "--stop", "env_steps=1e5"]
+    cfg = config_from_args(parser.parse_args([*argv, "--out", str(tmp_path)]))
+    assert (cfg.env.n_robots, cfg.env.frame, cfg.curriculum.threshold, cfg.stop.env_steps) == (3, "target", 0.8, 100_000)
+    with pytest.raises(ValueError, match="--stop"):
+        config_from_args(parser.parse_args(["--stop", "hours=3"]))
     with pytest.raises(SystemExit):
         parser.parse_args(["--robots", "1", "--out", str(tmp_path)])
     bad = parser.parse_args(["--restore", str(tmp_path / "missing"), "--out", str(tmp_path)])
@@ -140,7 +147,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
             with torch.no_grad():
                 logits = module.forward_inference({"obs": {k: torch.as_tensor(v) for k, v in obs.items()}})
             expected = logits["action_dist_inputs"].argmax(-1).numpy()
-            sim_eval = sim_evaluate(algo, cfg3, episodes=10, seed=0)
+            sim_eval = sim_evaluate(algo, cfg3.env, episodes=10, seed=0, iteration=1)
             runner_n = algo.env_runner_group.foreach_env_runner(
                 lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
             )

@@ -21,7 +21,7 @@ TINY = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
     "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
     "evaluation": {"backend": "sim", "interval": 1, "episodes": 4, "final_episodes": 0},
-    "stop": {"success": None, "env_steps": None, "minutes": None, "iterations": ITERATIONS},
+    "stop": {"env_steps": None, "minutes": None, "iterations": ITERATIONS},
     "record": {"enabled": True, "episodes": K, "interval": 1},
     "checkpoint_interval": 0,
 }

@@ -59,6 +59,10 @@ class EncircleModelConfig:
     trim_padding: bool = True
     """Drop trailing robot rows / obstacle slots that are padding in the whole batch before encoding.
     Exact (padding has no influence) and up to N_max/n times cheaper for small teams; one device sync."""
+    share_team_views: bool = True
+    """Encode and run GACM once per distinct team view in the batch, then read every robot's row from it.
+    The n robots of one world step usually hear the whole team, so their views are identical up to
+    ``self_index``; exact (see :func:`team_view_groups`) and up to n times cheaper."""
     activation: str = "tanh"
     """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
 
@@ -68,7 +72,7 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        for name in ("gacm_shared_weights", "trim_padding"):
+        for name in ("gacm_shared_weights", "trim_padding", "share_team_views"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         slope = self.attention_slope
@@ -129,6 +133,54 @@ def _count_to_last(used: torch.Tensor) -> torch.Tensor:
     """1 + index of the last True of a (K,) bool tensor, 0 if none (a 0-dim long tensor)."""
     ranks = torch.arange(1, used.numel() + 1, device=used.device) * used  # (K,), 0 where unused
     return torch.cat([ranks.new_zeros(1), ranks]).amax()
+
+
+SHARE_MAX_FRACTION = 0.75
+"""Share team views only when the distinct views are at most this fraction of the batch: otherwise the
+full last GACM round (every row instead of the readout row) costs more than sharing saves."""
+
+
+def team_view_groups(view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Group identical team views: which observations can share one encoding and one GACM pass.
+
+    Rows are hashed by a fixed random float64 projection, grouped by the hash, and the grouping is then
+    checked exactly against the rows themselves; a hash collision (never seen) falls back to an exact
+    ``torch.unique`` over the rows, so the result is always exact.
+
+    Args:
+        view: (B, D) each observation's team view, flattened, without ``self_index``.
+
+    Returns:
+        first: (G,) long, one representative observation per distinct view (its first occurrence).
+        inverse: (B,) long, the group of each observation: ``view[first][inverse]`` equals ``view``.
+
+    Example:
+        >>> v = torch.tensor([[1.0, 2.0], [3.0, 4.0], [1.0, 2.0]])
+        >>> first, inverse = team_view_groups(v)
+        >>> first.tolist(), inverse.tolist()
+        ([0, 1], [0, 1, 0])
+    """
+    b, d = view.shape
+    gen = torch.Generator(device="cpu").manual_seed(d)
+    weights = (0.5 + torch.rand(d, generator=gen, dtype=torch.float64)).to(view.device)  # (D,)
+    keys = view.to(torch.float64) @ weights  # (B,)
+    _, inverse = torch.unique(keys, return_inverse=True)
+    if not torch.equal(view[_first_members(inverse)][inverse], view):  # a collision: group exactly
+        _, inverse = torch.unique(view, dim=0, return_inverse=True)
+    first = _first_members(inverse)
+    # Number groups by first occurrence, so the representatives keep batch order.
+    order = torch.argsort(first)
+    rank = torch.empty_like(order).scatter_(0, order, torch.arange(order.numel(), device=order.device))
+    return first[order], rank[inverse]
+
+
+def _first_members(inverse: torch.Tensor) -> torch.Tensor:
+    """(G,) the smallest index of each group id 0..G-1 of ``inverse`` (B,)."""
+    groups = int(inverse.max()) + 1 if inverse.numel() else 0
+    index = torch.arange(inverse.numel(), device=inverse.device)
+    return torch.full((groups,), inverse.numel(), device=inverse.device).scatter_reduce_(
+        0, inverse, index, reduce="amin"
+    )
 
 
 def _features(obs_space: spaces.Dict, key: str) -> int:
@@ -227,9 +279,22 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         # torch.where, not a multiply: whatever a padding row holds (even inf or NaN) becomes zero.
         robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
         obstacles = torch.where(seen[..., None], obstacles, 0.0)  # (B, N, M, 4)
-        s_jn, h = self.encoder(obs["target"], robots, obstacles, seen)  # (B, N, 32), (B, N, 128)
+        target = obs["target"]  # (B, 4)
+        rows = torch.arange(b, device=me.device)
+        if self.encircle_config.share_team_views and b > 1:
+            view = torch.cat(
+                [t.reshape(b, -1).float() for t in (target, robots, obstacles, seen, real, adjacency > 0.5)], dim=1
+            )  # (B, D)
+            first, inverse = team_view_groups(view)
+            if first.numel() <= SHARE_MAX_FRACTION * b:
+                # One pass per distinct view (G of them), every round over all rows, then each
+                # observation reads its own row: exact, since identical views give identical rows.
+                s_jn, h = self.encoder(target[first], robots[first], obstacles[first], seen[first])  # (G, N, ·)
+                h_all = self.gacm(h, adjacency[first], real[first])  # (G, N, 128) h̃(K) of every row
+                return torch.cat([s_jn[inverse, me], h_all[inverse, me]], dim=-1)  # (B, 32 + 128)
+        s_jn, h = self.encoder(target, robots, obstacles, seen)  # (B, N, 32), (B, N, 128)
         h_me = self.gacm(h, adjacency, real, query=me)  # (B, 128) h̃^i(K)
-        s_me = s_jn[torch.arange(b, device=me.device), me]  # (B, 32) s̃_i^jn
+        s_me = s_jn[rows, me]  # (B, 32) s̃_i^jn
         return torch.cat([s_me, h_me], dim=-1)  # (B, 32 + 128)
 
     @override(TorchRLModule)

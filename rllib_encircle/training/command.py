@@ -1,81 +1,110 @@
-"""The ``encircle train`` subcommand: options, the TrainConfig they describe, and the run.
+"""The ``encircle train`` subcommand: options, the TrainConfig they describe, and the run under Tune.
 
-Ray is imported only when training starts, so ``encircle --help`` stays fast.
+``--config FILE.yaml`` fills the whole :class:`TrainConfig` (unknown keys are errors); the task, stop and
+runner options given on the command line then override it. Without ``--config`` the options describe a
+one-stage run. Ray is imported only when training starts, so ``encircle --help`` stays fast.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import signal
 import sys
+import time
+from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.sim.config import FRAMES
-from rllib_encircle.training.config import (
-    MAX_RECORD_EPISODES,
-    EvalParams,
-    RecordParams,
-    RunnerParams,
-    StopParams,
-    TrainConfig,
-)
+from rllib_encircle.training.config import MAX_RECORD_EPISODES, TrainConfig
+
+STOP_KEYS = {"success": float, "env_steps": int, "minutes": float, "iterations": int}
+"""``--stop KEY=VALUE`` keys: success sets ``curriculum.threshold``, the others the ``stop`` section."""
+DEFAULT_STORAGE = "runs"
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``encircle train`` options to ``parser`` (defaults are :class:`TrainConfig`'s)."""
-    d, s = TrainConfig(), StopParams()
+    """Add the ``encircle train`` options to ``parser``; unset options leave the config's values."""
+    d = TrainConfig()
+    parser.add_argument(
+        "--config",
+        metavar="YAML",
+        default=None,
+        help="training config (tune_configs/*.yaml): task, curriculum, network, PPO, runners, evaluation, stop",
+    )
     parser.add_argument(
         "--robots",
         type=bounded(int, 2, 64),
-        default=d.env.n_robots,
-        help="team size n (default %(default)s; above 8 the padding max_robots is raised)",
+        default=None,
+        help=f"team size n (default {d.env.n_robots}; above 8 the padding max_robots is raised)",
     )
     parser.add_argument(
         "--obstacles",
         type=bounded(int, 0, 64),
-        default=d.env.n_obstacles,
-        help="obstacles m (default %(default)s; above 4 the padding max_obstacles is raised)",
+        default=None,
+        help=f"obstacles m (default {d.env.n_obstacles}; above 4 the padding max_obstacles is raised)",
     )
     parser.add_argument(
         "--target-speed",
         type=bounded(float, 0.0, 10.0),
-        default=d.env.target_speed,
-        help="target escape speed v_T in m/s, 0 = stationary (default %(default)s)",
+        default=None,
+        help=f"target escape speed v_T in m/s, 0 = stationary (default {d.env.target_speed})",
     )
     parser.add_argument(
         "--frame",
         choices=FRAMES,
-        default=d.env.frame,
-        help="positions in observations: world (paper) or target-relative (default %(default)s)",
+        default=None,
+        help=f"positions in observations: world (paper) or target-relative (default {d.env.frame})",
     )
     parser.add_argument(
         "--num-env-runners",
         type=bounded(int, 0, 256),
-        default=RunnerParams().num_env_runners,
-        help="remote env runners at 0.5 CPU each; 0 samples on the driver (default %(default)s)",
+        default=None,
+        help=f"env runner actors (default {d.env_runners.num_env_runners}, at "
+        f"{d.env_runners.num_cpus_per_env_runner} CPU each); 0 samples on the driver",
     )
     parser.add_argument(
-        "--stop-success",
-        type=bounded(float, 0.0, 1.0),
-        default=s.success,
-        help="stop when greedy-evaluation success reaches this fraction (default %(default)s)",
+        "--stop",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="stop limit, repeatable: success=0.9 (the stage threshold), env_steps=N, minutes=M, iterations=N "
+        f"(defaults: success={d.curriculum.threshold}, env_steps={d.stop.env_steps}, minutes={d.stop.minutes}); "
+        "a finished curriculum always stops the run",
     )
     parser.add_argument(
-        "--stop-env-steps",
-        type=bounded(int, 1, 10**12),
-        default=s.env_steps,
-        help="stop after this many env steps (default %(default)s)",
+        "--storage",
+        metavar="DIR",
+        default=None,
+        help=f"folder of runs (default {DEFAULT_STORAGE}/); the run goes to STORAGE/NAME",
     )
     parser.add_argument(
-        "--stop-minutes",
-        type=bounded(float, 1e-3, 1e6),
-        default=s.minutes,
-        help="stop after this many wall-clock minutes (default %(default)s)",
+        "--name",
+        default=None,
+        help="run name (default: the config file's name, or 'train', plus the date and time)",
     )
     parser.add_argument(
-        "--out", metavar="DIR", required=True, help="run directory: config.json, results.jsonl, checkpoints"
+        "--out",
+        metavar="RUN_DIR",
+        default=None,
+        help="the run folder itself (instead of --storage and --name)",
+    )
+    parser.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        default=None,
+        help="continue a killed or stopped run from its last checkpoint, at the curriculum stage it reached "
+        "(all other options but --wandb and --address come from the run)",
+    )
+    parser.add_argument(
+        "--wandb",
+        action="store_true",
+        help="log to Weights & Biases (key from WANDB_API_KEY only; without it, offline files in the trial dir)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="join a running Ray cluster: auto or HOST:PORT (default: start Ray on this machine)",
     )
     parser.add_argument(
         "--restore",
@@ -84,49 +113,126 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         help="start from the module weights of this algorithm checkpoint (or module dir); "
         "the task comes from the options above",
     )
-    parser.add_argument(
-        "--seed", type=bounded(int, 0, 2**31 - 1), default=d.seed, help="random seed (default %(default)s)"
-    )
+    parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=None, help=f"random seed (default {d.seed})")
     parser.add_argument(
         "--eval-interval",
         type=bounded(int, 0, 10**6),
-        default=EvalParams().interval,
-        help="greedy evaluation on 100 episodes every this many iterations, 0 = never (default %(default)s)",
+        default=None,
+        help=f"greedy evaluation every this many updates, 0 = never (default {d.evaluation.interval})",
     )
     record = parser.add_mutually_exclusive_group()
     record.add_argument(
         "--record-episodes",
         metavar="K",
         type=bounded(int, 1, MAX_RECORD_EPISODES),
-        default=RecordParams().episodes,
-        help="record the first K greedy episodes of every evaluation round as MCAP files in OUT/episodes/ "
-        "(default %(default)s)",
+        default=None,
+        help="record the first K greedy episodes of every evaluation round as MCAP files in "
+        f"TRIAL_DIR/episodes/ (default {d.record.episodes})",
     )
     record.add_argument(
         "--no-record-episodes",
         dest="record_enabled",
         action="store_false",
+        default=None,
         help="record no episodes during training",
     )
     return parser
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The TrainConfig the options describe.
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """Read a training config file (YAML mapping of TrainConfig sections).
 
     Raises:
-        ValueError: a combination the configs reject (the message names the option), or a missing
-            ``--restore`` path.
+        ValueError: a missing file, a YAML error or a file that is not a mapping (one line, named).
     """
-    base = TrainConfig()
-    env = {
-        "n_robots": args.robots,
-        "n_obstacles": args.obstacles,
-        "target_speed": args.target_speed,
-        "frame": args.frame,
-        "max_robots": max(base.env.max_robots, args.robots),
-        "max_obstacles": max(base.env.max_obstacles, args.obstacles),
-    }
+    import yaml
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as err:
+        raise ValueError(f"cannot read {path}: {err.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must hold a mapping of config sections, got {type(data).__name__}")
+    return data
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    """The validated TrainConfig of a YAML file; errors name the file and the field."""
+    try:
+        return TrainConfig.from_dict(load_yaml(path))
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def parse_stop(items: list[str]) -> dict[str, float | int]:
+    """``["minutes=30", "env_steps=1e6"]`` -> ``{"minutes": 30.0, "env_steps": 1000000}``.
+
+    Raises:
+        ValueError: an unknown key or a value that is not a number of the key's kind.
+    """
+    out: dict[str, float | int] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in STOP_KEYS:
+            raise ValueError(f"argument --stop: {item!r} must be KEY=VALUE with KEY one of {list(STOP_KEYS)}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ValueError(f"argument --stop: {key}={value!r} is not a number") from None
+        if STOP_KEYS[key] is int:
+            if not number.is_integer():
+                raise ValueError(f"argument --stop: {key}={value!r} must be a whole number")
+            out[key] = int(number)
+        else:
+            out[key] = number
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The TrainConfig the options describe: ``--config`` (or the defaults), then the options given.
+
+    Raises:
+        ValueError: a bad file or a combination the configs reject (the message names the option or the
+            file's field), or a missing ``--restore`` path.
+    """
+    data: dict[str, Any] = load_yaml(args.config) if args.config is not None else {}
+    where = f"{args.config}" if args.config is not None else "invalid training options"
+    try:
+        base = TrainConfig.from_dict(data)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    data = base.to_dict()
+    task = {"n_robots": args.robots, "n_obstacles": args.obstacles, "target_speed": args.target_speed}
+    given = {k: v for k, v in task.items() if v is not None}
+    clash = sorted(k for stage in base.curriculum.stages for k in stage if k in given)
+    if clash:
+        raise ValueError(f"--robots/--obstacles/--target-speed set {sorted(set(clash))}, which the curriculum sets")
+    env = data["env"]
+    env.update(given)
+    if args.frame is not None:
+        env["frame"] = args.frame
+    env["max_robots"] = max(env["max_robots"], env["n_robots"])
+    env["max_obstacles"] = max(env["max_obstacles"], env["n_obstacles"])
+    if args.num_env_runners is not None:
+        data["env_runners"]["num_env_runners"] = args.num_env_runners
+    if args.eval_interval is not None:
+        data["evaluation"]["interval"] = args.eval_interval
+    if args.record_enabled is not None:
+        data["record"]["enabled"] = args.record_enabled
+    if args.record_episodes is not None:
+        data["record"]["episodes"] = args.record_episodes
+    if args.seed is not None:
+        data["seed"] = args.seed
+    stop = parse_stop(args.stop)
+    if "success" in stop:
+        data["curriculum"]["threshold"] = stop.pop("success")
+    data["stop"].update(stop)
     if args.restore is not None:
         from rllib_encircle.policies.learned import find_module_dir
 
@@ -135,51 +241,82 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         except (FileNotFoundError, ValueError) as err:
             raise ValueError(f"argument --restore: {err}") from None
     try:
-        return TrainConfig.from_dict(
-            {
-                "env": env,
-                "env_runners": {**_asdict(base.env_runners), "num_env_runners": args.num_env_runners},
-                "evaluation": {**_asdict(base.evaluation), "interval": args.eval_interval},
-                "stop": {"success": args.stop_success, "env_steps": args.stop_env_steps, "minutes": args.stop_minutes},
-                "record": {
-                    **_asdict(base.record),
-                    "enabled": getattr(args, "record_enabled", True),
-                    "episodes": args.record_episodes,
-                },
-                "seed": args.seed,
-            }
-        )
+        return TrainConfig.from_dict(data)
     except ValueError as err:
         raise ValueError(f"invalid training options: {err}") from None
 
 
-def _asdict(obj: Any) -> dict[str, Any]:
-    return dataclasses.asdict(obj)
+def run_location(args: argparse.Namespace) -> tuple[Path, str]:
+    """(storage, name) of a new run from ``--out`` or ``--storage`` / ``--name``."""
+    if args.out is not None:
+        if args.storage is not None or args.name is not None:
+            raise ValueError("argument --out: give either --out or --storage/--name")
+        out = Path(args.out).resolve()
+        return out.parent, out.name
+    stem = Path(args.config).stem if args.config is not None else "train"
+    name = args.name if args.name is not None else f"{stem}_{time.strftime('%Y%m%d-%H%M%S')}"
+    if not name or "/" in name or name in (".", ".."):
+        raise ValueError(f"argument --name: {name!r} must be a plain folder name")
+    return Path(args.storage if args.storage is not None else DEFAULT_STORAGE), name
 
 
 def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> int:
-    """``encircle train``: build the config from ``args``, train, print the final checkpoint.
+    """``encircle train``: a new run (or ``--resume``) under Tune; prints the run and trial folders.
 
     Returns:
         0 on success; bad options exit through ``parser.error`` (status 2) with one line, or print one
         line to stderr and return 2 without a parser.
     """
+    from rllib_encircle.training import tune_run
+
     try:
-        cfg = config_from_args(args)
+        if args.resume is not None:
+            extra = [opt for opt, value in _new_run_options(args) if value]
+            if extra:
+                raise ValueError(f"argument --resume: the run's own config is used; drop {', '.join(extra)}")
+            run_dir = Path(args.resume)
+            if not (run_dir / tune_run.CONFIG_FILE).is_file():
+                raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {tune_run.CONFIG_FILE})")
+        else:
+            cfg = config_from_args(args)
+            storage, name = run_location(args)
+            if (storage / name / tune_run.CONFIG_FILE).exists():
+                raise ValueError(f"{storage / name} already holds a run: resume it with --resume {storage / name}")
     except ValueError as err:
         if parser is not None:
             parser.error(str(err))
         print(f"encircle train: error: {err}", file=sys.stderr)
         return 2
-    from rllib_encircle.training.trainer import train
-
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # so that `finally` stops Ray on kill
     try:
-        outcome = train(cfg, args.out, restore=args.restore)
+        if args.resume is not None:
+            tune_run.resume(args.resume, use_wandb=args.wandb, address=args.address)
+        else:
+            tune_run.run(cfg, storage, name, use_wandb=args.wandb, address=args.address, restore=args.restore)
     finally:
         signal.signal(signal.SIGTERM, previous)
-    print(f"checkpoint: {outcome.checkpoint}")
     return 0
+
+
+def _new_run_options(args: argparse.Namespace) -> list[tuple[str, Any]]:
+    """Options that describe a new run (not allowed with --resume)."""
+    return [
+        ("--config", args.config),
+        ("--robots", args.robots),
+        ("--obstacles", args.obstacles),
+        ("--target-speed", args.target_speed),
+        ("--frame", args.frame),
+        ("--num-env-runners", args.num_env_runners),
+        ("--stop", args.stop),
+        ("--storage", args.storage),
+        ("--name", args.name),
+        ("--out", args.out),
+        ("--restore", args.restore),
+        ("--seed", args.seed),
+        ("--eval-interval", args.eval_interval),
+        ("--record-episodes", args.record_episodes),
+        ("--no-record-episodes", args.record_enabled is False),
+    ]
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

@@ -196,11 +196,48 @@ class RecordParams:
 
 
 @dataclass(frozen=True)
-class StopParams:
-    """When training stops: whichever criterion is met first (None: not used)."""
+class CurriculumParams:
+    """Stages of tasks trained in turn (paper Tables I and II); see :mod:`rllib_encircle.training.curriculum`.
 
-    success: float | None = 0.9
-    """Greedy-evaluation success rate to stop at (the curriculum's 90%)."""
+    Example (YAML)::
+
+        curriculum:
+          threshold: 0.9
+          stages: [{n_robots: 2}, {n_robots: 3}, {n_robots: 4, target_speed: 0.2}]
+    """
+
+    stages: tuple[Mapping[str, Any], ...] = ()
+    """Each stage's task as ``env`` fields (n_robots, n_obstacles, target_speed) over the ``env`` section;
+    empty: one stage, the ``env`` task itself."""
+    threshold: float = 0.9
+    """Greedy-evaluation success rate that passes a stage (the paper's 90%); the last stage passing ends
+    the run."""
+    min_updates: int = 1
+    """Updates (training iterations) a stage needs before it may pass."""
+
+    def __post_init__(self) -> None:
+        stages = self.stages
+        if isinstance(stages, (str, bytes)) or not isinstance(stages, (list, tuple)):
+            raise ValueError(f"curriculum.stages must be a list of mappings, got {type(stages).__name__}")
+        for i, stage in enumerate(stages):
+            if not isinstance(stage, Mapping) or not stage:
+                raise ValueError(f"curriculum.stages[{i}] must be a non-empty mapping of task fields, got {stage!r}")
+            unknown = sorted(k for k in stage if k not in STAGE_FIELDS)
+            if unknown:
+                raise ValueError(f"curriculum.stages[{i}]: unknown keys {unknown}; known: {list(STAGE_FIELDS)}")
+        object.__setattr__(self, "stages", tuple(dict(stage) for stage in stages))
+        _check("curriculum.threshold", self.threshold, 0.0, 1.0)
+        _check("curriculum.min_updates", self.min_updates, 1, 10**9, integer=True)
+
+
+STAGE_FIELDS: tuple[str, ...] = ("n_robots", "n_obstacles", "target_speed")
+"""The env fields a curriculum stage may set: the task (the observation layout stays fixed)."""
+
+
+@dataclass(frozen=True)
+class StopParams:
+    """Limits on a run, whichever comes first (None: not used); a finished curriculum always stops it."""
+
     env_steps: int | None = 2_000_000
     """Env steps sampled."""
     minutes: float | None = 60.0
@@ -209,8 +246,6 @@ class StopParams:
     """Training iterations."""
 
     def __post_init__(self) -> None:
-        if self.success is not None:
-            _check("stop.success", self.success, 0.0, 1.0)
         if self.env_steps is not None:
             _check("stop.env_steps", self.env_steps, 1, 10**12, integer=True)
         if self.minutes is not None:
@@ -255,8 +290,10 @@ class TrainConfig:
     """Sampling actors."""
     evaluation: EvalParams = EvalParams()
     """Greedy evaluation."""
+    curriculum: CurriculumParams = CurriculumParams()
+    """Stages of tasks and the success rate that passes one (default: the ``env`` task alone)."""
     stop: StopParams = StopParams()
-    """Stop criteria."""
+    """Limits on the run."""
     record: RecordParams = RecordParams()
     """Greedy episodes recorded as MCAP files during training."""
     seed: int = 0
@@ -274,6 +311,7 @@ class TrainConfig:
             ("ppo", PPOParams),
             ("env_runners", RunnerParams),
             ("evaluation", EvalParams),
+            ("curriculum", CurriculumParams),
             ("stop", StopParams),
             ("record", RecordParams),
         ):
@@ -297,6 +335,15 @@ class TrainConfig:
                 f"model.gacm_rounds={self.model['gacm_rounds']} must equal env.comm_hops={self.env.comm_hops} "
                 "(K: the observation carries robots up to K hops away)"
             )
+        from rllib_encircle.training.curriculum import stage_envs
+
+        stage_envs(self.env, self.curriculum.stages)  # every stage's task is valid for this env
+
+    def stage_envs(self) -> list[EnvConfig]:
+        """The env config of each curriculum stage (``[env]`` without stages)."""
+        from rllib_encircle.training.curriculum import stage_envs
+
+        return stage_envs(self.env, self.curriculum.stages)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
@@ -320,6 +367,7 @@ class TrainConfig:
             "ppo": PPOParams,
             "env_runners": RunnerParams,
             "evaluation": EvalParams,
+            "curriculum": CurriculumParams,
             "stop": StopParams,
             "record": RecordParams,
         }
@@ -336,6 +384,11 @@ class TrainConfig:
             "ppo": dataclasses.asdict(self.ppo),
             "env_runners": dataclasses.asdict(self.env_runners),
             "evaluation": dataclasses.asdict(self.evaluation),
+            "curriculum": {
+                "stages": [dict(stage) for stage in self.curriculum.stages],
+                "threshold": self.curriculum.threshold,
+                "min_updates": self.curriculum.min_updates,
+            },
             "stop": dataclasses.asdict(self.stop),
             "record": dataclasses.asdict(self.record),
             "seed": self.seed,
@@ -372,20 +425,36 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
 
     from rllib_encircle.models.encircle_module import module_spec
     from rllib_encircle.training import scaled_env  # registers the training env
+    from rllib_encircle.training.algorithm import EncirclePPO
     from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
+    from rllib_encircle.training.curriculum import CurriculumCallback
+    from rllib_encircle.training.learner import EncirclePPOLearner
 
     # Again on every build: Tune's registry lives in the Ray session, so a registration made at import is
     # gone after ray.shutdown() + ray.init() in the same process (e.g. two test modules).
     scaled_env.register()
     ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
-    callbacks: list[Any] = [EncircleMetricsCallback, functools.partial(TorchThreadsCallback, cfg.torch_threads)]
+    callbacks: list[Any] = [
+        EncircleMetricsCallback,
+        functools.partial(TorchThreadsCallback, cfg.torch_threads),
+        functools.partial(
+            CurriculumCallback,
+            stages=cfg.stage_envs(),
+            threshold=cfg.curriculum.threshold,
+            min_updates=cfg.curriculum.min_updates,
+            eval_interval=ev.interval if ev.backend == "sim" else 0,
+            eval_episodes=ev.episodes,
+            seed=cfg.seed,
+            module_id=MODULE_ID,
+        ),
+    ]
     if cfg.record.enabled and ev.interval > 0:
         from rllib_encircle.training.recording import EpisodeRecordingCallback
 
         callbacks.append(
             functools.partial(
                 EpisodeRecordingCallback,
-                env=cfg.env,
+                env=cfg.stage_envs(),
                 episodes=cfg.record.episodes,
                 interval=cfg.record.interval,
                 eval_interval=ev.interval,
@@ -395,7 +464,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             )
         )
     config = (
-        PPOConfig()
+        PPOConfig(algo_class=EncirclePPO)
         .environment(
             scaled_env.TRAIN_ENV_ID, env_config={**cfg.env.to_dict(), scaled_env.REWARD_SCALE_KEY: ppo.reward_scale}
         )
@@ -409,7 +478,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             rollout_fragment_length=runners.rollout_fragment_length,
             episodes_to_numpy=runners.episodes_to_numpy,
         )
-        .learners(num_learners=0, num_gpus_per_learner=0)
+        .learners(num_learners=0, num_gpus_per_learner=0, learner_class=EncirclePPOLearner)
         .resources(num_cpus_for_main_process=1)
         .training(
             lr=ppo.lr,

@@ -98,7 +98,7 @@ class EpisodeRecordingCallback(RLlibCallback):
 
     def __init__(
         self,
-        env: EnvConfig,
+        env: EnvConfig | list[EnvConfig],
         episodes: int,
         interval: int,
         eval_interval: int,
@@ -109,7 +109,8 @@ class EpisodeRecordingCallback(RLlibCallback):
         """Store what a recording needs.
 
         Args:
-            env: the task the evaluation runs (``TrainConfig.env``).
+            env: the task the evaluation runs, or one per curriculum stage (``TrainConfig.stage_envs()``;
+                the result's ``curriculum.stage`` picks one).
             episodes: K episodes per recorded round, in [1, EPISODE_SLOTS].
             interval: record every this many evaluation rounds.
             eval_interval: an evaluation round ends every this many iterations (0: never).
@@ -151,7 +152,7 @@ class EpisodeRecordingCallback(RLlibCallback):
         try:
             results = rollout_episodes(
                 LearnedPolicy(module),
-                self.env,
+                self.env[min(stage, len(self.env) - 1)] if isinstance(self.env, list) else self.env,
                 folder,
                 self.episodes,
                 seed=eval_round_seed(self.seed, iteration),

@@ -27,9 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.config import MODULE_ID, StopParams, TrainConfig
-from rllib_encircle.training.recording import eval_round_seed
+from rllib_encircle.training.curriculum import CURRICULUM_KEY, EVAL_KEY, evaluate_module
 
 CHECKPOINT_PREFIX = "checkpoint_"
 LATEST = "latest_checkpoint.txt"
@@ -116,8 +117,17 @@ def summarize(
     learner = result.get("learners", {}).get(MODULE_ID, {})
     for key in ("entropy", "policy_loss", "vf_loss", "vf_explained_var", "mean_kl_loss", "curr_kl_coeff"):
         row[f"learner_{key}"] = _num(learner.get(key))
+    sim_eval = result.get(EVAL_KEY)
+    if sim_eval:
+        for short in ("success", "collision_free_success", "collision_rate", "mpr", "mel", "episode_length"):
+            row[f"eval_{short}"] = _num(sim_eval.get(short))
+        row["eval_episodes"] = int(sim_eval.get("episodes", 0))
+        row["eval_s"] = sim_eval.get("time_s")
+    curriculum = result.get(CURRICULUM_KEY)
+    if curriculum:
+        row.update({f"curriculum_{k}": curriculum[k] for k in ("stage", "updates_in_stage", "passed", "done")})
     evaluation = result.get("evaluation", {}).get("env_runners")
-    if evaluation and rllib_eval_fresh:
+    if evaluation and rllib_eval_fresh and not sim_eval:
         for short in ("success", "collision_free_success", "collision_rate", "mpr", "mel", "episode_length"):
             row[f"eval_{short}"] = _num(evaluation.get(names[short]))
         row["eval_episodes"] = int(_num(evaluation.get("num_episodes", 0)) or 0)
@@ -132,30 +142,16 @@ def _agent_steps(value: Any) -> int | None:
     return None if x is None else int(x)
 
 
-def sim_evaluate(algo: Any, cfg: TrainConfig, episodes: int, seed: int) -> dict[str, Any]:
-    """Greedy evaluation of ``algo``'s current module on the batched simulator (no env runners).
+def sim_evaluate(algo: Any, env: EnvConfig, episodes: int, seed: int, iteration: int) -> dict[str, Any]:
+    """Greedy evaluation of ``algo``'s current module on the batched simulator, as eval_* figures.
 
     Returns:
-        eval_* figures of :func:`rllib_encircle.evaluation.evaluate` (success, collision-free success,
-        collision rate, MPR, MEL, mean episode length over all episodes) and the episode count.
+        eval_success, eval_collision_free_success, eval_collision_rate, eval_mpr, eval_mel,
+        eval_episode_length and eval_episodes (see :func:`~rllib_encircle.training.curriculum.evaluate_module`).
     """
-    import numpy as np
-
-    from rllib_encircle.evaluation import evaluate
-    from rllib_encircle.policies.learned import LearnedPolicy
-
-    module = algo.get_module(MODULE_ID)  # the driver's copy, synced after every update
-    res = evaluate(LearnedPolicy(module), cfg.env, episodes=episodes, seed=seed)
-    module.train()  # LearnedPolicy put it in eval mode; no dropout/batchnorm here, but leave it as found
-    return {
-        "eval_success": float(res.success_rate),
-        "eval_collision_free_success": float(res.collision_free_success_rate),
-        "eval_collision_rate": float(res.collision_rate),
-        "eval_mpr": float(res.mean_per_step_reward),
-        "eval_mel": _num(res.mean_episode_length),
-        "eval_episode_length": float(np.mean(res.length)),
-        "eval_episodes": int(res.episodes),
-    }
+    figures = evaluate_module(algo, MODULE_ID, env, episodes, seed, iteration)
+    figures.pop("time_s")
+    return {f"eval_{k}": v for k, v in figures.items()}
 
 
 def format_row(row: dict[str, Any]) -> str:
@@ -167,13 +163,14 @@ def format_row(row: dict[str, Any]) -> str:
     def num(x: float | None, fmt: str) -> str:
         return "-" if x is None else format(x, fmt)
 
+    stage = "" if row.get("curriculum_stage") is None else f"stage {row['curriculum_stage']:2d}  "
     if row.get("eval_success") is not None:
         success = f"eval S%={pct(row['eval_success'])} CF%={pct(row['eval_collision_free_success'])}"
         mpr, length = row["eval_mpr"], row["eval_episode_length"]
     else:
         success = f"train S%={pct(row['train_success'])} CF%={pct(row['train_collision_free_success'])}"
         mpr, length = row["train_mpr"], row["train_episode_length"]
-    return (
+    return stage + (
         f"iter {row['iteration']:4d}  steps {row['env_steps']:9d}  {success}  MPR {num(mpr, '7.3f')}  "
         f"len {num(length, '5.1f')}  {row['env_steps_per_s']:7.1f} steps/s  {row['time_s'] / 60:6.2f} min"
     )
@@ -223,7 +220,7 @@ def restore_module_weights(algo: Any, checkpoint: str | Path) -> Path:
 
 
 def _stop_reason(row: dict[str, Any], stop: StopParams, elapsed_s: float) -> str | None:
-    if stop.success is not None and row.get("eval_success") is not None and row["eval_success"] >= stop.success:
+    if row.get("curriculum_done"):
         return "success"
     if stop.env_steps is not None and row["env_steps"] >= stop.env_steps:
         return "env_steps"
@@ -278,12 +275,6 @@ def train(
                 ev = cfg.evaluation
                 due = ev.interval > 0 and int(result.get("training_iteration", 0)) % ev.interval == 0
                 row = summarize(result, now - t_iter, now - t0, rllib_eval_fresh=due)
-                if due and ev.backend == "sim":
-                    t_eval = time.perf_counter()
-                    row.update(sim_evaluate(algo, cfg, ev.episodes, seed=eval_round_seed(cfg.seed, row["iteration"])))
-                    row["eval_s"] = round(time.perf_counter() - t_eval, 2)
-                    now = time.perf_counter()
-                    row["time_s"] = round(now - t0, 2)
                 if row.get("eval_success") is not None:
                     best = row["eval_success"] if math.isnan(best) else max(best, row["eval_success"])
                 log.write(json.dumps(row) + "\n")
@@ -302,8 +293,8 @@ def train(
         final = None
         if cfg.evaluation.final_episodes:
             # the paper's final test: more episodes, a seed no periodic evaluation used
-            test_seed = eval_round_seed(cfg.seed, FINAL_TEST_ROUND)
-            final = sim_evaluate(algo, cfg, cfg.evaluation.final_episodes, seed=test_seed)
+            env = cfg.stage_envs()[min(algo.curriculum_state.stage, len(cfg.stage_envs()) - 1)]
+            final = sim_evaluate(algo, env, cfg.evaluation.final_episodes, cfg.seed, FINAL_TEST_ROUND)
             final = {k.replace("eval_", "test_"): v for k, v in final.items()}
             (out / "final_test.json").write_text(json.dumps(final, indent=2) + "\n", encoding="utf-8")
             if verbose:

@@ -1,0 +1,65 @@
+"""RLlib's PPO with the curriculum's state in its checkpoints.
+
+RLlib checkpoints hold the module, optimizer, connectors and metrics, but not a curriculum: after a
+restore the env runners are back at their ``env_config``. :class:`EncirclePPO` adds the
+:class:`~rllib_encircle.training.curriculum.CurriculumState` to ``get_state`` / ``set_state`` (so it
+lands in the checkpoint's ``state.pkl``), and on restore gives every env runner the restored stage's task.
+Tune and ``Algorithm.from_checkpoint`` restore through ``set_state``, so both continue at the stage
+the run had reached.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ray.rllib.algorithms.ppo import PPO
+
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.training.curriculum import CurriculumState, set_task_everywhere
+
+STATE_KEY = "encircle_curriculum"
+"""Key of the curriculum state in the algorithm's state dict."""
+
+
+class EncirclePPO(PPO):
+    """PPO whose state includes the curriculum (see the module docstring).
+
+    Attributes:
+        curriculum_state: set by ``CurriculumCallback.on_algorithm_init``; None without a curriculum.
+        curriculum_stages: env config of each stage, set by the same callback.
+    """
+
+    curriculum_state: CurriculumState | None = None
+    curriculum_stages: list[EnvConfig] | None = None
+
+    def get_state(self, components: Any = None, *, not_components: Any = None, **kwargs: Any) -> dict[str, Any]:
+        """RLlib's state plus the curriculum's."""
+        state = super().get_state(components, not_components=not_components, **kwargs)
+        if self.curriculum_state is not None:
+            state[STATE_KEY] = self.curriculum_state.to_dict()
+        return state
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore RLlib's state, then the curriculum's, and push the restored stage's task to all runners."""
+        super().set_state(state)
+        if STATE_KEY in state:
+            self.curriculum_state = CurriculumState.from_dict(state[STATE_KEY])
+            if self.curriculum_stages:
+                stage = min(self.curriculum_state.stage, len(self.curriculum_stages) - 1)
+                set_task_everywhere(self, self.curriculum_stages[stage])
+
+
+class WarmStartPPO(EncirclePPO):
+    """EncirclePPO that starts from another run's module weights; the task and all else are its own.
+
+    Tune passes ``warm_start`` (a module dir) through ``tune.with_parameters``. The weights are loaded
+    only on a fresh start: a restored trial keeps the weights of its own checkpoint.
+    """
+
+    def setup(self, config: Any, warm_start: str | None = None) -> None:  # type: ignore[override]
+        """Build the algorithm, then load the module weights of ``warm_start``."""
+        super().setup(config)
+        if warm_start is not None:
+            from rllib_encircle.training.config import MODULE_ID
+
+            self.restore_from_path(warm_start, component=f"learner_group/learner/rl_module/{MODULE_ID}")

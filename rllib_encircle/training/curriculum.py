@@ -1,0 +1,222 @@
+"""The curriculum over team size and target speed (paper Sec. IV-B, Tables I and II), as an RLlib callback.
+
+A curriculum is a list of stages, each a task (n robots, m obstacles, target speed v_T). Training starts in
+stage 0; after every ``evaluation.interval``-th update the current module is evaluated greedily on the
+batched simulator (``evaluation.episodes`` episodes of the stage's task, a new seed per round), and when
+the success rate reaches ``curriculum.threshold`` the run moves to the next stage: every env runner of
+the training (and evaluation) group gets the new task, which its sub-envs start at their next reset.
+When the last stage passes, the curriculum is done and the run stops.
+
+Per iteration the result gets (tools read these from Tune's ``result.json``)::
+
+    result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
+                            "updates_in_stage", "passed", "done", "threshold"}
+    result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
+                      "episode_length", "episodes", "time_s"}          # evaluation iterations only
+
+``stage`` is the stage this iteration trained and was evaluated in; ``passed`` says the next iteration
+starts the next stage. The state (stage, updates in it, when each stage passed) lives on the algorithm
+(:class:`~rllib_encircle.training.algorithm.EncirclePPO`) and is part of its checkpoints, so a resumed
+run continues at the stage it reached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from ray.rllib.callbacks.callbacks import RLlibCallback
+
+from rllib_encircle.sim.config import EnvConfig
+
+CURRICULUM_KEY = "curriculum"
+EVAL_KEY = "eval"
+
+
+@dataclass
+class CurriculumState:
+    """Where a run is in its curriculum; saved in the algorithm's checkpoints.
+
+    Attributes:
+        stage: index of the current stage.
+        updates_in_stage: training iterations (PPO updates) spent in it so far.
+        done: the last stage passed.
+        passed: one record per passed stage: stage, updates, iteration, env steps, success, time_s.
+    """
+
+    stage: int = 0
+    updates_in_stage: int = 0
+    done: bool = False
+    passed: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (goes into checkpoints)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> CurriculumState:
+        """Inverse of :meth:`to_dict`."""
+        return cls(
+            stage=int(data["stage"]),
+            updates_in_stage=int(data["updates_in_stage"]),
+            done=bool(data["done"]),
+            passed=[dict(p) for p in data.get("passed", [])],
+        )
+
+
+def stage_envs(base: EnvConfig, stages: tuple[dict[str, Any], ...]) -> list[EnvConfig]:
+    """The env config of each stage: ``base`` with the stage's fields; no stages: ``[base]``.
+
+    Raises:
+        ValueError: a stage field that is not a task field or is out of range (named by stage index).
+    """
+    if not stages:
+        return [base]
+    envs = []
+    for i, stage in enumerate(stages):
+        try:
+            envs.append(base.replace(**stage))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"curriculum.stages[{i}]: {err}") from None
+    return envs
+
+
+def set_task_everywhere(algorithm: Any, env: EnvConfig) -> int:
+    """Give every env runner (training and evaluation groups, local and remote) the task of ``env``.
+
+    Sub-envs take it at their next reset. Returns the number of sub-envs updated.
+    """
+    task = {"n_robots": env.n_robots, "n_obstacles": env.n_obstacles, "target_speed": env.target_speed}
+
+    def apply(env_runner: Any) -> int:
+        vector_env = getattr(env_runner, "env", None)
+        if vector_env is None:  # the training group's local runner when remote runners sample
+            return 0
+        count = 0
+        for sub_env in getattr(vector_env, "envs", [vector_env]):
+            sub_env.unwrapped.set_task(**task)
+            count += 1
+        return count
+
+    updated = 0
+    for group in (getattr(algorithm, "env_runner_group", None), getattr(algorithm, "eval_env_runner_group", None)):
+        if group is not None:
+            updated += sum(group.foreach_env_runner(apply, local_env_runner=True))
+    return updated
+
+
+class CurriculumCallback(RLlibCallback):
+    """Greedy evaluation, stage advance and the ``curriculum`` / ``eval`` result keys (module docstring).
+
+    Args:
+        stages: the env config of each stage (:func:`stage_envs`).
+        threshold: evaluation success rate that passes a stage.
+        min_updates: updates a stage needs before it may pass.
+        eval_interval: evaluate every this many iterations (0: never, so no stage ever passes).
+        eval_episodes: episodes per evaluation.
+        seed: the run's seed; round r is seeded ``eval_round_seed(seed, r)``.
+        module_id: the shared module's id.
+    """
+
+    def __init__(
+        self,
+        stages: list[EnvConfig],
+        threshold: float,
+        min_updates: int,
+        eval_interval: int,
+        eval_episodes: int,
+        seed: int,
+        module_id: str,
+    ) -> None:
+        super().__init__()
+        if not stages:
+            raise ValueError("a curriculum needs at least one stage")
+        self.stages = stages
+        self.threshold = threshold
+        self.min_updates = min_updates
+        self.eval_interval = eval_interval
+        self.eval_episodes = eval_episodes
+        self.seed = seed
+        self.module_id = module_id
+
+    def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
+        """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
+        algorithm.curriculum_stages = self.stages
+        if getattr(algorithm, "curriculum_state", None) is None:
+            algorithm.curriculum_state = CurriculumState()
+
+    def on_train_result(self, *, algorithm: Any, result: dict, **kwargs: Any) -> None:
+        """Count the update, evaluate when due, advance the stage when it passes; fill the result keys."""
+        state: CurriculumState = algorithm.curriculum_state
+        stage = min(state.stage, len(self.stages) - 1)
+        env = self.stages[stage]
+        state.updates_in_stage += 1
+        iteration = int(result.get("training_iteration", 0))
+        passed = False
+        if not state.done and self.eval_interval > 0 and iteration % self.eval_interval == 0:
+            figures = evaluate_module(algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration)
+            result[EVAL_KEY] = figures
+            passed = figures["success"] >= self.threshold and state.updates_in_stage >= self.min_updates
+        result[CURRICULUM_KEY] = {
+            "stage": stage,
+            "stages": len(self.stages),
+            "n_robots": env.n_robots,
+            "n_obstacles": env.n_obstacles,
+            "target_speed": env.target_speed,
+            "updates_in_stage": state.updates_in_stage,
+            "passed": passed,
+            "done": state.done or (passed and stage == len(self.stages) - 1),
+            "threshold": self.threshold,
+        }
+        if passed:
+            runners = result.get("env_runners", {})
+            state.passed.append(
+                {
+                    "stage": stage,
+                    "updates": state.updates_in_stage,
+                    "iteration": iteration,
+                    "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
+                    "success": result[EVAL_KEY]["success"],
+                    "time_s": float(result.get("time_total_s", 0.0) or 0.0),
+                }
+            )
+            if stage == len(self.stages) - 1:
+                state.done = True
+            else:
+                state.stage, state.updates_in_stage = stage + 1, 0
+                set_task_everywhere(algorithm, self.stages[state.stage])
+
+
+def evaluate_module(
+    algorithm: Any, module_id: str, env: EnvConfig, episodes: int, seed: int, iteration: int
+) -> dict[str, Any]:
+    """Greedy evaluation of the driver's copy of the module on the batched simulator (no env runners).
+
+    Returns:
+        success, collision_free_success, collision_rate, mpr, mel (None without a success),
+        episode_length (mean over all episodes), episodes, time_s.
+    """
+    import numpy as np
+
+    from rllib_encircle.evaluation import evaluate
+    from rllib_encircle.policies.learned import LearnedPolicy
+    from rllib_encircle.training.recording import eval_round_seed
+
+    t0 = time.perf_counter()
+    module = algorithm.get_module(module_id)  # synced after every update
+    res = evaluate(LearnedPolicy(module), env, episodes=episodes, seed=eval_round_seed(seed, iteration))
+    module.train()  # LearnedPolicy put it in eval mode; leave it as found
+    mel = float(res.mean_episode_length)
+    return {
+        "success": float(res.success_rate),
+        "collision_free_success": float(res.collision_free_success_rate),
+        "collision_rate": float(res.collision_rate),
+        "mpr": float(res.mean_per_step_reward),
+        "mel": mel if math.isfinite(mel) else None,
+        "episode_length": float(np.mean(res.length)),
+        "episodes": int(res.episodes),
+        "time_s": round(time.perf_counter() - t0, 3),
+    }

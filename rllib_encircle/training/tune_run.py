@@ -1,0 +1,323 @@
+"""Training under ``ray.tune.Tuner``: the curriculum runs (``tune_configs/*.yaml``), resumable, with W&B.
+
+Layout of a run, ``RUN_DIR = STORAGE/NAME``::
+
+    config.json                 the TrainConfig of the run (resume reads it back)
+    tuner.pkl, experiment_state-*.json     Tune's own state (``Tuner.restore``)
+    trial_<id>/result.json      one JSON line per update (Tune's: the source of truth for the tools)
+    trial_<id>/progress.csv     the same, flattened
+    trial_<id>/checkpoint_*/    algorithm checkpoints, curriculum state included (the last two kept)
+    trial_<id>/final_test.json  {"test": {...}}: greedy test of the last checkpoint on its stage's task
+    trial_<id>/episodes/        recorded greedy episodes (MCAP), synced from the trial's working dir
+    trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
+
+The run stops when the curriculum's last stage passes, or at a ``stop`` limit, whichever is first. Tune
+saves a checkpoint every ``checkpoint_interval`` updates and at the end; a run killed at any point resumes
+with :func:`resume` from its last complete checkpoint, at the curriculum stage that checkpoint holds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ray import tune
+
+from rllib_encircle.training.config import StopParams, TrainConfig
+from rllib_encircle.training.curriculum import CURRICULUM_KEY
+from rllib_encircle.training.trainer import FINAL_TEST_ROUND, format_row, summarize
+
+CONFIG_FILE = "config.json"
+FINAL_TEST_FILE = "final_test.json"
+WANDB_PROJECT = "rllib-encircle"
+KEEP_CHECKPOINTS = 2
+
+
+@dataclass
+class TuneOutcome:
+    """What a Tune run leaves behind.
+
+    Attributes:
+        run_dir: the experiment dir (``STORAGE/NAME``).
+        trial_dir: the trial's dir (result.json, checkpoints).
+        checkpoint: the last checkpoint, None if none was saved.
+        last: the last result's :func:`~rllib_encircle.training.trainer.summarize` row.
+        final_test: the final test's figures (``final_test.json``'s ``test``), None if not run.
+    """
+
+    run_dir: Path
+    trial_dir: Path
+    checkpoint: Path | None
+    last: dict[str, Any]
+    final_test: dict[str, Any] | None
+
+
+class EncircleStopper(tune.Stopper):
+    """Stop a trial when its curriculum is done or a :class:`StopParams` limit is reached."""
+
+    def __init__(self, stop: StopParams) -> None:
+        self.stop = stop
+
+    def __call__(self, trial_id: str, result: dict[str, Any]) -> bool:
+        if (result.get(CURRICULUM_KEY) or {}).get("done"):
+            return True
+        stop = self.stop
+        env_steps = (result.get("env_runners") or {}).get("num_env_steps_sampled_lifetime", 0) or 0
+        if stop.env_steps is not None and env_steps >= stop.env_steps:
+            return True
+        if stop.minutes is not None and float(result.get("time_total_s", 0.0)) >= 60.0 * stop.minutes:
+            return True
+        return stop.iterations is not None and int(result.get("training_iteration", 0)) >= stop.iterations
+
+    def stop_all(self) -> bool:
+        return False
+
+
+class ConsoleProgress(tune.Callback):
+    """One line per update on the driver: stage, iteration, env steps, success, MPR, length, speed, time."""
+
+    def on_trial_result(self, iteration: int, trials: list, trial: Any, result: dict[str, Any], **info: Any) -> None:
+        row = summarize(result, float(result.get("time_this_iter_s", 0.0)), float(result.get("time_total_s", 0.0)))
+        curriculum = result.get(CURRICULUM_KEY) or {}
+        extra = ""
+        if curriculum:
+            c = curriculum
+            extra = f"  n={c['n_robots']} v={c['target_speed']:g} upd {c['updates_in_stage']}"
+            if curriculum.get("passed"):
+                extra += "  PASSED" + ("  (curriculum done)" if curriculum.get("done") else "")
+        print(format_row(row) + extra, flush=True)
+
+
+def trial_dirname(trial: Any) -> str:
+    """Trial folders named ``trial_<id>`` (Tune's default name is long and holds the date)."""
+    return f"trial_{trial.trial_id}"
+
+
+def _tuner_pieces(cfg: TrainConfig, use_wandb: bool, name: str) -> tuple[Any, Any]:
+    """The Tune RunConfig pieces shared by a new run and a resumed one: stopper and callbacks."""
+    callbacks: list[Any] = [ConsoleProgress()]
+    if use_wandb:
+        from ray.air.integrations.wandb import WandbLoggerCallback
+
+        # The key is read by wandb from WANDB_API_KEY itself: never passed, logged or written here.
+        callbacks.append(WandbLoggerCallback(project=WANDB_PROJECT, group=name, log_config=True))
+    return EncircleStopper(cfg.stop), callbacks
+
+
+def prepare_wandb() -> str:
+    """Choose W&B's mode before Ray starts (workers inherit it): online only with an API key.
+
+    Returns:
+        "online" or "offline".
+    """
+    if not os.environ.get("WANDB_API_KEY") and os.environ.get("WANDB_MODE") not in ("offline", "disabled"):
+        os.environ["WANDB_MODE"] = "offline"
+    return os.environ.get("WANDB_MODE", "online")
+
+
+def _init_ray(address: str | None) -> bool:
+    """Start or join Ray; True if this call started it (and the caller shuts it down)."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    if address is None:
+        ray.init(include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    return True
+
+
+def run(
+    cfg: TrainConfig,
+    storage: str | Path,
+    name: str,
+    *,
+    use_wandb: bool = False,
+    address: str | None = None,
+    restore: str | Path | None = None,
+    verbose: bool = True,
+) -> TuneOutcome:
+    """Run the curriculum of ``cfg`` under ``tune.Tuner`` in ``storage/name`` (see the module docstring).
+
+    Args:
+        cfg: the training configuration.
+        storage: Tune's storage path (a local folder).
+        name: the experiment name (folder under ``storage``); it must not hold a run already.
+        use_wandb: log to W&B (offline without ``WANDB_API_KEY``).
+        address: a Ray cluster to join ("auto" or HOST:PORT); None starts Ray here.
+        restore: module weights to start from (an algorithm checkpoint or module dir); the task is cfg's.
+        verbose: one console line per update.
+
+    Raises:
+        FileExistsError: ``storage/name`` already holds a run (resume it instead).
+    """
+    run_dir = Path(storage).resolve() / name
+    if (run_dir / CONFIG_FILE).exists():
+        raise FileExistsError(f"{run_dir} already holds a run: resume it with --resume {run_dir}, or pick --name")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    _write_json(run_dir / CONFIG_FILE, cfg.to_dict())
+    if use_wandb:
+        _say_wandb_mode(prepare_wandb(), verbose)
+    started = _init_ray(address)
+    try:
+        from rllib_encircle.training.config import build_ppo_config
+
+        ppo_config = build_ppo_config(cfg)
+        trainable = _trainable(restore)
+        stopper, callbacks = _tuner_pieces(cfg, use_wandb, name)
+        tuner = tune.Tuner(
+            trainable,
+            param_space=ppo_config,
+            tune_config=tune.TuneConfig(trial_dirname_creator=trial_dirname, reuse_actors=False),
+            run_config=tune.RunConfig(
+                name=name,
+                storage_path=str(Path(storage).resolve()),
+                stop=stopper,
+                callbacks=callbacks,
+                verbose=0,
+                checkpoint_config=tune.CheckpointConfig(
+                    checkpoint_frequency=cfg.checkpoint_interval,
+                    checkpoint_at_end=True,
+                    num_to_keep=KEEP_CHECKPOINTS,
+                ),
+                sync_config=tune.SyncConfig(sync_artifacts=True),
+                failure_config=tune.FailureConfig(max_failures=0),
+            ),
+        )
+        return _finish(tuner.fit(), run_dir, cfg, verbose)
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
+
+
+def resume(
+    run_dir: str | Path, *, use_wandb: bool = False, address: str | None = None, verbose: bool = True
+) -> TuneOutcome:
+    """Continue a run killed or stopped before its end, from its last complete checkpoint.
+
+    The curriculum stage, the update count and the optimizer state come from that checkpoint; updates
+    after it are run again.
+
+    Raises:
+        FileNotFoundError: ``run_dir`` is not a run folder.
+    """
+    run_dir = Path(run_dir).resolve()
+    if not (run_dir / CONFIG_FILE).is_file() or not tune.Tuner.can_restore(str(run_dir)):
+        raise FileNotFoundError(f"{run_dir} is not a run folder of `encircle train` (no {CONFIG_FILE} / tuner.pkl)")
+    cfg = TrainConfig.from_dict(json.loads((run_dir / CONFIG_FILE).read_text(encoding="utf-8")))
+    if use_wandb:
+        _say_wandb_mode(prepare_wandb(), verbose)
+    started = _init_ray(address)
+    try:
+        from rllib_encircle.training import scaled_env
+        from rllib_encircle.training.algorithm import EncirclePPO
+
+        scaled_env.register()  # the env registry lives in the Ray session: register again before restoring
+        tuner = tune.Tuner.restore(str(run_dir), trainable=EncirclePPO, resume_unfinished=True, resume_errored=True)
+        return _finish(tuner.fit(), run_dir, cfg, verbose)
+    finally:
+        if started:
+            import ray
+
+            ray.shutdown()
+
+
+def _trainable(restore: str | Path | None) -> Any:
+    """EncirclePPO, or WarmStartPPO bound to the module weights of ``restore``."""
+    from rllib_encircle.training.algorithm import EncirclePPO, WarmStartPPO
+
+    if restore is None:
+        return EncirclePPO
+    from rllib_encircle.policies.learned import find_module_dir
+
+    return tune.with_parameters(WarmStartPPO, warm_start=str(find_module_dir(restore).resolve()))
+
+
+def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> TuneOutcome:
+    """Raise a trial's error, else run the final test of its last checkpoint and write final_test.json."""
+    result = results[0]
+    if result.error is not None:
+        raise RuntimeError(f"training failed: {result.error}") from result.error
+    trial_dir = Path(result.path)
+    metrics = result.metrics or {}
+    last = summarize(metrics, float(metrics.get("time_this_iter_s", 0.0)), float(metrics.get("time_total_s", 0.0)))
+    checkpoint = Path(result.checkpoint.path) if result.checkpoint is not None else None
+    final = None
+    if checkpoint is not None and cfg.evaluation.final_episodes:
+        final = final_test(checkpoint, cfg, int((metrics.get(CURRICULUM_KEY) or {}).get("stage", 0)))
+        _write_json(trial_dir / FINAL_TEST_FILE, {"test": final})
+        if verbose:
+            print(
+                f"final test ({final['episodes']} episodes, n={final['n_robots']} m={final['n_obstacles']} "
+                f"v={final['target_speed']:g}): S%={100 * final['success']:.1f} "
+                f"CF%={100 * final['collision_free_success']:.1f} MPR={final['mpr']:.3f} MEL={final['mel']}",
+                flush=True,
+            )
+    if verbose:
+        print(f"run: {run_dir}\ntrial: {trial_dir}\ncheckpoint: {checkpoint}", flush=True)
+    return TuneOutcome(run_dir, trial_dir, checkpoint, last, final)
+
+
+def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str, Any]:
+    """The paper's final test: ``evaluation.final_episodes`` greedy episodes of the stage's task, a new seed.
+
+    Loads the module from the checkpoint (no Ray needed) and runs the batched simulator.
+    """
+    import math
+
+    import numpy as np
+
+    from rllib_encircle.evaluation import evaluate
+    from rllib_encircle.policies.learned import load_policy
+    from rllib_encircle.training.recording import eval_round_seed
+
+    envs = cfg.stage_envs()
+    env = envs[min(stage, len(envs) - 1)]
+    t0 = time.perf_counter()
+    res = evaluate(
+        load_policy(checkpoint),
+        env,
+        episodes=cfg.evaluation.final_episodes,
+        seed=eval_round_seed(cfg.seed, FINAL_TEST_ROUND),
+    )
+    mel = float(res.mean_episode_length)
+    return {
+        "success": float(res.success_rate),
+        "collision_free_success": float(res.collision_free_success_rate),
+        "collision_rate": float(res.collision_rate),
+        "mpr": float(res.mean_per_step_reward),
+        "mel": mel if math.isfinite(mel) else None,
+        "episode_length": float(np.mean(res.length)),
+        "episodes": int(res.episodes),
+        "stage": stage,
+        "n_robots": env.n_robots,
+        "n_obstacles": env.n_obstacles,
+        "target_speed": env.target_speed,
+        "checkpoint": str(checkpoint),
+        "time_s": round(time.perf_counter() - t0, 2),
+    }
+
+
+def _say_wandb_mode(mode: str, verbose: bool) -> None:
+    if verbose and mode == "offline":
+        print(
+            "W&B: no WANDB_API_KEY, logging offline; the run files go to TRIAL_DIR/wandb/offline-run-* "
+            "(upload them later with `wandb sync DIR`)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _write_json(path: Path, data: Any) -> None:
+    """Write JSON atomically (temp file, then rename)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)

@@ -1,0 +1,196 @@
+"""Plot a curriculum run's greedy evaluation success against updates (or env steps), stage by stage.
+
+Draws success and collision-free success (%) at every greedy evaluation, a vertical line where each stage
+ended, each stage's task above it ("n=3", with "v=0.4" when the target moves and "m=2" when the obstacle
+count changes), and the pass threshold as a dashed line. The PNG is written atomically (a temporary file,
+then ``os.replace``).
+
+RUN_DIR is a Tune trial directory (holds ``result.json``) or an experiment directory of trials. Each trial
+gets its own PNG, by default ``TRIAL_DIR/curriculum.png`` (that is, ``RUN_DIR/curriculum.png`` for a trial
+directory); ``--trial`` picks one trial of an experiment; ``--out`` with several trials gets the trial's
+name appended to its stem. Exit status 2, with a one-line message, when there is nothing to read.
+
+Examples:
+    python tools/plot_curriculum.py ~/ray_results/curriculum/PPO_encircle_0_abc
+    python tools/plot_curriculum.py ~/ray_results/curriculum --trial PPO_encircle_0 --x env_steps --out c.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+if str(Path(__file__).resolve().parent) not in sys.path:  # tools/ is not a package; also when loaded by path
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from curriculum_results import (  # noqa: E402
+    ResultsError,
+    StageRow,
+    eval_points,
+    find_trials,
+    load_trial,
+    stage_summary,
+)
+
+X_AXES = ("updates", "env_steps")
+
+
+def stage_label(stage: StageRow, show_speed: bool, show_obstacles: bool) -> str:
+    """The task of a stage as a short label, e.g. ``"n=3"``, ``"n=3 v=0.4"`` or ``"n=3 m=2 v=0.4"``."""
+    label = f"n={stage.n_robots}"
+    if show_obstacles:
+        label += f" m={stage.n_obstacles}"
+    if show_speed:
+        label += f" v={stage.target_speed:g}"
+    return label
+
+
+def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", title: str = "") -> Path:
+    """Draw one trial's evaluation curve and stage boundaries to a PNG, atomically.
+
+    Args:
+        rows: result dicts as returned by :func:`curriculum_results.load_trial`.
+        out: the PNG path; its folder must exist.
+        x: ``"updates"`` (training iterations, the paper's UN) or ``"env_steps"``.
+        title: the figure title.
+
+    Returns:
+        ``out`` as a Path.
+    """
+    if x not in X_AXES:
+        raise ValueError(f"x must be one of {X_AXES}, got {x!r}")
+    # Imported here: matplotlib takes a second or more to import, which error paths and --help need not pay.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    stages = stage_summary(rows)
+    points = eval_points(rows)
+    scale = 1.0 if x == "updates" else 1e-3  # env steps in thousands
+
+    def pos(iteration: int, env_steps: int) -> float:
+        return scale * (iteration if x == "updates" else env_steps)
+
+    fig = Figure(figsize=(9, 4.8), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    xs = [pos(p.iteration, p.env_steps) for p in points]
+    ax.plot(xs, [100 * p.success for p in points], "-o", ms=3, color="tab:blue", label="greedy success")
+    free = [
+        (xv, 100 * p.collision_free_success)
+        for xv, p in zip(xs, points, strict=True)
+        if p.collision_free_success is not None
+    ]
+    if free:
+        ax.plot(*zip(*free, strict=True), "-s", ms=2.5, lw=1, color="tab:green", label="collision-free success")
+    passes = [(xv, 100 * p.success) for xv, p in zip(xs, points, strict=True) if p.passed]
+    if passes:
+        ax.plot(*zip(*passes, strict=True), "*", ms=10, color="tab:orange", label="stage passed")
+
+    show_speed = any(s.target_speed != 0 for s in stages)
+    show_obstacles = len({s.n_obstacles for s in stages}) > 1
+    thresholds_drawn = False
+    for s in stages:
+        # A stage spans (end of the previous stage, end of this one]; the first starts where the run starts.
+        if x == "updates":
+            left, right = s.last_iteration - s.updates, s.last_iteration
+        else:
+            left, right = s.start_env_steps, s.end_env_steps
+        left, right = scale * left, scale * right
+        ax.axvline(right, color="grey", lw=0.8)
+        if s.threshold is not None:
+            ax.hlines(
+                100 * s.threshold,
+                left,
+                right,
+                colors="red",
+                linestyles="--",
+                lw=1,
+                label=None if thresholds_drawn else "pass threshold",
+            )
+            thresholds_drawn = True
+        ax.text(
+            (left + right) / 2,
+            1.01,
+            stage_label(s, show_speed, show_obstacles),
+            ha="center",
+            va="bottom",
+            fontsize=7,
+            rotation=90 if len(stages) > 8 else 0,
+            transform=ax.get_xaxis_transform(),  # x in data, y in axes fractions: just above the plot
+        )
+    ax.set_xlabel("updates (UN)" if x == "updates" else "env steps (thousands)")
+    ax.set_ylabel("greedy evaluation success (%)")
+    ax.set_ylim(-2, 102)  # room for markers at 0 and 100 %
+    if stages:
+        first = stages[0]
+        start = first.last_iteration - first.updates if x == "updates" else first.start_env_steps
+        ax.set_xlim(left=scale * start)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    if title:
+        ax.set_title(title, fontsize=9, pad=70 if len(stages) > 8 else 18)  # above the stage labels
+    fig.tight_layout()
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
+    try:
+        fig.savefig(tmp, format="png")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return out
+
+
+def output_path(trial: Path, out: Path | None, several: bool) -> Path:
+    """Where a trial's PNG goes: ``out`` (with ``_TRIAL`` added to the stem when there are several trials),
+    else ``TRIAL_DIR/curriculum.png``."""
+    if out is None:
+        return trial / "curriculum.png"
+    return out.with_name(f"{out.stem}_{trial.name}{out.suffix or '.png'}") if several else out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry point; returns the exit status."""
+    parser = argparse.ArgumentParser(
+        prog="plot_curriculum.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="Tune trial directory or experiment directory")
+    parser.add_argument("--out", type=Path, help="PNG to write (default: TRIAL_DIR/curriculum.png)")
+    parser.add_argument(
+        "--x", choices=X_AXES, default="updates", help="horizontal axis: PPO updates or env steps (default %(default)s)"
+    )
+    parser.add_argument("--trial", help="only the trial whose directory name contains this text (experiment dirs)")
+    args = parser.parse_args(argv)
+    try:
+        trials = find_trials(args.run_dir)
+        if args.trial is not None:
+            trials = [t for t in trials if args.trial in t.name]
+            if not trials:
+                raise ResultsError(f"no trial in {args.run_dir} has {args.trial!r} in its name")
+        written = 0
+        for trial in trials:
+            try:
+                rows = load_trial(trial)
+            except ResultsError as err:
+                if len(trials) == 1:
+                    raise
+                print(f"warning: skipping trial {trial.name}: {err}", file=sys.stderr)
+                continue
+            out = output_path(trial, args.out, several=len(trials) > 1)
+            if not out.parent.is_dir():
+                raise ResultsError(f"the folder of --out {out} does not exist")
+            plot_trial(rows, out, x=args.x, title=trial.name)
+            print(f"wrote {out}")
+            written += 1
+        if not written:
+            raise ResultsError(f"no trial in {args.run_dir} has results to plot")
+    except ResultsError as err:
+        print(f"plot_curriculum.py: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
