@@ -1,0 +1,137 @@
+# One training run of rllib-encircle as a KubeRay RayJob: KubeRay starts a Ray cluster (1 head pod,
+# 2 worker pods), submits the entrypoint, and deletes the cluster when the job ends.
+#
+#   kubectl create secret generic wandb --from-literal=api-key="$WANDB_API_KEY"   # optional
+#   kubectl apply -f deploy/kuberay-rayjob.yaml
+#   kubectl logs -f job/encircle-stationary
+#
+# Needs the KubeRay operator (ray.io/v1 API, KubeRay >= 1.1). docs/cluster.md explains the sizing.
+#
+# IMAGE: ghcr.io/rllib-encircle/rllib-encircle:0.1.0 is a placeholder for wherever you pushed the image
+# built from ./Dockerfile (`docker build -t REGISTRY/rllib-encircle:0.1.0 .`); it appears twice below
+# (head and workers) and both must be the same image. Its Ray version must equal rayVersion.
+#
+# Run storage: /mnt/runs is a PersistentVolumeClaim (the second document of this file) mounted on the
+# head and on every worker. `--config` runs go through Ray Tune, which writes checkpoints from whichever
+# node runs the trial and checks that every node sees the storage folder, so the claim must be
+# ReadWriteMany (a storage class backed by NFS, EFS, Filestore, Azure Files, CephFS, ...): a folder on the
+# head alone fails at the first checkpoint when the trial lands on a worker. The claim outlives the
+# cluster, which is deleted when the job finishes. `kubectl delete -f` on this file deletes the claim
+# too; delete only the RayJob (`kubectl delete rayjob encircle-stationary`) to keep the runs.
+apiVersion: ray.io/v1
+kind: RayJob
+metadata:
+  name: encircle-stationary
+  labels:
+    app.kubernetes.io/name: rllib-encircle
+spec:
+  # Runs on the head pod, in the image's working dir /home/ray/rllib-encircle (tune_configs/ is there);
+  # the run goes to /mnt/runs/NAME (see `encircle train --help`). Add --wandb to log to W&B.
+  entrypoint: encircle train --config tune_configs/stationary.yaml --storage /mnt/runs --address auto --num-env-runners 8
+  shutdownAfterJobFinishes: true
+  # Keep the finished cluster 10 minutes for a look at the dashboard and logs, then delete it.
+  ttlSecondsAfterFinished: 600
+  # A failed run is not retried: a retry would start a new run, not resume this one
+  # (resume by hand: `encircle train --resume RUN_DIR`, see docs/cluster.md).
+  backoffLimit: 0
+  rayClusterSpec:
+    rayVersion: "2.60.1"
+    headGroupSpec:
+      rayStartParams:
+        # Ray's CPUs: 2 + 2 x 4 = 10 = 1 (the trial's algorithm + learner) + up to 9 runners at 1 CPU.
+        num-cpus: "2"
+        dashboard-host: "0.0.0.0"
+      template:
+        spec:
+          securityContext:
+            runAsNonRoot: true
+            runAsUser: 1000
+            runAsGroup: 100
+            fsGroup: 100 # the run volume writable by the image's user (where the volume supports it)
+          containers:
+            - name: ray-head
+              image: ghcr.io/rllib-encircle/rllib-encircle:0.1.0
+              imagePullPolicy: IfNotPresent
+              workingDir: /home/ray/rllib-encircle
+              securityContext:
+                allowPrivilegeEscalation: false
+              ports:
+                - containerPort: 6379
+                  name: gcs-server
+                - containerPort: 8265
+                  name: dashboard
+                - containerPort: 10001
+                  name: client
+              resources:
+                requests:
+                  cpu: "2"
+                  memory: 8Gi
+                limits:
+                  cpu: "2"
+                  memory: 8Gi
+              env:
+                # W&B logging (--wandb) runs on the head, next to Tune's driver; the key comes from a
+                # Secret, never from this file. optional: without the Secret, --wandb logs offline.
+                - name: WANDB_API_KEY
+                  valueFrom:
+                    secretKeyRef:
+                      name: wandb
+                      key: api-key
+                      optional: true
+              volumeMounts:
+                - name: runs
+                  mountPath: /mnt/runs
+          volumes:
+            - name: runs
+              persistentVolumeClaim:
+                claimName: encircle-runs
+    workerGroupSpecs:
+      - groupName: cpu
+        replicas: 2
+        minReplicas: 2
+        maxReplicas: 2
+        rayStartParams:
+          num-cpus: "4"
+        template:
+          spec:
+            securityContext:
+              runAsNonRoot: true
+              runAsUser: 1000
+              runAsGroup: 100
+              fsGroup: 100
+            containers:
+              - name: ray-worker
+                image: ghcr.io/rllib-encircle/rllib-encircle:0.1.0
+                imagePullPolicy: IfNotPresent
+                workingDir: /home/ray/rllib-encircle
+                securityContext:
+                  allowPrivilegeEscalation: false
+                resources:
+                  requests:
+                    cpu: "4"
+                    memory: 8Gi
+                  limits:
+                    cpu: "4"
+                    memory: 8Gi
+                volumeMounts:
+                  - name: runs
+                    mountPath: /mnt/runs
+            volumes:
+              - name: runs
+                persistentVolumeClaim:
+                  claimName: encircle-runs
+---
+# The run storage mounted at /mnt/runs on every pod. ReadWriteMany: the head and the workers mount it at
+# once. Set storageClassName to your cluster's RWX class if it is not the default one.
+apiVersion: v1
+kind: PersistentVolumeClaim
+metadata:
+  name: encircle-runs
+  labels:
+    app.kubernetes.io/name: rllib-encircle
+spec:
+  accessModes:
+    - ReadWriteMany
+  resources:
+    requests:
+      storage: 10Gi
