@@ -114,7 +114,8 @@ def _task(env: Any, env_index: int) -> Any:
 
 
 class TorchThreadsCallback(RLlibCallback):
-    """Sets torch's intra-op thread count in every process that builds callbacks (driver, env runners).
+    """Sets torch's intra-op thread count in every process that builds callbacks (driver, env runners),
+    and ``learner_threads`` in the algorithm's process once it is built.
 
     RLlib instantiates the callbacks in the algorithm's process (which hosts the learner when
     ``num_learners=0``) and in every env runner, so ``__init__`` is the one hook that runs in each. On
@@ -122,9 +123,20 @@ class TorchThreadsCallback(RLlibCallback):
     updates 25-45x slower than one thread when another process held a core (threads spin-waiting).
     """
 
-    def __init__(self, torch_threads: int = 1) -> None:
+    def __init__(self, torch_threads: int = 1, learner_threads: int | None = None) -> None:
         super().__init__()
         import torch
 
+        self.learner_threads = learner_threads
         if torch.get_num_threads() != torch_threads:
             torch.set_num_threads(torch_threads)
+
+    def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
+        """In the algorithm's process (the learner's): ``learner_threads`` if given.
+
+        PPO samples and learns in turn, so while the learner updates, the env runners' cores are idle.
+        """
+        import torch
+
+        if self.learner_threads is not None and torch.get_num_threads() != self.learner_threads:
+            torch.set_num_threads(self.learner_threads)

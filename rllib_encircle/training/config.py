@@ -303,7 +303,10 @@ class TrainConfig:
     metrics_window: int = 100
     """Episodes over which the training custom metrics are averaged."""
     torch_threads: int = 1
-    """torch intra-op threads in the driver/learner and every env runner (small batches: 1 is fastest)."""
+    """torch intra-op threads in every env runner (small batches: 1 is fastest)."""
+    learner_threads: int = 2
+    """torch intra-op threads of the learner (the algorithm's process). PPO samples and learns in turn, so
+    the runners' cores are free while it learns: 2 threads made an n = 8 minibatch 1.5x faster here."""
 
     def __post_init__(self) -> None:
         for name, cls in (
@@ -330,6 +333,7 @@ class TrainConfig:
         _check("checkpoint_interval", self.checkpoint_interval, 0, 10**6, integer=True)
         _check("metrics_window", self.metrics_window, 1, 10**6, integer=True)
         _check("torch_threads", self.torch_threads, 1, 256, integer=True)
+        _check("learner_threads", self.learner_threads, 1, 256, integer=True)
         if self.model["gacm_rounds"] != self.env.comm_hops:
             raise ValueError(
                 f"model.gacm_rounds={self.model['gacm_rounds']} must equal env.comm_hops={self.env.comm_hops} "
@@ -395,6 +399,7 @@ class TrainConfig:
             "checkpoint_interval": self.checkpoint_interval,
             "metrics_window": self.metrics_window,
             "torch_threads": self.torch_threads,
+            "learner_threads": self.learner_threads,
         }
 
     def replace(self, **changes: Any) -> TrainConfig:
@@ -436,7 +441,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
     ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
     callbacks: list[Any] = [
         EncircleMetricsCallback,
-        functools.partial(TorchThreadsCallback, cfg.torch_threads),
+        functools.partial(TorchThreadsCallback, cfg.torch_threads, cfg.learner_threads),
         functools.partial(
             CurriculumCallback,
             stages=cfg.stage_envs(),

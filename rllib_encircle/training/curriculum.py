@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from ray.rllib.callbacks.callbacks import RLlibCallback
@@ -183,11 +185,38 @@ class CurriculumCallback(RLlibCallback):
                     "time_s": float(result.get("time_total_s", 0.0) or 0.0),
                 }
             )
+            state.passed[-1]["module_dir"] = save_stage_module(algorithm, self.module_id, stage, env)
             if stage == len(self.stages) - 1:
                 state.done = True
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
                 set_task_everywhere(algorithm, self.stages[state.stage])
+
+
+STAGES_DIR = "stages"
+"""Folder of the trial dir that keeps the module of every passed stage."""
+
+
+def stage_module_name(stage: int, env: EnvConfig) -> str:
+    """``stage02_n4_m2_v0.0``: the folder of a passed stage's module."""
+    return f"stage{stage:02d}_n{env.n_robots}_m{env.n_obstacles}_v{env.target_speed:.1f}"
+
+
+def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig) -> str:
+    """Save the module that passed ``stage`` to ``<trial dir>/stages/<stage_module_name>``.
+
+    These folders are what ``encircle eval --checkpoint`` and ``load_policy`` read (a module dir), and what
+    the repository ships. Under Tune the trial's working dir reaches the trial dir with
+    ``SyncConfig(sync_artifacts=True)``. Returns the folder, relative to the trial dir.
+    """
+    relative = Path(STAGES_DIR) / stage_module_name(stage, env)
+    target = Path(algorithm.logdir) / relative
+    tmp = target.with_name(f".{target.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    algorithm.get_module(module_id).save_to_path(str(tmp))
+    shutil.rmtree(target, ignore_errors=True)
+    tmp.rename(target)
+    return str(relative)
 
 
 def evaluate_module(

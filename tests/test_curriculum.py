@@ -1,0 +1,271 @@
+"""The curriculum: config files, stage advance on real env runners, its state in checkpoints, and real Tune
+runs through ``encircle train`` (a run, a run killed with SIGKILL and resumed, W&B offline).
+
+Every run is tiny (200 env steps per update) with a threshold of 0, so each evaluation passes its stage:
+the stage sequence is then known in advance and the tests can check it update by update.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rllib_encircle.training.command import load_config
+from rllib_encircle.training.config import MODULE_ID, TrainConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {
+    "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
+    "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
+    "evaluation": {"interval": 2, "episodes": 4, "final_episodes": 10},
+    "curriculum": {"threshold": 0.0, "stages": [{"n_robots": 2}, {"n_robots": 3}, {"n_robots": 4}]},
+    "stop": {"iterations": 6, "env_steps": None, "minutes": None},
+    "record": {"enabled": False},
+    "checkpoint_interval": 1,
+    "metrics_window": 10,
+}
+"""Stages pass at updates 2, 4 and 6 (evaluations every 2 updates, threshold 0): done at update 6."""
+EXPECTED_STAGES = [0, 0, 1, 1, 2, 2]
+"""The stage of updates 1..6 under TINY."""
+
+
+def _write_yaml(path: Path, data: dict) -> Path:
+    import yaml
+
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path
+
+
+def _results(trial_dir: Path) -> dict[int, dict]:
+    """result.json by iteration (a re-run after a resume replaces the earlier line)."""
+    rows = {}
+    for line in (trial_dir / "result.json").read_text(encoding="utf-8").splitlines():
+        if line.strip():
+            row = json.loads(line)
+            rows[int(row["training_iteration"])] = row
+    return rows
+
+
+def _trial_dir(run_dir: Path) -> Path:
+    trials = sorted(p for p in run_dir.glob("trial_*") if p.is_dir())
+    assert len(trials) == 1, f"expected one trial in {run_dir}, got {trials}"
+    return trials[0]
+
+
+def _train(args: list[str], **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rllib_encircle.cli", "train", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+        **kwargs,
+    )
+
+
+# --------------------------------------------------------------------------------------- config files
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "tune_configs").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_tune_config_loads_and_validates(path: Path) -> None:
+    cfg = load_config(path)
+    envs = cfg.stage_envs()
+    assert len(envs) >= 2, "every shipped config is a curriculum"
+    assert all(e.n_robots <= cfg.env.max_robots for e in envs)
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg, "round trip through a dict"
+
+
+def test_shipped_curricula_follow_the_paper() -> None:
+    stationary = load_config(ROOT / "tune_configs" / "stationary.yaml").stage_envs()
+    assert [e.n_robots for e in stationary] == list(range(2, 9))
+    assert {(e.n_obstacles, e.target_speed) for e in stationary} == {(2, 0.0)}
+    moving = load_config(ROOT / "tune_configs" / "moving.yaml").stage_envs()
+    assert [(e.target_speed, e.n_robots) for e in moving] == [(v, n) for v in (0.2, 0.4, 0.6) for n in range(2, 9)]
+    general = load_config(ROOT / "tune_configs" / "generalization.yaml").stage_envs()
+    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in general] == [(n, 2, 0.4) for n in range(2, 6)]
+    quick = load_config(ROOT / "tune_configs" / "quickstart.yaml").stage_envs()
+    assert [e.n_robots for e in quick] == [2, 3]
+
+
+@pytest.mark.parametrize(
+    ("data", "words"),
+    [
+        ({"ppo": {"lr": 2.0}}, ["ppo.lr=2.0", "(0.0, 1.0]"]),
+        ({"curriculum": {"stages": [{"n_robots": 3}, {"n_robots": 12}]}}, ["curriculum.stages[1]", "n_robots=12"]),
+        ({"curriculum": {"stages": [{"robots": 3}]}}, ["curriculum.stages[0]", "robots"]),
+        ({"curriculum": {"thresold": 0.8}}, ["thresold"]),
+        ({"trainer": {}}, ["trainer"]),
+    ],
+)
+def test_bad_config_files_name_the_file_and_the_field(tmp_path: Path, data: dict, words: list[str]) -> None:
+    path = _write_yaml(tmp_path / "bad.yaml", data)
+    with pytest.raises(ValueError) as err:
+        load_config(path)
+    message = str(err.value)
+    assert "bad.yaml" in message and all(w in message for w in words), message
+    assert "\n" not in message
+
+
+def test_cli_rejects_bad_files_before_ray_starts(tmp_path: Path) -> None:
+    (tmp_path / "broken.yaml").write_text("ppo: {lr: [", encoding="utf-8")
+    for argv in (["--config", str(tmp_path / "broken.yaml")], ["--config", str(tmp_path / "missing.yaml")]):
+        done = _train([*argv, "--storage", str(tmp_path)])
+        assert done.returncode == 2, done.stderr
+        last = done.stderr.strip().splitlines()[-1]
+        assert "Traceback" not in done.stderr and last.startswith("encircle train: error: ") and ".yaml" in last
+    assert not list(tmp_path.glob("*/config.json")), "nothing may be written for a bad config"
+
+
+# ------------------------------------------------------------------------- stage advance, checkpoints
+
+
+def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:
+    import ray
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    from rllib_encircle.training.algorithm import EncirclePPO
+    from rllib_encircle.training.config import build_ppo_config
+
+    cfg = TrainConfig.from_dict({**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}})
+
+    def runner_teams(algo) -> list[int]:
+        return algo.env_runner_group.foreach_env_runner(
+            lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
+        )
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        algo = build_ppo_config(cfg).build_algo()
+        assert isinstance(algo, EncirclePPO) and runner_teams(algo) == [2]
+        first = algo.train()
+        assert first["curriculum"]["stage"] == 0 and first["curriculum"]["passed"] is True
+        assert first["eval"]["episodes"] == 4 and 0.0 <= first["eval"]["success"] <= 1.0
+        assert algo.curriculum_state.stage == 1 and runner_teams(algo) == [3], "stage 1's task reached the runner"
+        checkpoint = tmp_path / "ckpt"
+        algo.save_to_path(str(checkpoint))
+        algo.stop()
+
+        restored = Algorithm.from_checkpoint(str(checkpoint))
+        try:
+            assert isinstance(restored, EncirclePPO)
+            assert restored.curriculum_state.stage == 1 and restored.curriculum_state.updates_in_stage == 0
+            assert restored.curriculum_state.passed[0]["iteration"] == 1
+            assert runner_teams(restored) == [3], "a restored run must continue at its stage, not at stage 0"
+            second = restored.train()
+            assert second["training_iteration"] == 2 and second["curriculum"]["stage"] == 1
+            assert second["env_runners"]["encircle_n_robots"] == 3.0
+        finally:
+            restored.stop()
+    finally:
+        ray.shutdown()
+
+
+# ----------------------------------------------------------------------------------------- Tune runs
+
+
+def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> None:
+    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "stop": {**TINY["stop"], "iterations": 50}})
+    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", "tiny"])
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    run_dir = tmp_path / "runs" / "tiny"
+    trial = _trial_dir(run_dir)
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the finished curriculum stops the run, not the iteration limit"
+    assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES
+    assert [rows[i]["curriculum"]["n_robots"] for i in range(1, 7)] == [2, 2, 3, 3, 4, 4]
+    assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
+    assert [i for i in rows if "eval" in rows[i]] == [2, 4, 6]
+    assert rows[6]["curriculum"]["done"] and not rows[5]["curriculum"]["done"]
+    # the training episodes ran the stage's team size once the runner reset into it
+    assert rows[6]["env_runners"]["encircle_n_robots"] == 4.0
+    final = json.loads((trial / "final_test.json").read_text())["test"]
+    assert (final["episodes"], final["n_robots"], final["stage"]) == (10, 4, 2)
+    assert TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text())) == load_config(config)
+    from rllib_encircle.policies.learned import load_policy
+
+    stages = sorted(p.name for p in (trial / "stages").iterdir())
+    assert stages == ["stage00_n2_m2_v0.0", "stage01_n3_m2_v0.0", "stage02_n4_m2_v0.0"], stages
+    assert load_policy(trial / "stages" / stages[1]).module is not None
+    checkpoints = sorted(trial.glob("checkpoint_*"))
+    assert 1 <= len(checkpoints) <= 2, "Tune keeps the last two"
+    assert (checkpoints[-1] / "learner_group" / "learner" / "rl_module" / MODULE_ID).is_dir()
+    lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
+    assert len(lines) == 6 and "PASSED" in lines[1] and "curriculum done" in lines[5], done.stdout
+    # the tools read the run
+    table = subprocess.run(
+        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
+    )
+    assert table.returncode == 0 and "| 2 | 4 |" in table.stdout, table.stdout + table.stderr
+
+
+def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:
+    t0 = time.monotonic()
+    while not predicate():
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended (rc {proc.returncode}) before {what}")
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.5)
+
+
+def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
+    config = _write_yaml(tmp_path / "tiny.yaml", TINY)
+    run_dir = tmp_path / "runs" / "killed"
+    log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(config), "--out", str(run_dir)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        cwd=ROOT,
+        start_new_session=True,  # its own process group: the driver and the Ray it started
+    )
+    try:
+
+        def three_done() -> bool:
+            trials = list(run_dir.glob("trial_*/result.json"))
+            return bool(trials) and len(trials[0].read_text().splitlines()) >= 3
+
+        _wait_for(three_done, 300, "3 updates", proc)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and everything in its group, no clean-up
+        proc.wait(timeout=30)
+        log.close()
+    trial = _trial_dir(run_dir)
+    before = _results(trial)
+    assert len(before) >= 3 and not (trial / "final_test.json").exists()
+
+    done = _train(["--resume", str(run_dir)])
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4, 5, 6]
+    assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
+    assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
+    assert rows[6]["curriculum"]["done"]
+    steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
+    assert steps == sorted(steps) and steps[-1] >= 6 * 200, f"env-step counts continue across the kill: {steps}"
+    assert json.loads((trial / "final_test.json").read_text())["test"]["n_robots"] == 4
+    again = _train(["--resume", str(run_dir), "--robots", "3"])
+    assert again.returncode == 2 and "--robots" in again.stderr
+
+
+def test_wandb_offline_without_a_key_and_no_secret_on_disk(tmp_path: Path) -> None:
+    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "stop": {**TINY["stop"], "iterations": 1}})
+    secret = "0123456789abcdef-not-a-real-key-0123456789"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
+    env.update(WANDB_API_KEY=secret, WANDB_MODE="offline", WANDB_DIR=str(tmp_path / "wandb_home"))
+    env["WANDB_CONFIG_DIR"] = str(tmp_path / "wandb_config")
+    done = _train(["--config", str(config), "--out", str(tmp_path / "runs" / "w"), "--wandb"], env=env)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    runs = list(tmp_path.rglob("offline-run-*"))
+    assert runs, f"no offline W&B run under {tmp_path}"
+    assert secret not in done.stdout + done.stderr
+    for path in tmp_path.rglob("*"):
+        if path.is_file() and path.stat().st_size < 50_000_000:
+            assert secret.encode() not in path.read_bytes(), f"the W&B key was written to {path}"
