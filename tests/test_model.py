@@ -391,7 +391,7 @@ def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
         (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
         grads = torch.cat([p.grad.flatten() for p in module.parameters()])
         results[share] = (out[Columns.ACTION_DIST_INPUTS].detach(), values.detach(), grads)
-    for (a, b), what in zip(zip(results[True], results[False]), ("logits", "values", "gradients")):
+    for what, a, b in zip(("logits", "values", "gradients"), results[True], results[False], strict=True):
         assert_close(a, b, f"{what}: shared team views vs one pass per observation")
 
 

@@ -7,8 +7,8 @@ the checkpoint on n = 3 in a second algorithm, shuts Ray down, and then loads th
 from __future__ import annotations
 
 import argparse
-import re
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -101,7 +101,8 @@ def test_train_arguments_build_the_config(tmp_path: Path) -> None:
     parser = add_train_arguments(argparse.ArgumentParser())
     argv = ["--robots", "3", "--frame", "target", "--stop", "success=0.8", "--stop", "env_steps=1e5"]
     cfg = config_from_args(parser.parse_args([*argv, "--out", str(tmp_path)]))
-    assert (cfg.env.n_robots, cfg.env.frame, cfg.curriculum.threshold, cfg.stop.env_steps) == (3, "target", 0.8, 100_000)
+    got = (cfg.env.n_robots, cfg.env.frame, cfg.curriculum.threshold, cfg.stop.env_steps)
+    assert got == (3, "target", 0.8, 100_000)
     with pytest.raises(ValueError, match="--stop"):
         config_from_args(parser.parse_args(["--stop", "hours=3"]))
     with pytest.raises(SystemExit):
