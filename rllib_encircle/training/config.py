@@ -129,6 +129,11 @@ class RunnerParams:
     """Env steps per runner per sample call ("auto": the train batch split evenly)."""
     episodes_to_numpy: bool = False
     """RLlib's numpy conversion of finished episodes inside the sampling loop; off is faster here."""
+    restart_failed: bool = True
+    """Restart an env runner that died (a lost node, a killed process); training goes on meanwhile with
+    the healthy runners, which sample the whole batch."""
+    restart_delay_s: float = 5.0
+    """Seconds RLlib waits before restarting a failed runner (RLlib's default is 60)."""
 
     def __post_init__(self) -> None:
         _check("env_runners.num_env_runners", self.num_env_runners, 0, 256, integer=True)
@@ -138,6 +143,9 @@ class RunnerParams:
             _check("env_runners.rollout_fragment_length", self.rollout_fragment_length, 1, 10**7, integer=True)
         if not isinstance(self.episodes_to_numpy, bool):
             raise ValueError(f"env_runners.episodes_to_numpy must be a bool, got {self.episodes_to_numpy!r}")
+        if not isinstance(self.restart_failed, bool):
+            raise ValueError(f"env_runners.restart_failed must be a bool, got {self.restart_failed!r}")
+        _check("env_runners.restart_delay_s", self.restart_delay_s, 0.0, 3600.0)
 
 
 @dataclass(frozen=True)
@@ -482,6 +490,10 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             num_cpus_per_env_runner=runners.num_cpus_per_env_runner,
             rollout_fragment_length=runners.rollout_fragment_length,
             episodes_to_numpy=runners.episodes_to_numpy,
+        )
+        .fault_tolerance(
+            restart_failed_env_runners=runners.restart_failed,
+            delay_between_env_runner_restarts_s=runners.restart_delay_s,
         )
         .learners(num_learners=0, num_gpus_per_learner=0, learner_class=EncirclePPOLearner)
         .resources(num_cpus_for_main_process=1)
