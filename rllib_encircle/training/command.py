@@ -16,16 +16,37 @@ from typing import Any
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.sim.config import FRAMES
-from rllib_encircle.training.config import MAX_RECORD_EPISODES, TrainConfig
+from rllib_encircle.training.config import (
+    DEFAULT_ENV,
+    MAX_RECORD_EPISODES,
+    CurriculumParams,
+    EvalParams,
+    RecordParams,
+    RunnerParams,
+    StopParams,
+    TrainConfig,
+)
 
 STOP_KEYS = {"success": float, "env_steps": int, "minutes": float, "iterations": int}
 """``--stop KEY=VALUE`` keys: success sets ``curriculum.threshold``, the others the ``stop`` section."""
 DEFAULT_STORAGE = "runs"
 
 
+class _Defaults:
+    """TrainConfig's defaults for the help texts, without building one (that imports torch and RLlib)."""
+
+    env = DEFAULT_ENV
+    env_runners = RunnerParams()
+    evaluation = EvalParams()
+    curriculum = CurriculumParams()
+    stop = StopParams()
+    record = RecordParams()
+    seed = TrainConfig.__dataclass_fields__["seed"].default
+
+
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``encircle train`` options to ``parser``; unset options leave the config's values."""
-    d = TrainConfig()
+    d = _Defaults()
     parser.add_argument(
         "--config",
         metavar="YAML",
