@@ -36,7 +36,16 @@ GOAL_RATIO = 2.0
 MPE2_ENV_ID = "mpe2_simple_spread_v3_n8"
 BATCH_KEYS = ("train_batch_size_per_learner", "minibatch_size", "num_epochs")
 """The PPO settings b and c take from TrainConfig (the rest only changes what is learned, not how fast)."""
-SETUPS = {"a": "encircle + EncircleRLModule", "b": "encircle_v0 + default MLP", "c": "mpe2 simple_spread + MLP"}
+SETUPS = {
+    "a": "encircle + EncircleRLModule",
+    "b": "encircle_v0 + default MLP",
+    "c": "mpe2 simple_spread + MLP",
+    "t": "a with --checkpoint's weights",
+    "u": "a, no view sharing, 1 thread",
+}
+"""t: a policy that gathers its robots, so the team views coincide and are shared; u: a as it was before
+team views were shared and the learner took the idle runner core (``share_team_views=False``,
+``learner_threads=1``)."""
 
 
 @dataclass
@@ -127,8 +136,14 @@ def _lifetime(result: dict, key: str) -> int:
 def measure(setup: str, cfg: TrainConfig, args: argparse.Namespace) -> Measurement:
     """Build setup ``setup``, run ``--warmup`` then ``--iterations`` timed iterations, and stop it."""
     start = time.perf_counter()
-    config = build_ppo_config(cfg) if setup == "a" else default_mlp_config(cfg, setup)
+    if setup == "u":
+        cfg = cfg.replace(model={**cfg.model, "share_team_views": False}, learner_threads=1)
+    config = build_ppo_config(cfg) if setup in "atu" else default_mlp_config(cfg, setup)
     algo = config.build_algo()
+    if setup == "t":
+        from rllib_encircle.training.trainer import restore_module_weights
+
+        restore_module_weights(algo, args.checkpoint)
     build_seconds = time.perf_counter() - start
     try:
         learn = [0.0]
@@ -216,10 +231,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--iterations", type=int, default=3, help="timed PPO iterations per setup")
     parser.add_argument("--warmup", type=int, default=1, help="untimed PPO iterations per setup first")
-    parser.add_argument("--setups", nargs="+", choices=sorted(SETUPS), default=sorted(SETUPS), help="which setups")
+    parser.add_argument("--setups", nargs="+", choices=sorted(SETUPS), default=["a", "b", "c"], help="which setups")
     parser.add_argument("--num-envs-per-env-runner", type=int, help="sub-envs per runner (default: TrainConfig's)")
     parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
+    parser.add_argument("--checkpoint", metavar="CKPT", help="trained module weights for setup t")
     args = parser.parse_args(argv)
+    if "t" in args.setups and args.checkpoint is None:
+        parser.error("setup t needs --checkpoint")
     if args.iterations < 1:
         parser.error(f"--iterations must be >= 1, got {args.iterations}")
     if args.warmup < 0:
