@@ -19,6 +19,7 @@ Usage:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import os
@@ -41,11 +42,11 @@ SETUPS = {
     "b": "encircle_v0 + default MLP",
     "c": "mpe2 simple_spread + MLP",
     "t": "a with --checkpoint's weights",
-    "u": "a, no view sharing, 1 thread",
+    "u": "a as before: no sharing, ...",
 }
 """t: a policy that gathers its robots, so the team views coincide and are shared; u: a as it was before
-team views were shared and the learner took the idle runner core (``share_team_views=False``,
-``learner_threads=1``)."""
+team views were shared, the learner took the idle runner core and runners shipped numpy episodes
+(``share_team_views=False``, ``learner_threads=1``, ``episodes_to_numpy=False``)."""
 
 
 @dataclass
@@ -137,7 +138,8 @@ def measure(setup: str, cfg: TrainConfig, args: argparse.Namespace) -> Measureme
     """Build setup ``setup``, run ``--warmup`` then ``--iterations`` timed iterations, and stop it."""
     start = time.perf_counter()
     if setup == "u":
-        cfg = cfg.replace(model={**cfg.model, "share_team_views": False}, learner_threads=1)
+        runners = dataclasses.replace(cfg.env_runners, episodes_to_numpy=False)
+        cfg = cfg.replace(model={**cfg.model, "share_team_views": False}, learner_threads=1, env_runners=runners)
     config = build_ppo_config(cfg) if setup in "atu" else default_mlp_config(cfg, setup)
     algo = config.build_algo()
     if setup == "t":

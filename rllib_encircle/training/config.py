@@ -127,8 +127,10 @@ class RunnerParams:
     """CPUs Ray reserves per runner; 0.5 keeps 2 runners + the driver within 2 CPUs, with or without Tune."""
     rollout_fragment_length: int | str = "auto"
     """Env steps per runner per sample call ("auto": the train batch split evenly)."""
-    episodes_to_numpy: bool = False
-    """RLlib's numpy conversion of finished episodes inside the sampling loop; off is faster here."""
+    episodes_to_numpy: bool = True
+    """RLlib's numpy conversion of finished episodes inside the sampling loop. It costs ~15 % more
+    sampling time here, but the runners then ship a few arrays per episode instead of one small array
+    per key per agent step: pickling 2,048 env steps of n = 8 took 0.2 s instead of 3.4 s."""
     restart_failed: bool = True
     """Restart an env runner that died (a lost node, a killed process); training goes on meanwhile with
     the healthy runners, which sample the whole batch."""
