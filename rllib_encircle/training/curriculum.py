@@ -224,6 +224,24 @@ def evaluate_module(
 ) -> dict[str, Any]:
     """Greedy evaluation of the driver's copy of the module on the batched simulator (no env runners).
 
+    Round ``iteration`` of a run seeded ``seed`` uses ``eval_round_seed(seed, iteration)``.
+
+    Returns:
+        :func:`policy_figures`.
+    """
+    from rllib_encircle.policies.learned import LearnedPolicy
+    from rllib_encircle.training.recording import eval_round_seed
+
+    module = algorithm.get_module(module_id)  # synced after every update
+    try:
+        return policy_figures(LearnedPolicy(module), env, episodes, eval_round_seed(seed, iteration))
+    finally:
+        module.train()  # LearnedPolicy put it in eval mode; leave it as found
+
+
+def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dict[str, Any]:
+    """The paper's figures of ``policy`` over ``episodes`` greedy episodes of ``env`` (JSON-safe).
+
     Returns:
         success, collision_free_success, collision_rate, mpr, mel (None without a success),
         episode_length (mean over all episodes), episodes, time_s.
@@ -231,13 +249,9 @@ def evaluate_module(
     import numpy as np
 
     from rllib_encircle.evaluation import evaluate
-    from rllib_encircle.policies.learned import LearnedPolicy
-    from rllib_encircle.training.recording import eval_round_seed
 
     t0 = time.perf_counter()
-    module = algorithm.get_module(module_id)  # synced after every update
-    res = evaluate(LearnedPolicy(module), env, episodes=episodes, seed=eval_round_seed(seed, iteration))
-    module.train()  # LearnedPolicy put it in eval mode; leave it as found
+    res = evaluate(policy, env, episodes=episodes, seed=seed)
     mel = float(res.mean_episode_length)
     return {
         "success": float(res.success_rate),

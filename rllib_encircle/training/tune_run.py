@@ -21,7 +21,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -271,39 +270,16 @@ def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str
 
     Loads the module from the checkpoint (no Ray needed) and runs the batched simulator.
     """
-    import math
-
-    import numpy as np
-
-    from rllib_encircle.evaluation import evaluate
     from rllib_encircle.policies.learned import load_policy
+    from rllib_encircle.training.curriculum import policy_figures
     from rllib_encircle.training.recording import eval_round_seed
 
     envs = cfg.stage_envs()
     env = envs[min(stage, len(envs) - 1)]
-    t0 = time.perf_counter()
-    res = evaluate(
-        load_policy(checkpoint),
-        env,
-        episodes=cfg.evaluation.final_episodes,
-        seed=eval_round_seed(cfg.seed, FINAL_TEST_ROUND),
-    )
-    mel = float(res.mean_episode_length)
-    return {
-        "success": float(res.success_rate),
-        "collision_free_success": float(res.collision_free_success_rate),
-        "collision_rate": float(res.collision_rate),
-        "mpr": float(res.mean_per_step_reward),
-        "mel": mel if math.isfinite(mel) else None,
-        "episode_length": float(np.mean(res.length)),
-        "episodes": int(res.episodes),
-        "stage": stage,
-        "n_robots": env.n_robots,
-        "n_obstacles": env.n_obstacles,
-        "target_speed": env.target_speed,
-        "checkpoint": str(checkpoint),
-        "time_s": round(time.perf_counter() - t0, 2),
-    }
+    seed = eval_round_seed(cfg.seed, FINAL_TEST_ROUND)
+    figures = policy_figures(load_policy(checkpoint), env, cfg.evaluation.final_episodes, seed)
+    task = {"n_robots": env.n_robots, "n_obstacles": env.n_obstacles, "target_speed": env.target_speed}
+    return {**figures, "stage": stage, **task, "checkpoint": str(checkpoint)}
 
 
 def _say_wandb_mode(mode: str, verbose: bool) -> None:
