@@ -140,7 +140,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
             lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
         )
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         algo = build_ppo_config(cfg).build_algo()
         assert isinstance(algo, EncirclePPO) and runner_teams(algo) == [2]

@@ -133,7 +133,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
     out = tmp_path_factory.mktemp("run")
     cfg = TrainConfig.from_dict(TINY)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         outcome = train(cfg, out, verbose=False)
         cfg3 = cfg.replace(env=cfg.env.replace(n_robots=3))

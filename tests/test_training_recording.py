@@ -89,7 +89,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     from rllib_encircle.training.trainer import train
 
     out = {"on": tmp_path_factory.mktemp("record_on"), "off": tmp_path_factory.mktemp("record_off")}
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         train(TrainConfig.from_dict(TINY), out["on"], verbose=False)
         train(TrainConfig.from_dict({**TINY, "record": {"enabled": False}}), out["off"], verbose=False)

@@ -135,7 +135,9 @@ class RunnerParams:
     """Restart an env runner that died (a lost node, a killed process); training goes on meanwhile with
     the healthy runners, which sample the whole batch."""
     restart_delay_s: float = 5.0
-    """Seconds RLlib waits before restarting a failed runner (RLlib's default is 60)."""
+    """Seconds a runner whose code raised waits before it exits to be restarted (RLlib's default is 60). A
+    runner whose process or node died is restarted by Ray at once (tests/test_cluster.py: back within
+    ~30 s, training going on meanwhile)."""
 
     def __post_init__(self) -> None:
         _check("env_runners.num_env_runners", self.num_env_runners, 0, 256, integer=True)

@@ -126,7 +126,7 @@ def _init_ray(address: str | None) -> bool:
     if ray.is_initialized():
         return False
     if address is None:
-        ray.init(include_dashboard=False, log_to_driver=False)
+        ray.init(address="local", include_dashboard=False, log_to_driver=False)  # never a stray cluster
     else:
         ray.init(address=address, log_to_driver=False)
     return True
