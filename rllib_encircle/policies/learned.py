@@ -127,17 +127,12 @@ def load_policy(path: str | Path, module_id: str | None = None) -> LearnedPolicy
 
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: no module checkpoint there, or the module is not an ``EncircleRLModule``.
+        ValueError: no module checkpoint there, the module is not an ``EncircleRLModule``, or a file
+            refers to code a module checkpoint never needs (``safe_load.CheckpointRefused``).
     """
-    from ray.rllib.core.rl_module.rl_module import RLModule
-
-    from rllib_encircle.models.encircle_module import EncircleRLModule
+    from rllib_encircle.policies.safe_load import load_module
 
     module_dir = find_module_dir(path, module_id)
-    module = RLModule.from_checkpoint(str(module_dir.resolve()))  # pyarrow needs an absolute path
-    if not isinstance(module, EncircleRLModule):
-        raise ValueError(
-            f"{str(module_dir)!r} holds a {type(module).__module__}.{type(module).__name__}, "
-            "not an EncircleRLModule (was its class importable when it was saved?)"
-        )
+    # Not RLModule.from_checkpoint: that unpickles freely; load_module resolves only a module's names.
+    module = load_module(module_dir)
     return LearnedPolicy(module, source=module_dir)
