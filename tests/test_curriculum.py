@@ -193,6 +193,8 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     stages = sorted(p.name for p in (trial / "stages").iterdir())
     assert stages == ["stage00_n2_m2_v0.0", "stage01_n3_m2_v0.0", "stage02_n4_m2_v0.0"], stages
     assert load_policy(trial / "stages" / stages[1]).module is not None
+    stage_env = json.loads((trial / "stages" / stages[1] / "config.json").read_text())["env"]
+    assert (stage_env["n_robots"], stage_env["frame"]) == (3, "target"), "eval reads the frame from here"
     checkpoints = sorted(trial.glob("checkpoint_*"))
     assert 1 <= len(checkpoints) <= 2, "Tune keeps the last two"
     assert (checkpoints[-1] / "learner_group" / "learner" / "rl_module" / MODULE_ID).is_dir()

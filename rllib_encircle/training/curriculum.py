@@ -23,6 +23,7 @@ run continues at the stage it reached.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import shutil
 import time
@@ -195,6 +196,8 @@ class CurriculumCallback(RLlibCallback):
 
 STAGES_DIR = "stages"
 """Folder of the trial dir that keeps the module of every passed stage."""
+STAGE_CONFIG = "config.json"
+"""The stage's env config, written into its module folder (``encircle eval`` reads the frame there)."""
 
 
 def stage_module_name(stage: int, env: EnvConfig) -> str:
@@ -214,6 +217,8 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
     tmp = target.with_name(f".{target.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     algorithm.get_module(module_id).save_to_path(str(tmp))
+    # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
+    (tmp / STAGE_CONFIG).write_text(json.dumps({"env": env.to_dict(), "stage": stage}, indent=2) + "\n")
     shutil.rmtree(target, ignore_errors=True)
     tmp.rename(target)
     return str(relative)
