@@ -271,3 +271,21 @@ def test_wandb_offline_without_a_key_and_no_secret_on_disk(tmp_path: Path) -> No
     for path in tmp_path.rglob("*"):
         if path.is_file() and path.stat().st_size < 50_000_000:
             assert secret.encode() not in path.read_bytes(), f"the W&B key was written to {path}"
+
+
+def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
+    from rllib_encircle.policies.learned import load_policy
+
+    pretrained = ROOT / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_v0.0"
+    one = {**TINY, "stop": {**TINY["stop"], "iterations": 1}, "ppo": {**TINY["ppo"], "lr": 1e-12}}
+    one["curriculum"] = {"threshold": 1.0, "stages": [{"n_robots": 3}]}
+    config = _write_yaml(tmp_path / "warm.yaml", one)
+    done = _train(["--config", str(config), "--out", str(tmp_path / "warm"), "--restore", str(pretrained)])
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    trial = _trial_dir(tmp_path / "warm")
+    checkpoint = sorted(trial.glob("checkpoint_*"))[-1]
+    source, trained = load_policy(pretrained).module.state_dict(), load_policy(checkpoint).module.state_dict()
+    # one update at lr 1e-12 leaves the loaded weights as they were (a fresh module would differ entirely)
+    for key, value in source.items():
+        assert (trained[key] - value).abs().max() < 1e-6, key
+    assert json.loads((tmp_path / "warm" / "warm_start.json").read_text())["module_dir"] == str(pretrained)

@@ -32,6 +32,8 @@ from rllib_encircle.training.curriculum import CURRICULUM_KEY
 from rllib_encircle.training.trainer import FINAL_TEST_ROUND, format_row, summarize
 
 CONFIG_FILE = "config.json"
+WARM_START_FILE = "warm_start.json"
+"""Written when a run starts from other module weights (``restore``): resume rebuilds the same trainable."""
 FINAL_TEST_FILE = "final_test.json"
 WANDB_PROJECT = "rllib-encircle"
 KEEP_CHECKPOINTS = 2
@@ -161,6 +163,8 @@ def run(
         raise FileExistsError(f"{run_dir} already holds a run: resume it with --resume {run_dir}, or pick --name")
     run_dir.mkdir(parents=True, exist_ok=True)
     _write_json(run_dir / CONFIG_FILE, cfg.to_dict())
+    if restore is not None:
+        _write_json(run_dir / WARM_START_FILE, {"module_dir": str(_module_dir(restore))})
     if use_wandb:
         _say_wandb_mode(prepare_wandb(), verbose)
     started = _init_ray(address)
@@ -217,10 +221,13 @@ def resume(
     started = _init_ray(address)
     try:
         from rllib_encircle.training import scaled_env
-        from rllib_encircle.training.algorithm import EncirclePPO
 
         scaled_env.register()  # the env registry lives in the Ray session: register again before restoring
-        tuner = tune.Tuner.restore(str(run_dir), trainable=EncirclePPO, resume_unfinished=True, resume_errored=True)
+        warm = run_dir / WARM_START_FILE
+        restore = json.loads(warm.read_text(encoding="utf-8"))["module_dir"] if warm.is_file() else None
+        tuner = tune.Tuner.restore(
+            str(run_dir), trainable=_trainable(restore), resume_unfinished=True, resume_errored=True
+        )
         return _finish(tuner.fit(), run_dir, cfg, verbose)
     finally:
         if started:
@@ -235,9 +242,13 @@ def _trainable(restore: str | Path | None) -> Any:
 
     if restore is None:
         return EncirclePPO
+    return tune.with_parameters(WarmStartPPO, warm_start=str(_module_dir(restore)))
+
+
+def _module_dir(restore: str | Path) -> Path:
     from rllib_encircle.policies.learned import find_module_dir
 
-    return tune.with_parameters(WarmStartPPO, warm_start=str(find_module_dir(restore).resolve()))
+    return find_module_dir(restore).resolve()
 
 
 def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> TuneOutcome:
