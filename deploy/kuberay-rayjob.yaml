@@ -27,7 +27,7 @@ metadata:
 spec:
   # Runs on the head pod, in the image's working dir /home/ray/rllib-encircle (tune_configs/ is there);
   # the run goes to /mnt/runs/NAME (see `encircle train --help`). Add --wandb to log to W&B.
-  entrypoint: encircle train --config tune_configs/stationary.yaml --storage /mnt/runs --address auto --num-env-runners 8
+  entrypoint: encircle train --config tune_configs/stationary.yaml --storage /mnt/runs --address auto --num-env-runners 9 --num-cpus-per-env-runner 1
   shutdownAfterJobFinishes: true
   # Keep the finished cluster 10 minutes for a look at the dashboard and logs, then delete it.
   ttlSecondsAfterFinished: 600

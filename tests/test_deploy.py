@@ -281,7 +281,7 @@ def test_rayjob_entrypoint_config_storage_and_capacity(
         assert claim in claims, f"{name}: {storage} should be a claim of this file ({list(claims)}), got {volume}"
         assert "ReadWriteMany" in claims[claim]["spec"]["accessModes"], f"claim {claim} is mounted by several pods"
     # Every runner must fit: Ray's CPUs >= 1 (the trial's algorithm + learner) + runners x CPUs per runner.
-    per_runner = load_config(ROOT / config).env_runners.num_cpus_per_env_runner
+    per_runner = float(option(argv, "--num-cpus-per-env-runner"))
     runners = int(option(argv, "--num-env-runners"))
     ray_cpus = sum(float(g["rayStartParams"]["num-cpus"]) * g.get("replicas", 1) for g in pod_groups(rayjob).values())
     assert ray_cpus >= 1 + runners * per_runner, (

@@ -85,6 +85,13 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         f"{d.env_runners.num_cpus_per_env_runner} CPU each); 0 samples on the driver",
     )
     parser.add_argument(
+        "--num-cpus-per-env-runner",
+        type=bounded(float, 0.0, 64.0),
+        default=None,
+        help=f"CPUs Ray reserves per env runner (default {d.env_runners.num_cpus_per_env_runner}, which fits 2 "
+        "runners and the learner on 2 cores; on a cluster 1 gives each runner its own core)",
+    )
+    parser.add_argument(
         "--stop",
         metavar="KEY=VALUE",
         action="append",
@@ -242,6 +249,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     env["max_obstacles"] = max(env["max_obstacles"], env["n_obstacles"])
     if args.num_env_runners is not None:
         data["env_runners"]["num_env_runners"] = args.num_env_runners
+    if args.num_cpus_per_env_runner is not None:
+        data["env_runners"]["num_cpus_per_env_runner"] = args.num_cpus_per_env_runner
     if args.eval_interval is not None:
         data["evaluation"]["interval"] = args.eval_interval
     if args.record_enabled is not None:
@@ -328,6 +337,7 @@ def _new_run_options(args: argparse.Namespace) -> list[tuple[str, Any]]:
         ("--target-speed", args.target_speed),
         ("--frame", args.frame),
         ("--num-env-runners", args.num_env_runners),
+        ("--num-cpus-per-env-runner", args.num_cpus_per_env_runner),
         ("--stop", args.stop),
         ("--storage", args.storage),
         ("--name", args.name),
