@@ -263,7 +263,6 @@ def option(argv: list[str], name: str) -> str:
 def test_rayjob_entrypoint_config_storage_and_capacity(
     rayjob: dict[str, Any], rayjob_docs: list[dict[str, Any]]
 ) -> None:
-    from rllib_encircle.training.command import load_config
 
     argv = entrypoint_argv(rayjob)
     config = option(argv, "--config")
