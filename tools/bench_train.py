@@ -97,6 +97,16 @@ def _mpe2_env(env_config: dict) -> Any:
     return ParallelPettingZooEnv(simple_spread_v3.parallel_env(N=N_ROBOTS, continuous_actions=False))
 
 
+def _runner_kwargs(cfg: TrainConfig, setup: str) -> dict[str, Any]:
+    """PPOConfig.env_runners arguments of ``cfg``; mpe2 (c) keeps numpy conversion off, its faster setting."""
+    runners = asdict(cfg.env_runners)
+    for ours in ("restart_failed", "restart_delay_s"):  # fault tolerance: not env_runners() arguments
+        runners.pop(ours)
+    if setup == "c":
+        runners["episodes_to_numpy"] = False  # 1.25x faster for mpe2 here (rllib-notes); be fair to it
+    return runners
+
+
 def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
     """A plain PPOConfig with RLlib's default MLP, with the PPO and runner settings of ``cfg`` (setups b, c)."""
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -118,8 +128,7 @@ def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
         .environment(env_id, env_config=env_config)
         .framework("torch")
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_shared, policies_to_train=[MODULE_ID])
-        # RunnerParams' fields are named as PPOConfig.env_runners' arguments (build_ppo_config passes them all).
-        .env_runners(**asdict(cfg.env_runners), env_to_module_connector=_flatten)
+        .env_runners(**_runner_kwargs(cfg, setup), env_to_module_connector=_flatten)
         .learners(num_learners=0, num_gpus_per_learner=0)
         .resources(num_cpus_for_main_process=1)
         .training(**{key: getattr(cfg.ppo, key) for key in BATCH_KEYS})
