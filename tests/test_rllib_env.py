@@ -41,6 +41,9 @@ def test_unknown_env_config_key_is_an_error():
 
 @pytest.fixture
 def runner():
+    from rllib_encircle.envs import rllib_env
+
+    rllib_env.register()  # again: an earlier test's ray.shutdown() empties Tune's registry
     config = (
         PPOConfig()
         .environment(ENV_ID, env_config={"n_robots": 2, "n_obstacles": 1, "max_steps": 20})
