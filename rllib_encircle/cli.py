@@ -125,9 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
         "train",
         help="train the shared GAT+LSTM policy with PPO and write checkpoints",
         description=(
-            "Train the shared policy with PPO on encircle_v0 (2 env runners at 0.5 CPU by default, fits a "
-            "2-core laptop). Each iteration prints env steps, success, mean per-step reward, episode length "
-            "and throughput; --out gets config.json, results.jsonl, checkpoints and final_test.json."
+            "Train the shared policy with PPO under Ray Tune on a curriculum of tasks (--config "
+            "tune_configs/NAME.yaml), or on one task described by the options. 2 env runners at 0.5 CPU by "
+            "default fit a 2-core laptop. Each update prints the stage, env steps, success, mean per-step "
+            "reward, episode length and throughput. The run folder gets config.json and Tune's state; its "
+            "trial folder result.json, checkpoints (stage included), stages/ (the module of every passed "
+            "stage), final_test.json and recorded episodes. --resume continues a killed run."
         ),
     )
     add_train_arguments(tr)
