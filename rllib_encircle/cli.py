@@ -16,6 +16,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
@@ -156,7 +157,13 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
         frame = trained_frame(args.checkpoint)
         if frame is not None and frame != config.frame:
             parser.error(f"argument --frame: the checkpoint was trained with frame={frame!r}, not {config.frame!r}")
-        return _load_checkpoint(args.checkpoint, parser), os.path.abspath(args.checkpoint)
+        policy = _load_checkpoint(args.checkpoint, parser)
+        if getattr(policy, "n_actions", config.n_actions) != config.n_actions:
+            parser.error(
+                f"argument --checkpoint: the policy has {policy.n_actions} actions, the task {config.n_actions} "
+                "(noop_action differs; the checkpoint has no config.json that says which)"
+            )
+        return policy, os.path.abspath(args.checkpoint)
     name = args.policy or "scripted"
     return make_policy(name, config, seed=args.seed), name
 
@@ -213,6 +220,7 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
             max_robots=max(defaults.max_robots, args.robots),
             max_obstacles=max(defaults.max_obstacles, args.obstacles),
             frame=args.frame or trained_frame(getattr(args, "checkpoint", None)) or "world",
+            noop_action=trained_noop(getattr(args, "checkpoint", None)),
         )
     except ValueError as err:
         message = str(err)
@@ -221,23 +229,34 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
         raise ValueError(f"argument {option}: {message}" if option else message) from None
 
 
-def trained_frame(checkpoint: str | None) -> str | None:
-    """The observation frame a checkpoint was trained in, from the ``config.json`` that ``encircle train``
-    writes in the run folder (searched upward from the checkpoint); None if there is none."""
+def trained_env(checkpoint: str | None) -> dict[str, Any]:
+    """The ``env`` section of the ``config.json`` beside a checkpoint: a stage module's own, or the run's
+    that ``encircle train`` writes (searched upward from the checkpoint); {} if there is none."""
     if checkpoint is None:
-        return None
+        return {}
     folder = os.path.abspath(checkpoint)
     for _ in range(8):  # run/[trial/]checkpoint_N/learner_group/learner/rl_module/shared
         path = os.path.join(folder, "config.json")
         if os.path.isfile(path):
             try:
                 with open(path, encoding="utf-8") as f:
-                    frame = json.load(f).get("env", {}).get("frame")
+                    env = json.load(f).get("env", {})
             except (OSError, ValueError, AttributeError):
-                return None
-            return frame if frame in FRAMES else None
+                return {}
+            return env if isinstance(env, dict) else {}
         folder = os.path.dirname(folder)
-    return None
+    return {}
+
+
+def trained_frame(checkpoint: str | None) -> str | None:
+    """The observation frame a checkpoint was trained in (:func:`trained_env`); None if unknown."""
+    frame = trained_env(checkpoint).get("frame")
+    return frame if frame in FRAMES else None
+
+
+def trained_noop(checkpoint: str | None) -> bool:
+    """Whether a checkpoint was trained with the fifth, no-op action (:func:`trained_env`)."""
+    return trained_env(checkpoint).get("noop_action") is True
 
 
 def _parent_dir(path: str) -> None:

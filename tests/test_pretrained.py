@@ -27,3 +27,22 @@ def test_pretrained_stage_encircles_its_task(stage_dir: Path) -> None:
     assert stage_dir.name.startswith("stage") and f"_n{env.n_robots}_" in stage_dir.name
     result = evaluate(load_policy(stage_dir), env, episodes=200, seed=20261213)
     assert result.success_rate >= 0.9 - PASS_MARGIN, (stage_dir.name, result.success_rate)
+
+
+@pytest.mark.parametrize("stage_dir", STAGES, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_encircle_eval_takes_frame_and_actions_from_the_stage(stage_dir: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from rllib_encircle.cli import main
+
+    env = json.loads((stage_dir / "config.json").read_text())["env"]
+    argv = ["eval", "--checkpoint", str(stage_dir), "--robots", str(env["n_robots"]), "--episodes", "10"]
+    assert main([*argv, "--json", str(tmp_path / "out.json")]) == 0
+    assert json.loads((tmp_path / "out.json").read_text())["episodes"] == 10
+    if env["noop_action"]:  # without its config.json the 5-action module does not fit a 4-action task
+        bare = tmp_path / "bare"
+        shutil.copytree(stage_dir, bare)
+        (bare / "config.json").unlink()
+        with pytest.raises(SystemExit) as err:
+            main(["eval", "--checkpoint", str(bare), "--robots", "2", "--episodes", "2", "--frame", "target"])
+        assert err.value.code == 2
