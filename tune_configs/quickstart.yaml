@@ -1,11 +1,13 @@
-# Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target.
-# The README's main job; on a 2-core laptop it finishes in well under an hour.
+# Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target, with the
+# no-op action (as stationary_noop.yaml). The README's main job: the same stages took 165 updates, 678k env
+# steps and 24 minutes on a 2-core machine (docs/RESULTS.md).
 #   encircle train --config tune_configs/quickstart.yaml
 # Every key is a TrainConfig field (rllib_encircle/training/config.py); unknown keys are errors.
 env:
   n_obstacles: 2
   target_speed: 0.0
   frame: target        # positions relative to the target (the paper's "world" frame is an option)
+  noop_action: true    # a fifth, no-op action: greedy robots can hold their slot (docs/RESULTS.md)
 curriculum:
   threshold: 0.9       # greedy success over 100 episodes that passes a stage (the paper's 90%)
   stages:
