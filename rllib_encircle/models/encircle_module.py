@@ -10,6 +10,7 @@ or M, so a policy trained with one padding size drives teams padded to another.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -160,18 +161,23 @@ def team_view_groups(view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         >>> first.tolist(), inverse.tolist()
         ([0, 1], [0, 1, 0])
     """
-    b, d = view.shape
-    gen = torch.Generator(device="cpu").manual_seed(d)
-    weights = (0.5 + torch.rand(d, generator=gen, dtype=torch.float64)).to(view.device)  # (D,)
-    keys = view.to(torch.float64) @ weights  # (B,)
+    keys = view.to(torch.float64) @ _hash_weights(view.shape[1], str(view.device))  # (B,)
     _, inverse = torch.unique(keys, return_inverse=True)
-    if not torch.equal(view[_first_members(inverse)][inverse], view):  # a collision: group exactly
-        _, inverse = torch.unique(view, dim=0, return_inverse=True)
     first = _first_members(inverse)
+    if not torch.equal(view[first][inverse], view):  # a collision: group exactly
+        _, inverse = torch.unique(view, dim=0, return_inverse=True)
+        first = _first_members(inverse)
     # Number groups by first occurrence, so the representatives keep batch order.
     order = torch.argsort(first)
     rank = torch.empty_like(order).scatter_(0, order, torch.arange(order.numel(), device=order.device))
     return first[order], rank[inverse]
+
+
+@functools.lru_cache(maxsize=16)
+def _hash_weights(d: int, device: str) -> torch.Tensor:
+    """(D,) float64 projection of :func:`team_view_groups`, fixed per width, built once (a hot path)."""
+    gen = torch.Generator(device="cpu").manual_seed(d)
+    return (0.5 + torch.rand(d, generator=gen, dtype=torch.float64)).to(device)
 
 
 def _first_members(inverse: torch.Tensor) -> torch.Tensor:
