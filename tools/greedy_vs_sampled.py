@@ -1,0 +1,66 @@
+"""Success of one trained policy with greedy (argmax) and with sampled actions, on the same episodes.
+
+The paper evaluates greedily. A policy with only four accelerations cannot stay put, so under argmax a
+robot at its slot overshoots; sampling gives it the dithering it learned with. This measures the gap.
+
+Usage:
+    python tools/greedy_vs_sampled.py runs/stationary_a/trial_0d1d3_00000/checkpoint_000032 --robots 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from rllib_encircle.cli import trained_frame, trained_noop
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.learned import LearnedPolicy, load_policy
+from rllib_encircle.sim.config import EnvConfig
+
+
+class SampledPolicy:
+    """Actions drawn from the policy's softmax instead of its argmax (the ``Policy`` protocol)."""
+
+    def __init__(self, policy: LearnedPolicy, seed: int) -> None:
+        self.policy = policy
+        self.rng = np.random.default_rng(seed)
+
+    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R,) int64 actions sampled for R robot observations."""
+        if obs["robots"].shape[0] == 0:
+            return np.zeros(0, np.int64)
+        logits = self.policy.logits(obs)  # (R, A)
+        probs = np.exp(logits - logits.max(axis=-1, keepdims=True))
+        probs /= probs.sum(axis=-1, keepdims=True)
+        return (probs.cumsum(axis=-1) > self.rng.random((len(probs), 1))).argmax(axis=-1).astype(np.int64)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoint", help="an algorithm checkpoint or a module dir")
+    parser.add_argument("--robots", type=int, default=3, help="team size n (default %(default)s)")
+    parser.add_argument("--obstacles", type=int, default=2, help="obstacles m (default %(default)s)")
+    parser.add_argument("--episodes", type=int, default=300, help="episodes per mode (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=777, help="episode seed, the same for both (default %(default)s)")
+    args = parser.parse_args(argv)
+    env = EnvConfig(
+        n_robots=args.robots,
+        n_obstacles=args.obstacles,
+        frame=trained_frame(args.checkpoint) or "world",
+        noop_action=trained_noop(args.checkpoint),
+    )
+    greedy = load_policy(args.checkpoint)
+    for name, policy in (("greedy", greedy), ("sampled", SampledPolicy(greedy, args.seed))):
+        res = evaluate(policy, env, episodes=args.episodes, seed=args.seed)
+        free = 100 * res.collision_free_success_rate
+        print(
+            f"{name:8s} S%={100 * res.success_rate:5.1f}  collision-free S%={free:5.1f}"
+            f"  MEL={res.mean_episode_length:5.1f}  ({res.episodes} episodes, seed {args.seed})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
