@@ -149,10 +149,18 @@ def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
         default=None,
         help="a trained policy: an algorithm checkpoint or a module dir (greedy actions; no Ray needed)",
     )
+    sub.add_argument(
+        "--sample",
+        action="store_true",
+        help="with --checkpoint: draw each action from the policy's softmax (seeded by --seed) instead of "
+        "taking the argmax; the paper, and the curriculum's evaluation, use the argmax",
+    )
 
 
 def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.ArgumentParser) -> tuple[Policy, str]:
     """The acting policy and its label (the checkpoint's absolute path or the built-in name)."""
+    if args.sample and args.checkpoint is None:
+        parser.error("argument --sample: only a trained policy (--checkpoint PATH) can be sampled")
     if args.checkpoint is not None:
         frame = trained_frame(args.checkpoint)
         if frame is not None and frame != config.frame:
@@ -163,9 +171,18 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
                 f"argument --checkpoint: the policy has {policy.n_actions} actions, the task {config.n_actions} "
                 "(noop_action differs; the checkpoint has no config.json that says which)"
             )
+        if args.sample:
+            from rllib_encircle.policies.learned import SampledPolicy
+
+            return SampledPolicy(policy, seed=args.seed), os.path.abspath(args.checkpoint)
         return policy, os.path.abspath(args.checkpoint)
     name = args.policy or "scripted"
     return make_policy(name, config, seed=args.seed), name
+
+
+def _actions_note(args: argparse.Namespace) -> str:
+    """The suffix " (sampled actions)" for the policy label under ``--sample``, else an empty string."""
+    return " (sampled actions)" if args.sample else ""
 
 
 def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
@@ -290,8 +307,8 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
         parser.error(f"arguments --robots/--obstacles: {err}")
     print(
-        f"policy={label} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
-        f"frame={config.frame} seed={args.seed}"
+        f"policy={label}{_actions_note(args)} n={config.n_robots} m={config.n_obstacles} "
+        f"v_T={config.target_speed} frame={config.frame} seed={args.seed}"
     )
     print(result.format_table())
     if args.json is not None:
@@ -342,8 +359,8 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         print(f"wrote {result.path} ({verdict}{collisions})", flush=True)
 
     print(
-        f"policy={label} n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed} "
-        f"frame={config.frame} seed={args.seed} -> {args.out}"
+        f"policy={label}{_actions_note(args)} n={config.n_robots} m={config.n_obstacles} "
+        f"v_T={config.target_speed} frame={config.frame} seed={args.seed} -> {args.out}"
     )
     try:
         with catch_stop_signals() as stop:
@@ -355,7 +372,7 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
                 seed=args.seed,
                 run=run,
                 stage=args.stage,
-                policy_label=label,
+                policy_label=label + _actions_note(args),
                 policy_kind=kind,
                 compression=args.compression,
                 on_episode=report,

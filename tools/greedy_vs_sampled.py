@@ -3,6 +3,8 @@
 The paper evaluates greedily. A policy with only four accelerations cannot stay put, so under argmax a
 robot at its slot overshoots; sampling gives it the dithering it learned with. This measures the gap.
 
+``encircle eval --checkpoint PATH --sample`` gives the sampled figure alone.
+
 Usage:
     python tools/greedy_vs_sampled.py runs/stationary_a/trial_0d1d3_00000/checkpoint_000032 --robots 3
 """
@@ -12,29 +14,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
 from rllib_encircle.cli import trained_frame, trained_noop
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.policies.learned import LearnedPolicy, load_policy
+from rllib_encircle.policies.learned import SampledPolicy, load_policy
 from rllib_encircle.sim.config import EnvConfig
-
-
-class SampledPolicy:
-    """Actions drawn from the policy's softmax instead of its argmax (the ``Policy`` protocol)."""
-
-    def __init__(self, policy: LearnedPolicy, seed: int) -> None:
-        self.policy = policy
-        self.rng = np.random.default_rng(seed)
-
-    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """(R,) int64 actions sampled for R robot observations."""
-        if obs["robots"].shape[0] == 0:
-            return np.zeros(0, np.int64)
-        logits = self.policy.logits(obs)  # (R, A)
-        probs = np.exp(logits - logits.max(axis=-1, keepdims=True))
-        probs /= probs.sum(axis=-1, keepdims=True)
-        return (probs.cumsum(axis=-1) > self.rng.random((len(probs), 1))).argmax(axis=-1).astype(np.int64)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,8 @@
 
 :func:`load_policy` reads the module from an algorithm checkpoint (``algo.save_to_path`` or Tune's
 ``checkpoint_00000N``) or from the module dir itself; it needs neither a running Ray nor the training
-config. Actions are greedy (argmax of the logits).
+config. Actions are greedy (argmax of the logits), the paper's evaluation rule; :class:`SampledPolicy`
+draws them from the softmax instead, as the policy acted while it trained.
 """
 
 from __future__ import annotations
@@ -136,3 +137,37 @@ def load_policy(path: str | Path, module_id: str | None = None) -> LearnedPolicy
     # Not RLModule.from_checkpoint: that unpickles freely; load_module resolves only a module's names.
     module = load_module(module_dir)
     return LearnedPolicy(module, source=module_dir)
+
+
+def sample_actions(logits: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(R,) int64 actions drawn from the softmax of (R, A) ``logits``, one uniform draw per row."""
+    probs = np.exp(logits - logits.max(axis=-1, keepdims=True))  # (R, A)
+    cdf = np.cumsum(probs, axis=-1)
+    cdf /= cdf[:, -1:]
+    u = rng.random((len(logits), 1))  # (R, 1)
+    # The first action whose cumulative probability exceeds u; min() guards u against rounding at 1.
+    return np.minimum((cdf <= u).sum(axis=-1), logits.shape[-1] - 1).astype(np.int64)
+
+
+class SampledPolicy:
+    """A :class:`LearnedPolicy` whose actions are drawn from its softmax, not its argmax.
+
+    A policy with only the four accelerations cannot stay put: under argmax a robot at its slot
+    overshoots, while sampling gives it the dithering it trained with (``tools/greedy_vs_sampled.py``).
+    """
+
+    def __init__(self, policy: LearnedPolicy, seed: int | None = 0) -> None:
+        """Wrap ``policy``; ``seed`` seeds the generator of the draws."""
+        self.policy = policy
+        self.rng = np.random.default_rng(seed)
+        self.n_actions = policy.n_actions
+        self.source = policy.source
+
+    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R,) int64 actions sampled for R robot observations."""
+        if obs["robots"].shape[0] == 0:
+            return np.zeros(0, np.int64)
+        return sample_actions(self.policy.logits(obs), self.rng)
+
+    def __repr__(self) -> str:
+        return f"SampledPolicy({self.policy!r})"
