@@ -94,6 +94,27 @@ def test_shipped_curricula_follow_the_paper() -> None:
     assert [e.n_robots for e in quick] == [2, 3]
 
 
+def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "changed"),
+    [("stationary_noop.yaml", {"env.noop_action": True}), ("stationary_sampled.yaml", {"evaluation.explore": True})],
+)
+def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str, object]) -> None:
+    faithful = _leaves(load_config(ROOT / "tune_configs" / "stationary.yaml").to_dict())
+    improved = _leaves(load_config(ROOT / "tune_configs" / name).to_dict())
+    diff = {k: v for k, v in improved.items() if faithful.get(k) != v}
+    assert diff == changed
+
+
 @pytest.mark.parametrize(
     ("data", "words"),
     [
@@ -148,6 +169,15 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
         assert first["curriculum"]["stage"] == 0 and first["curriculum"]["passed"] is True
         assert first["eval"]["episodes"] == 4 and 0.0 <= first["eval"]["success"] <= 1.0
         assert algo.curriculum_state.stage == 1 and runner_teams(algo) == [3], "stage 1's task reached the runner"
+        # evaluation.explore: sampled actions, seeded by the round, differ from the greedy ones
+        from rllib_encircle.training.curriculum import evaluate_module
+
+        env = cfg.stage_envs()[1]
+        greedy = evaluate_module(algo, MODULE_ID, env, 6, cfg.seed, 7)
+        sampled = [evaluate_module(algo, MODULE_ID, env, 6, cfg.seed, 7, explore=True) for _ in range(2)]
+        assert greedy["explore"] is False and sampled[0]["explore"] is True
+        assert {**sampled[0], "time_s": 0} == {**sampled[1], "time_s": 0}, "a round's draws are seeded"
+        assert sampled[0]["mpr"] != greedy["mpr"]
         checkpoint = tmp_path / "ckpt"
         algo.save_to_path(str(checkpoint))
         algo.stop()
@@ -182,11 +212,13 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     assert [rows[i]["curriculum"]["n_robots"] for i in range(1, 7)] == [2, 2, 3, 3, 4, 4]
     assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
     assert [i for i in rows if "eval" in rows[i]] == [2, 4, 6]
+    assert rows[2]["eval"]["explore"] is False, "greedy evaluation by default, the paper's rule"
     assert rows[6]["curriculum"]["done"] and not rows[5]["curriculum"]["done"]
     # the training episodes ran the stage's team size once the runner reset into it
     assert rows[6]["env_runners"]["encircle_n_robots"] == 4.0
     final = json.loads((trial / "final_test.json").read_text())["test"]
     assert (final["episodes"], final["n_robots"], final["stage"]) == (10, 4, 2)
+    assert final["explore"] is False and "greedy" not in final
     assert TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text())) == load_config(config)
     from rllib_encircle.policies.learned import load_policy
 
@@ -218,7 +250,8 @@ def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> N
 
 
 def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
-    config = _write_yaml(tmp_path / "tiny.yaml", TINY)
+    # with sampled evaluation (stationary_sampled.yaml's rule), which the resumed run keeps
+    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "evaluation": {**TINY["evaluation"], "explore": True}})
     run_dir = tmp_path / "runs" / "killed"
     log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
     proc = subprocess.Popen(
@@ -252,7 +285,10 @@ def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
     assert rows[6]["curriculum"]["done"]
     steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
     assert steps == sorted(steps) and steps[-1] >= 6 * 200, f"env-step counts continue across the kill: {steps}"
-    assert json.loads((trial / "final_test.json").read_text())["test"]["n_robots"] == 4
+    assert all(rows[i]["eval"]["explore"] is True for i in (2, 4, 6))
+    final = json.loads((trial / "final_test.json").read_text())["test"]
+    assert final["n_robots"] == 4 and final["explore"] is True
+    assert final["greedy"]["episodes"] == final["episodes"] == 10, "the paper's greedy figures beside the sampled"
     again = _train(["--resume", str(run_dir), "--robots", "3"])
     assert again.returncode == 2 and "--robots" in again.stderr
 

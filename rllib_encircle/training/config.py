@@ -166,13 +166,14 @@ class EvalParams:
     episodes: int = 100
     """Episodes per evaluation."""
     explore: bool = False
-    """False: greedy (argmax) actions, as in the paper."""
+    """False: greedy (argmax) actions, as in the paper; True: actions sampled from the policy, as it acts
+    in training. The curriculum's threshold reads this evaluation; the final test reports both."""
     num_env_runners: int = 0
     """Evaluation env runners; 0 evaluates on the driver and asks Ray for no extra CPU."""
     num_envs_per_env_runner: int = 20
     """Sub-envs of each evaluation runner ("rllib" backend)."""
     final_episodes: int = 500
-    """Episodes of the final greedy test on the simulator, with a new seed (paper: 500; 0: none)."""
+    """Episodes of the final test on the simulator, with a new seed (paper: 500; 0: none)."""
 
     def __post_init__(self) -> None:
         if self.backend not in EVAL_BACKENDS:
@@ -463,6 +464,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             eval_episodes=ev.episodes,
             seed=cfg.seed,
             module_id=MODULE_ID,
+            explore=ev.explore,
         ),
     ]
     if cfg.record.enabled and ev.interval > 0:

@@ -122,6 +122,7 @@ class CurriculumCallback(RLlibCallback):
         eval_episodes: episodes per evaluation.
         seed: the run's seed; round r is seeded ``eval_round_seed(seed, r)``.
         module_id: the shared module's id.
+        explore: evaluate with actions sampled from the policy (False: greedy, the paper's rule).
     """
 
     def __init__(
@@ -133,6 +134,7 @@ class CurriculumCallback(RLlibCallback):
         eval_episodes: int,
         seed: int,
         module_id: str,
+        explore: bool = False,
     ) -> None:
         super().__init__()
         if not stages:
@@ -144,6 +146,7 @@ class CurriculumCallback(RLlibCallback):
         self.eval_episodes = eval_episodes
         self.seed = seed
         self.module_id = module_id
+        self.explore = explore
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
@@ -160,7 +163,9 @@ class CurriculumCallback(RLlibCallback):
         iteration = int(result.get("training_iteration", 0))
         passed = False
         if not state.done and self.eval_interval > 0 and iteration % self.eval_interval == 0:
-            figures = evaluate_module(algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration)
+            figures = evaluate_module(
+                algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration, explore=self.explore
+            )
             result[EVAL_KEY] = figures
             passed = figures["success"] >= self.threshold and state.updates_in_stage >= self.min_updates
         result[CURRICULUM_KEY] = {
@@ -225,27 +230,38 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
 
 
 def evaluate_module(
-    algorithm: Any, module_id: str, env: EnvConfig, episodes: int, seed: int, iteration: int
+    algorithm: Any,
+    module_id: str,
+    env: EnvConfig,
+    episodes: int,
+    seed: int,
+    iteration: int,
+    explore: bool = False,
 ) -> dict[str, Any]:
-    """Greedy evaluation of the driver's copy of the module on the batched simulator (no env runners).
+    """Evaluation of the driver's copy of the module on the batched simulator (no env runners).
 
-    Round ``iteration`` of a run seeded ``seed`` uses ``eval_round_seed(seed, iteration)``.
+    Round ``iteration`` of a run seeded ``seed`` uses ``eval_round_seed(seed, iteration)`` for the episodes
+    and, with ``explore``, for the action draws too.
 
     Returns:
-        :func:`policy_figures`.
+        :func:`policy_figures`, plus ``explore``: whether actions were sampled (else greedy).
     """
-    from rllib_encircle.policies.learned import LearnedPolicy
+    from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy
     from rllib_encircle.training.recording import eval_round_seed
 
     module = algorithm.get_module(module_id)  # synced after every update
+    round_seed = eval_round_seed(seed, iteration)
+    policy: Any = LearnedPolicy(module)
+    if explore:
+        policy = SampledPolicy(policy, seed=round_seed)
     try:
-        return policy_figures(LearnedPolicy(module), env, episodes, eval_round_seed(seed, iteration))
+        return {**policy_figures(policy, env, episodes, round_seed), "explore": explore}
     finally:
         module.train()  # LearnedPolicy put it in eval mode; leave it as found
 
 
 def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dict[str, Any]:
-    """The paper's figures of ``policy`` over ``episodes`` greedy episodes of ``env`` (JSON-safe).
+    """The paper's figures of ``policy`` over ``episodes`` episodes of ``env`` (JSON-safe).
 
     Returns:
         success, collision_free_success, collision_rate, mpr, mel (None without a success),

@@ -142,14 +142,18 @@ def _agent_steps(value: Any) -> int | None:
     return None if x is None else int(x)
 
 
-def sim_evaluate(algo: Any, env: EnvConfig, episodes: int, seed: int, iteration: int) -> dict[str, Any]:
-    """Greedy evaluation of ``algo``'s current module on the batched simulator, as eval_* figures.
+def sim_evaluate(
+    algo: Any, env: EnvConfig, episodes: int, seed: int, iteration: int, explore: bool = False
+) -> dict[str, Any]:
+    """Evaluation of ``algo``'s current module on the batched simulator (greedy unless ``explore``), as
+    eval_* figures.
 
     Returns:
         eval_success, eval_collision_free_success, eval_collision_rate, eval_mpr, eval_mel,
-        eval_episode_length and eval_episodes (see :func:`~rllib_encircle.training.curriculum.evaluate_module`).
+        eval_episode_length, eval_episodes and eval_explore (see
+        :func:`~rllib_encircle.training.curriculum.evaluate_module`).
     """
-    figures = evaluate_module(algo, MODULE_ID, env, episodes, seed, iteration)
+    figures = evaluate_module(algo, MODULE_ID, env, episodes, seed, iteration, explore=explore)
     figures.pop("time_s")
     return {f"eval_{k}": v for k, v in figures.items()}
 
@@ -294,7 +298,9 @@ def train(
         if cfg.evaluation.final_episodes:
             # the paper's final test: more episodes, a seed no periodic evaluation used
             env = cfg.stage_envs()[min(algo.curriculum_state.stage, len(cfg.stage_envs()) - 1)]
-            final = sim_evaluate(algo, env, cfg.evaluation.final_episodes, cfg.seed, FINAL_TEST_ROUND)
+            final = sim_evaluate(
+                algo, env, cfg.evaluation.final_episodes, cfg.seed, FINAL_TEST_ROUND, explore=cfg.evaluation.explore
+            )
             final = {k.replace("eval_", "test_"): v for k, v in final.items()}
             (out / "final_test.json").write_text(json.dumps(final, indent=2) + "\n", encoding="utf-8")
             if verbose:

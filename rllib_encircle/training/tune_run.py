@@ -7,7 +7,7 @@ Layout of a run, ``RUN_DIR = STORAGE/NAME``::
     trial_<id>/result.json      one JSON line per update (Tune's: the source of truth for the tools)
     trial_<id>/progress.csv     the same, flattened
     trial_<id>/checkpoint_*/    algorithm checkpoints, curriculum state included (the last two kept)
-    trial_<id>/final_test.json  {"test": {...}}: greedy test of the last checkpoint on its stage's task
+    trial_<id>/final_test.json  {"test": {...}}: final test of the last checkpoint on its stage's task
     trial_<id>/episodes/        recorded greedy episodes (MCAP), synced from the trial's working dir
     trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
 
@@ -267,30 +267,46 @@ def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> Tun
         if verbose:
             print(
                 f"final test ({final['episodes']} episodes, n={final['n_robots']} m={final['n_obstacles']} "
-                f"v={final['target_speed']:g}): S%={100 * final['success']:.1f} "
-                f"CF%={100 * final['collision_free_success']:.1f} MPR={final['mpr']:.3f} MEL={final['mel']}",
+                f"v={final['target_speed']:g}, {'sampled' if final['explore'] else 'greedy'}): "
+                f"{_test_figures(final)}",
                 flush=True,
             )
+            if "greedy" in final:
+                print(f"final test, greedy: {_test_figures(final['greedy'])}", flush=True)
     if verbose:
         print(f"run: {run_dir}\ntrial: {trial_dir}\ncheckpoint: {checkpoint}", flush=True)
     return TuneOutcome(run_dir, trial_dir, checkpoint, last, final)
 
 
-def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str, Any]:
-    """The paper's final test: ``evaluation.final_episodes`` greedy episodes of the stage's task, a new seed.
+def _test_figures(figures: dict[str, Any]) -> str:
+    return (
+        f"S%={100 * figures['success']:.1f} CF%={100 * figures['collision_free_success']:.1f} "
+        f"MPR={figures['mpr']:.3f} MEL={figures['mel']}"
+    )
 
-    Loads the module from the checkpoint (no Ray needed) and runs the batched simulator.
+
+def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str, Any]:
+    """The paper's final test: ``evaluation.final_episodes`` episodes of the stage's task, a new seed.
+
+    Loads the module from the checkpoint (no Ray needed) and runs the batched simulator. Actions are
+    greedy unless ``evaluation.explore``; then they are sampled, and ``greedy`` holds the greedy figures
+    of the same episodes, the paper's rule.
     """
-    from rllib_encircle.policies.learned import load_policy
+    from rllib_encircle.policies.learned import SampledPolicy, load_policy
     from rllib_encircle.training.curriculum import policy_figures
     from rllib_encircle.training.recording import eval_round_seed
 
     envs = cfg.stage_envs()
     env = envs[min(stage, len(envs) - 1)]
     seed = eval_round_seed(cfg.seed, FINAL_TEST_ROUND)
-    figures = policy_figures(load_policy(checkpoint), env, cfg.evaluation.final_episodes, seed)
+    greedy = load_policy(checkpoint)
+    episodes = cfg.evaluation.final_episodes
     task = {"n_robots": env.n_robots, "n_obstacles": env.n_obstacles, "target_speed": env.target_speed}
-    return {**figures, "stage": stage, **task, "checkpoint": str(checkpoint)}
+    where = {"stage": stage, **task, "checkpoint": str(checkpoint)}
+    if not cfg.evaluation.explore:
+        return {**policy_figures(greedy, env, episodes, seed), "explore": False, **where}
+    sampled = policy_figures(SampledPolicy(greedy, seed=seed), env, episodes, seed)
+    return {**sampled, "explore": True, "greedy": policy_figures(greedy, env, episodes, seed), **where}
 
 
 def _say_wandb_mode(mode: str, verbose: bool) -> None:
