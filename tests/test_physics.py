@@ -68,3 +68,31 @@ def test_obstacles_and_the_target_push_robots_and_far_entities_do_not():
     assert f[1, 0] < -0.9 and abs(f[1, 1]) < 1e-12  # obstacle right of robot 1, 0.01 overlap
     far = layout([[0.0, 0.5], [0.5, 0.0]], obstacles=[[-0.5, -0.5]])
     assert np.abs(contact_forces(far, team_geometry(far, CFG), CFG)).max() == 0.0
+
+
+def _rest_displacement(pushes: list[int], cfg: EnvConfig = CFG, steps: int = 120) -> float:
+    """x displacement of a robot that starts at rest, takes ``pushes`` (+1: +x, -1: -x, 0: none), then
+    coasts until it stops; the other robot is far away."""
+    pos, vel = np.array([0.0, -0.5]), np.zeros(2)
+    action = {1: 0, -1: 1, 0: 4}
+    noop_cfg = EnvConfig(noop_action=True)
+    for t in range(steps):
+        push = pushes[t] if t < len(pushes) else 0
+        state = layout([pos.tolist(), *FAR], robot_vel=[vel.tolist(), [0.0, 0.0]])
+        new_pos, new_vel = step_robots(state, team_geometry(state, noop_cfg), np.array([[action[push], 4]]), noop_cfg)
+        pos, vel = new_pos[0, 0], new_vel[0, 0]
+    assert abs(vel[0]) < 1e-8, "the robot has come to rest"
+    return float(pos[0])
+
+
+@pytest.mark.parametrize(
+    ("pushes", "metres"),
+    [([1], 0.2), ([1, -1], 0.0), ([1, 0, 0, -1], 0.0), ([1, 1], 0.4), ([1, -1, 1], 0.2), ([1, 1, 1], 0.5375)],
+)
+def test_below_the_speed_limit_robots_come_to_rest_on_a_0_2_m_lattice(pushes, metres):
+    # Each push adds F dt / m = 0.5 m/s, which damping turns into F dt^2 / (m * damping) = 0.2 m of travel
+    # whatever the timing, as long as the speed stays under 1 m/s. Three pushes in a row hit the clip
+    # (0.5, 0.875, 1.156 -> 1.0), and only then does the rest position leave the lattice: 0.05 + 0.0875
+    # + 0.1 + 0.3 (coasting at 1.0 m/s) = 0.5375. A team that must hold every robot within 0.05 m of
+    # its slot therefore passes through the slots rather than parking on them (docs/RESULTS.md).
+    assert _rest_displacement(pushes) == pytest.approx(metres, abs=1e-6)
