@@ -202,6 +202,26 @@ def test_results_table_cli(tmp_path: Path) -> None:
     assert "paper" not in done.stdout
 
 
+def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path) -> None:
+    trial = tmp_path / "trial"
+    trial.mkdir()
+    rows = result_rows()
+    for row in rows:
+        if "eval" in row:
+            row["eval"]["explore"] = True
+    (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    greedy = {**TEST, "success": 0.5, "collision_free_success": 0.25, "mpr": -0.75, "mel": 30.0, "collision_rate": 0.5}
+    (trial / "final_test.json").write_text(json.dumps({"test": {**TEST, "explore": True, "greedy": greedy}}))
+    done = run_tool("results_table", trial)
+    assert done.returncode == 0, done.stderr
+    assert "stage S% from sampled evaluation" in done.stdout
+    by_name = {r[0]: r for r in table_rows(done.stdout)}
+    assert by_name["ours, sampled"][5:] == ["87.4", "80.0", "-0.312", "18.50", "15.0", "15"]
+    assert by_name["ours, greedy"][1:] == ["4", "2", "0.0", "500", "50.0", "25.0", "-0.750", "30.00", "50.0", "15"]
+    plain = run_tool("results_table", write_trial(tmp_path / "greedy_trial"))
+    assert "stage S% from greedy evaluation" in plain.stdout and "ours, greedy" not in plain.stdout
+
+
 def test_results_table_with_paper_and_truncated_line(tmp_path: Path) -> None:
     trial = write_trial(tmp_path / "trial", truncated=True)
     done = run_tool("results_table", trial, "--paper", "stationary")

@@ -1,10 +1,12 @@
 """Print a curriculum run's results as Markdown tables in the paper's format (Tables I and II).
 
-Per stage: n, m, v_T, the greedy evaluation S% at which the stage passed (or its last evaluation when it
-did not pass; the "S% from" column says which), UN (updates in the stage), env steps, wall minutes and
-cumulative UN. Then the final test: S%, collision-free S%, MPR, MEL and collision %. With ``--paper``, the
-paper's published numbers stand beside ours (S% and UN per stage, the final test row) and the ratio of
-total env steps, ours over the paper's (the paper samples 4096 env steps per update), is printed.
+Per stage: n, m, v_T, the evaluation S% (greedy, or sampled under ``evaluation.explore``) at which the
+stage passed (or its last evaluation when it did not pass; the "S% from" column says which), UN (updates
+in the stage), env steps, wall minutes and cumulative UN. Then the final test: S%, collision-free S%, MPR,
+MEL and collision % (a run that evaluates sampled actions also has a greedy row: the paper's rule, on the
+same episodes). With ``--paper``, the paper's published numbers stand beside ours (S% and UN per stage,
+the final test row) and the ratio of total env steps, ours over the paper's (the paper samples 4096 env
+steps per update), is printed.
 
 RUN_DIR is a Tune trial directory (holds ``result.json``) or an experiment directory of trials; each
 trial gets its own section. Exit status 2, with a one-line message, when there is nothing to read.
@@ -194,6 +196,20 @@ def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper:
             total_un,
         ]
         lines.append("| " + " | ".join(cells) + " |")
+        greedy = test.get("greedy")
+        if test.get("explore") and isinstance(greedy, dict):
+            lines[-1] = lines[-1].replace("| ours |", "| ours, sampled |", 1)
+            cells = [
+                "ours, greedy",
+                *cells[1:5],
+                _pct(greedy.get("success")),
+                _pct(greedy.get("collision_free_success")),
+                _num(greedy.get("mpr"), ".3f"),
+                _num(greedy.get("mel"), ".2f"),
+                _pct(greedy.get("collision_rate")),
+                total_un,
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
     if paper != "none":
         p = PAPER_TESTS[paper]
         cells = [
@@ -241,10 +257,12 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
     extra = sum(s.after_pass for s in stages)
     if extra:
         status += f"; {extra} more iteration{'s' if extra > 1 else ''} logged after the last pass, not counted"
+    sampled = any(isinstance(r.get("eval"), dict) and r["eval"].get("explore") for r in rows)
     parts = [
         f"## {trial_dir.name}",
         "",
-        f"Curriculum: {len(stages)} of {total if total is not None else '?'} stages run ({status}).",
+        f"Curriculum: {len(stages)} of {total if total is not None else '?'} stages run ({status}); "
+        f"stage S% from {'sampled' if sampled else 'greedy'} evaluation.",
         "",
         stage_table(stages, paper),
         "",
