@@ -227,6 +227,7 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     assert load_policy(trial / "stages" / stages[1]).module is not None
     stage_env = json.loads((trial / "stages" / stages[1] / "config.json").read_text())["env"]
     assert (stage_env["n_robots"], stage_env["frame"]) == (3, "target"), "eval reads the frame from here"
+    assert json.loads((trial / "stages" / stages[1] / "config.json").read_text())["explore"] is False
     checkpoints = sorted(trial.glob("checkpoint_*"))
     assert 1 <= len(checkpoints) <= 2, "Tune keeps the last two"
     assert (checkpoints[-1] / "learner_group" / "learner" / "rl_module" / MODULE_ID).is_dir()
@@ -289,6 +290,8 @@ def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
     final = json.loads((trial / "final_test.json").read_text())["test"]
     assert final["n_robots"] == 4 and final["explore"] is True
     assert final["greedy"]["episodes"] == final["episodes"] == 10, "the paper's greedy figures beside the sampled"
+    stage_configs = [json.loads(p.read_text()) for p in sorted(trial.glob("stages/*/config.json"))]
+    assert [c["stage"] for c in stage_configs] == [0, 1, 2] and all(c["explore"] for c in stage_configs)
     again = _train(["--resume", str(run_dir), "--robots", "3"])
     assert again.returncode == 2 and "--robots" in again.stderr
 

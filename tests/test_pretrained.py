@@ -8,13 +8,14 @@ from pathlib import Path
 import pytest
 
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.policies.learned import load_policy
+from rllib_encircle.policies.learned import SampledPolicy, load_policy
 from rllib_encircle.sim.config import EnvConfig
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
 STAGES = sorted(p for p in PRETRAINED.glob("*/stage*") if p.is_dir())
 PASS_MARGIN = 0.08
-"""A stage passed at >= 90 % on 100 episodes; on 200 new ones it must still reach 90 % minus this margin."""
+"""A stage passed at >= 90 % on 100 episodes; on 200 new ones it must still reach 90 % minus this margin,
+evaluated as it passed (greedy, or sampled where its config.json says ``"explore": true``)."""
 
 
 def test_there_are_pretrained_modules() -> None:
@@ -23,9 +24,13 @@ def test_there_are_pretrained_modules() -> None:
 
 @pytest.mark.parametrize("stage_dir", STAGES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_pretrained_stage_encircles_its_task(stage_dir: Path) -> None:
-    env = EnvConfig.from_kwargs(**json.loads((stage_dir / "config.json").read_text())["env"])
+    stage = json.loads((stage_dir / "config.json").read_text())
+    env = EnvConfig.from_kwargs(**stage["env"])
     assert stage_dir.name.startswith("stage") and f"_n{env.n_robots}_" in stage_dir.name
-    result = evaluate(load_policy(stage_dir), env, episodes=200, seed=20261213)
+    policy = load_policy(stage_dir)
+    if stage.get("explore", False):  # passed on sampled-action evaluation: tested the same way
+        policy = SampledPolicy(policy, seed=5)
+    result = evaluate(policy, env, episodes=200, seed=20261213)
     assert result.success_rate >= 0.9 - PASS_MARGIN, (stage_dir.name, result.success_rate)
 
 

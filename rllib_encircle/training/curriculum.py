@@ -191,7 +191,9 @@ class CurriculumCallback(RLlibCallback):
                     "time_s": float(result.get("time_total_s", 0.0) or 0.0),
                 }
             )
-            state.passed[-1]["module_dir"] = save_stage_module(algorithm, self.module_id, stage, env)
+            state.passed[-1]["module_dir"] = save_stage_module(
+                algorithm, self.module_id, stage, env, explore=self.explore
+            )
             if stage == len(self.stages) - 1:
                 state.done = True
             else:
@@ -210,8 +212,11 @@ def stage_module_name(stage: int, env: EnvConfig) -> str:
     return f"stage{stage:02d}_n{env.n_robots}_m{env.n_obstacles}_v{env.target_speed:.1f}"
 
 
-def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig) -> str:
+def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig, explore: bool = False) -> str:
     """Save the module that passed ``stage`` to ``<trial dir>/stages/<stage_module_name>``.
+
+    Beside the weights, ``config.json`` holds ``{"env": the stage's task, "stage": stage, "explore": whether
+    the evaluation that passed it sampled actions}``.
 
     These folders are what ``encircle eval --checkpoint`` and ``load_policy`` read (a module dir), and what
     the repository ships. Under Tune the trial's working dir reaches the trial dir with
@@ -223,7 +228,8 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
     shutil.rmtree(tmp, ignore_errors=True)
     algorithm.get_module(module_id).save_to_path(str(tmp))
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
-    (tmp / STAGE_CONFIG).write_text(json.dumps({"env": env.to_dict(), "stage": stage}, indent=2) + "\n")
+    stage_config = {"env": env.to_dict(), "stage": stage, "explore": explore}
+    (tmp / STAGE_CONFIG).write_text(json.dumps(stage_config, indent=2) + "\n")
     shutil.rmtree(target, ignore_errors=True)
     tmp.rename(target)
     return str(relative)
