@@ -13,13 +13,25 @@ from rllib_encircle.sim.config import EnvConfig
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
 STAGES = sorted(p for p in PRETRAINED.glob("*/stage*") if p.is_dir())
-PASS_MARGIN = 0.08
-"""A stage passed at >= 90 % on 100 episodes; on 200 new ones it must still reach 90 % minus this margin,
-evaluated as it passed (greedy, or sampled where its config.json says ``"explore": true``)."""
+DOCUMENTED_SUCCESS = {
+    "stationary/stage00_n2_m2_v0.0": 0.980,
+    "stationary_noop/stage00_n2_m2_v0.0": 0.928,
+    "stationary_noop/stage01_n3_m2_v0.0": 0.920,
+    "stationary_sampled/stage00_n2_m2_v0.0": 0.928,
+    "stationary_sampled/stage01_n3_m2_v0.0": 0.986,
+    "stationary_sampled/stage02_n4_m2_v0.0": 0.842,
+}
+"""S% of each shipped module on 500 episodes of its task, seed 0, evaluated as its stage passed (greedy, or
+sampled where config.json says ``"explore": true``): the figures of docs/RESULTS.md and
+``rllib_encircle/pretrained/README.md``. A stage passes at >= 90 % on only 100 episodes, so a module's
+true rate can sit below 90 % (stationary_sampled n = 4 passed with 90/100 and scores 84.2 % on 500)."""
+TEST_EPISODES = 200
 
 
 def test_there_are_pretrained_modules() -> None:
     assert STAGES, f"no pretrained stage under {PRETRAINED}"
+    names = {f"{p.parent.name}/{p.name}" for p in STAGES}
+    assert names == set(DOCUMENTED_SUCCESS), "every shipped module has its documented figure, and only those"
 
 
 @pytest.mark.parametrize("stage_dir", STAGES, ids=lambda p: f"{p.parent.name}/{p.name}")
@@ -30,8 +42,12 @@ def test_pretrained_stage_encircles_its_task(stage_dir: Path) -> None:
     policy = load_policy(stage_dir)
     if stage.get("explore", False):  # passed on sampled-action evaluation: tested the same way
         policy = SampledPolicy(policy, seed=5)
-    result = evaluate(policy, env, episodes=200, seed=20261213)
-    assert result.success_rate >= 0.9 - PASS_MARGIN, (stage_dir.name, result.success_rate)
+    result = evaluate(policy, env, episodes=TEST_EPISODES, seed=20261213)
+    # New episodes: the rate may differ from the documented one by chance; 3 standard errors of the
+    # difference between a 200- and a 500-episode estimate is 0.03-0.09 here.
+    p = DOCUMENTED_SUCCESS[f"{stage_dir.parent.name}/{stage_dir.name}"]
+    margin = 3.0 * (p * (1.0 - p) * (1.0 / TEST_EPISODES + 1.0 / 500)) ** 0.5
+    assert result.success_rate >= p - margin, (stage_dir.name, result.success_rate, p, margin)
 
 
 @pytest.mark.parametrize("stage_dir", STAGES, ids=lambda p: f"{p.parent.name}/{p.name}")
