@@ -178,6 +178,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
         assert greedy["explore"] is False and sampled[0]["explore"] is True
         assert {**sampled[0], "time_s": 0} == {**sampled[1], "time_s": 0}, "a round's draws are seeded"
         assert sampled[0]["mpr"] != greedy["mpr"]
+
         checkpoint = tmp_path / "ckpt"
         algo.save_to_path(str(checkpoint))
         algo.stop()
@@ -193,6 +194,20 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
             assert second["env_runners"]["encircle_n_robots"] == 3.0
         finally:
             restored.stop()
+
+        # A first stage that differs from the env section is what the runners sample from update 1.
+        moving = TrainConfig.from_dict({**TINY, "curriculum": {"stages": [{"n_robots": 4, "target_speed": 0.4}]}})
+        assert (moving.env.n_robots, moving.env.target_speed) == (2, 0.0)
+        other = build_ppo_config(moving).build_algo()
+        try:
+            tasks = other.env_runner_group.foreach_env_runner(
+                lambda r: (r.env.envs[0].unwrapped.task.n_robots, r.env.envs[0].unwrapped.task.target_speed),
+                local_env_runner=False,
+            )
+            assert tasks == [(4, 0.4)], tasks
+            assert other.train()["env_runners"]["encircle_n_robots"] == 4.0
+        finally:
+            other.stop()
     finally:
         ray.shutdown()
 

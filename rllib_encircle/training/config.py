@@ -482,10 +482,14 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 trial_dir=None if trial_dir is None else str(Path(trial_dir).resolve()),
             )
         )
+    # The runners' envs start at the first stage's task, not at the env section's: a curriculum whose
+    # first stage differs from it (moving.yaml starts at v_T = 0.2) must train that stage from update 1.
+    first_task = cfg.stage_envs()[0]
     config = (
         PPOConfig(algo_class=EncirclePPO)
         .environment(
-            scaled_env.TRAIN_ENV_ID, env_config={**cfg.env.to_dict(), scaled_env.REWARD_SCALE_KEY: ppo.reward_scale}
+            scaled_env.TRAIN_ENV_ID,
+            env_config={**first_task.to_dict(), scaled_env.REWARD_SCALE_KEY: ppo.reward_scale},
         )
         .framework("torch")
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_map_to_shared, policies_to_train=[MODULE_ID])
