@@ -218,6 +218,9 @@ def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path) -> None:
     by_name = {r[0]: r for r in table_rows(done.stdout)}
     assert by_name["ours, sampled"][5:] == ["87.4", "80.0", "-0.312", "18.50", "15.0", "15"]
     assert by_name["ours, greedy"][1:] == ["4", "2", "0.0", "500", "50.0", "25.0", "-0.750", "30.00", "50.0", "15"]
+    points = curriculum_results.eval_points(curriculum_results.load_trial(trial))
+    assert len(points) == len(EVALS) and all(p.explore for p in points)
+    assert not any(p.explore for p in curriculum_results.eval_points(result_rows())), "no key: greedy"
     plain = run_tool("results_table", write_trial(tmp_path / "greedy_trial"))
     assert "stage S% from greedy evaluation" in plain.stdout and "ours, greedy" not in plain.stdout
 

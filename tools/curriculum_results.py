@@ -52,7 +52,7 @@ class ResultsError(Exception):
 
 @dataclass(frozen=True)
 class EvalPoint:
-    """One greedy evaluation, at the end of a training iteration."""
+    """One evaluation (greedy, or sampled under ``evaluation.explore``), at the end of a training iteration."""
 
     iteration: int
     """``training_iteration`` of the row (updates so far)."""
@@ -68,6 +68,8 @@ class EvalPoint:
     """The stage's pass threshold on ``success``."""
     passed: bool
     """Whether this evaluation passed the stage."""
+    explore: bool = False
+    """Whether its actions were sampled (runs before the key existed evaluated greedily)."""
 
 
 @dataclass(frozen=True)
@@ -205,7 +207,7 @@ def env_steps_of(row: dict[str, Any]) -> int:
 
 
 def eval_points(rows: Iterable[dict[str, Any]]) -> list[EvalPoint]:
-    """The greedy evaluations of a trial, in iteration order.
+    """The evaluations of a trial, in iteration order.
 
     Args:
         rows: result dicts as returned by :func:`load_trial`.
@@ -229,6 +231,7 @@ def eval_points(rows: Iterable[dict[str, Any]]) -> list[EvalPoint]:
                 collision_free_success=None if free is None else float(free),
                 threshold=None if cur.get("threshold") is None else float(cur["threshold"]),
                 passed=bool(cur.get("passed", False)),
+                explore=bool(ev.get("explore", False)),
             )
         )
     return points

@@ -1,9 +1,9 @@
-"""Plot a curriculum run's greedy evaluation success against updates (or env steps), stage by stage.
+"""Plot a curriculum run's evaluation success against updates (or env steps), stage by stage.
 
-Draws success and collision-free success (%) at every greedy evaluation, a vertical line where each stage
-ended, each stage's task above it ("n=3", with "v=0.4" when the target moves and "m=2" when the obstacle
-count changes), and the pass threshold as a dashed line. The PNG is written atomically (a temporary file,
-then ``os.replace``).
+Draws success and collision-free success (%) at every evaluation (greedy, or sampled under
+``evaluation.explore``; the axis says which), a vertical line where each stage ended, each stage's task
+above it ("n=3", with "v=0.4" when the target moves and "m=2" when the obstacle count changes), and the
+pass threshold as a dashed line. The PNG is written atomically (a temporary file, then ``os.replace``).
 
 RUN_DIR is a Tune trial directory (holds ``result.json``) or an experiment directory of trials. Each trial
 gets its own PNG, by default ``TRIAL_DIR/curriculum.png`` (that is, ``RUN_DIR/curriculum.png`` for a trial
@@ -78,7 +78,8 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     xs = [pos(p.iteration, p.env_steps) for p in points]
-    ax.plot(xs, [100 * p.success for p in points], "-o", ms=3, color="tab:blue", label="greedy success")
+    mode = "sampled" if any(p.explore for p in points) else "greedy"
+    ax.plot(xs, [100 * p.success for p in points], "-o", ms=3, color="tab:blue", label=f"{mode} success")
     free = [
         (xv, 100 * p.collision_free_success)
         for xv, p in zip(xs, points, strict=True)
@@ -123,7 +124,7 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
             transform=ax.get_xaxis_transform(),  # x in data, y in axes fractions: just above the plot
         )
     ax.set_xlabel("updates (UN)" if x == "updates" else "env steps (thousands)")
-    ax.set_ylabel("greedy evaluation success (%)")
+    ax.set_ylabel(f"{mode} evaluation success (%)")
     ax.set_ylim(-2, 102)  # room for markers at 0 and 100 %
     if stages:
         first = stages[0]
