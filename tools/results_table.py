@@ -161,6 +161,17 @@ def stage_table(stages: list[StageRow], paper: str = "none") -> str:
     return "\n".join(lines)
 
 
+def _test_cells(figures: dict[str, Any]) -> list[str]:
+    """S%, collision-free S%, MPR, MEL and collision % of one test, as table cells."""
+    return [
+        _pct(figures.get("success")),
+        _pct(figures.get("collision_free_success")),
+        _num(figures.get("mpr"), ".3f"),
+        _num(figures.get("mel"), ".2f"),
+        _pct(figures.get("collision_rate")),
+    ]
+
+
 def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper: str = "none") -> str:
     """The final-test Markdown table: our row, and the paper's under it when ``paper`` is not ``"none"``.
 
@@ -182,34 +193,17 @@ def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper:
         n = test.get("n_robots", last.n_robots if last else None)
         m = test.get("n_obstacles", last.n_obstacles if last else None)
         v = test.get("target_speed", last.target_speed if last else None)
-        cells = [
-            "ours",
+        task = [
             "–" if n is None else str(n),
             "–" if m is None else str(m),
             _num(None if v is None else float(v), ".1f"),
             "–" if test.get("episodes") is None else str(test["episodes"]),
-            _pct(test.get("success")),
-            _pct(test.get("collision_free_success")),
-            _num(test.get("mpr"), ".3f"),
-            _num(test.get("mel"), ".2f"),
-            _pct(test.get("collision_rate")),
-            total_un,
         ]
-        lines.append("| " + " | ".join(cells) + " |")
         greedy = test.get("greedy")
-        if test.get("explore") and isinstance(greedy, dict):
-            lines[-1] = lines[-1].replace("| ours |", "| ours, sampled |", 1)
-            cells = [
-                "ours, greedy",
-                *cells[1:5],
-                _pct(greedy.get("success")),
-                _pct(greedy.get("collision_free_success")),
-                _num(greedy.get("mpr"), ".3f"),
-                _num(greedy.get("mel"), ".2f"),
-                _pct(greedy.get("collision_rate")),
-                total_un,
-            ]
-            lines.append("| " + " | ".join(cells) + " |")
+        both = bool(test.get("explore")) and isinstance(greedy, dict)
+        rows = [("ours, sampled", test), ("ours, greedy", greedy)] if both else [("ours", test)]
+        for label, figures in rows:
+            lines.append("| " + " | ".join([label, *task, *_test_cells(figures), total_un]) + " |")
     if paper != "none":
         p = PAPER_TESTS[paper]
         cells = [
