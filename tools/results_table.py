@@ -30,6 +30,7 @@ if str(Path(__file__).resolve().parent) not in sys.path:  # tools/ is not a pack
 from curriculum_results import (  # noqa: E402
     ResultsError,
     StageRow,
+    eval_points,
     final_test,
     find_trials,
     load_trial,
@@ -251,7 +252,7 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
     extra = sum(s.after_pass for s in stages)
     if extra:
         status += f"; {extra} more iteration{'s' if extra > 1 else ''} logged after the last pass, not counted"
-    sampled = any(isinstance(r.get("eval"), dict) and r["eval"].get("explore") for r in rows)
+    sampled = any(p.explore for p in eval_points(rows))
     parts = [
         f"## {trial_dir.name}",
         "",

@@ -160,8 +160,6 @@ class SampledPolicy:
         """Wrap ``policy``; ``seed`` seeds the generator of the draws."""
         self.policy = policy
         self.rng = np.random.default_rng(seed)
-        self.n_actions = policy.n_actions
-        self.source = policy.source
 
     def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(R,) int64 actions sampled for R robot observations."""
