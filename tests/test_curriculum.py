@@ -122,6 +122,8 @@ def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str,
         ({"curriculum": {"stages": [{"n_robots": 3}, {"n_robots": 12}]}}, ["curriculum.stages[1]", "n_robots=12"]),
         ({"curriculum": {"stages": [{"robots": 3}]}}, ["curriculum.stages[0]", "robots"]),
         ({"curriculum": {"thresold": 0.8}}, ["thresold"]),
+        ({"curriculum": {"metric": "reward"}}, ["curriculum.metric", "collision_free_success", "'reward'"]),
+        ({"curriculum": {"consecutive": 0}}, ["curriculum.consecutive=0", "[1, 1000]"]),
         ({"trainer": {}}, ["trainer"]),
     ],
 )
@@ -145,6 +147,54 @@ def test_cli_rejects_bad_files_before_ray_starts(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------- stage advance, checkpoints
+
+
+def _evals(state, figures: list[dict], **rule) -> list[bool]:
+    """Judge one evaluation per update of a stage; the pass decisions in order."""
+    from rllib_encircle.training.curriculum import judge_evaluation
+
+    decisions = []
+    for f in figures:
+        state.updates_in_stage += 1
+        decisions.append(judge_evaluation(state, f, 0.9, **rule))
+    return decisions
+
+
+def test_pass_rule_counts_evaluations_in_a_row_on_the_chosen_metric() -> None:
+    from rllib_encircle.training.curriculum import CurriculumState
+
+    def fig(success: float, free: float) -> dict:
+        return {"success": success, "collision_free_success": free}
+
+    seq = [fig(0.92, 0.5), fig(0.85, 0.6), fig(0.90, 0.91), fig(0.95, 0.93), fig(0.97, 0.7)]
+    # The paper's rule: any evaluation at 90 % success passes.
+    assert _evals(CurriculumState(), seq) == [True, False, True, True, True]
+    # Two in a row: 0.92 then 0.85 resets; 0.90 and 0.95 pass at the fourth.
+    state = CurriculumState()
+    assert _evals(state, seq, consecutive=2) == [False, False, False, True, True]
+    assert state.evals_in_row == 3
+    # On collision-free success: only the third and fourth evaluations meet it.
+    assert _evals(CurriculumState(), seq, metric="collision_free_success") == [False, False, True, True, False]
+    assert _evals(CurriculumState(), seq, metric="collision_free_success", consecutive=2) == [
+        False, False, False, True, False
+    ]
+    # min_updates holds a stage back even when the evaluations are in a row already.
+    assert _evals(CurriculumState(), seq, consecutive=2, min_updates=5) == [False, False, False, False, True]
+    # The count is part of the saved state; a checkpoint written before it existed reads as 0.
+    assert CurriculumState.from_dict(state.to_dict()).evals_in_row == 3
+    old = {"stage": 1, "updates_in_stage": 7, "done": False, "passed": []}
+    assert CurriculumState.from_dict(old).evals_in_row == 0
+
+
+def test_the_pass_rule_reaches_the_callback() -> None:
+    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.curriculum import CurriculumCallback
+
+    cfg = TrainConfig.from_dict({"curriculum": {"consecutive": 2, "metric": "collision_free_success"}})
+    built = [c() for c in build_ppo_config(cfg).callbacks_class if getattr(c, "func", None) is CurriculumCallback]
+    assert len(built) == 1
+    assert (built[0].metric, built[0].consecutive, built[0].threshold) == ("collision_free_success", 2, 0.9)
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
 
 
 def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:

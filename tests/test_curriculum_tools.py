@@ -225,6 +225,22 @@ def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path) -> None:
     assert "stage S% from greedy evaluation" in plain.stdout and "ours, greedy" not in plain.stdout
 
 
+def test_the_pass_rule_is_named_when_it_is_not_the_papers(tmp_path: Path) -> None:
+    trial = tmp_path / "trial"
+    trial.mkdir()
+    rows = result_rows()
+    for row in rows:
+        row["curriculum"].update(metric="collision_free_success", consecutive=2)
+    (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    done = run_tool("results_table", trial)
+    assert done.returncode == 0, done.stderr
+    assert "A stage passes at 90.0 % collision free success in 2 evaluations in a row." in done.stdout
+    stages = curriculum_results.stage_summary(curriculum_results.load_trial(trial))
+    assert [(s.metric, s.consecutive) for s in stages] == [("collision_free_success", 2)] * 3
+    plain = run_tool("results_table", write_trial(tmp_path / "paper_rule"))
+    assert "A stage passes" not in plain.stdout, "the paper's rule (and runs before the keys) say nothing"
+
+
 def test_results_table_with_paper_and_truncated_line(tmp_path: Path) -> None:
     trial = write_trial(tmp_path / "trial", truncated=True)
     done = run_tool("results_table", trial, "--paper", "stationary")

@@ -115,6 +115,10 @@ class StageRow:
     after_pass: int = 0
     """Iterations logged in the stage after it passed, not counted above (the last stage, once done, when
     training went on)."""
+    metric: str = "success"
+    """The evaluation figure ``threshold`` applies to (``curriculum.metric``; runs before it: success)."""
+    consecutive: int = 1
+    """Evaluations in a row at the threshold that pass the stage (``curriculum.consecutive``)."""
 
 
 def warn(message: str) -> None:
@@ -174,7 +178,7 @@ def load_trial(path: str | Path) -> list[dict[str, Any]]:
             try:
                 row = json.loads(line)
             except json.JSONDecodeError as err:
-                warn(f"{file}:{number}: skipping a line that is not valid JSON ({err.msg}; truncated write?)")
+                warn(f"{file}:{number}: skipping a line that is not valid JSON ({err.msg}; a truncated write, or a copy still in progress?)")
                 continue
             if not isinstance(row, dict):
                 warn(f"{file}:{number}: skipping a line that is not a JSON object")
@@ -305,6 +309,8 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
                 n_obstacles=int(cur.get("n_obstacles", 0)),
                 target_speed=float(cur.get("target_speed") or 0.0),
                 threshold=None if cur.get("threshold") is None else float(cur["threshold"]),
+                metric=str(cur.get("metric", "success")),
+                consecutive=int(cur.get("consecutive", 1)),
                 passed=bool(passing),
                 success=None if chosen is None else float(ev["success"]),
                 collision_free_success=None if free is None else float(free),

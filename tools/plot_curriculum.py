@@ -110,7 +110,7 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
                 colors="red",
                 linestyles="--",
                 lw=1,
-                label=None if thresholds_drawn else "pass threshold",
+                label=None if thresholds_drawn else f"pass threshold ({s.metric.replace('_', ' ')})",
             )
             thresholds_drawn = True
         ax.text(

@@ -253,11 +253,17 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
     if extra:
         status += f"; {extra} more iteration{'s' if extra > 1 else ''} logged after the last pass, not counted"
     sampled = any(p.explore for p in eval_points(rows))
+    rule = ""
+    if stages and (stages[0].metric != "success" or stages[0].consecutive > 1):
+        s0 = stages[0]
+        rule = f" A stage passes at {_pct(s0.threshold)} % {s0.metric.replace('_', ' ')}" + (
+            f" in {s0.consecutive} evaluations in a row." if s0.consecutive > 1 else "."
+        )
     parts = [
         f"## {trial_dir.name}",
         "",
         f"Curriculum: {len(stages)} of {total if total is not None else '?'} stages run ({status}); "
-        f"stage S% from {'sampled' if sampled else 'greedy'} evaluation.",
+        f"stage S% from {'sampled' if sampled else 'greedy'} evaluation.{rule}",
         "",
         stage_table(stages, paper),
         "",

@@ -227,6 +227,13 @@ class CurriculumParams:
     the run."""
     min_updates: int = 1
     """Updates (training iterations) a stage needs before it may pass."""
+    metric: str = "success"
+    """The evaluation figure the threshold applies to: ``success`` (the paper's rule) or
+    ``collision_free_success`` (success with no collision at any step of the episode, so a stage cannot
+    pass before the team has learned to avoid obstacles)."""
+    consecutive: int = 1
+    """Evaluations in a row at or above the threshold that pass a stage (the paper: 1). With 2, a policy
+    at 84.2 % true success passes a 100-episode, 90 % bar with probability 0.5 % instead of 6.7 %."""
 
     def __post_init__(self) -> None:
         stages = self.stages
@@ -241,6 +248,13 @@ class CurriculumParams:
         object.__setattr__(self, "stages", tuple(dict(stage) for stage in stages))
         _check("curriculum.threshold", self.threshold, 0.0, 1.0)
         _check("curriculum.min_updates", self.min_updates, 1, 10**9, integer=True)
+        if self.metric not in PASS_METRICS:
+            raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
+        _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
+
+
+PASS_METRICS: tuple[str, ...] = ("success", "collision_free_success")
+"""Evaluation figures a curriculum threshold may apply to (``curriculum.metric``)."""
 
 
 STAGE_FIELDS: tuple[str, ...] = ("n_robots", "n_obstacles", "target_speed")
@@ -405,6 +419,8 @@ class TrainConfig:
                 "stages": [dict(stage) for stage in self.curriculum.stages],
                 "threshold": self.curriculum.threshold,
                 "min_updates": self.curriculum.min_updates,
+                "metric": self.curriculum.metric,
+                "consecutive": self.curriculum.consecutive,
             },
             "stop": dataclasses.asdict(self.stop),
             "record": dataclasses.asdict(self.record),
@@ -460,6 +476,8 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             stages=cfg.stage_envs(),
             threshold=cfg.curriculum.threshold,
             min_updates=cfg.curriculum.min_updates,
+            metric=cfg.curriculum.metric,
+            consecutive=cfg.curriculum.consecutive,
             eval_interval=ev.interval if ev.backend == "sim" else 0,
             eval_episodes=ev.episodes,
             seed=cfg.seed,

@@ -3,14 +3,16 @@
 A curriculum is a list of stages, each a task (n robots, m obstacles, target speed v_T). Training starts in
 stage 0; after every ``evaluation.interval``-th update the current module is evaluated greedily on the
 batched simulator (``evaluation.episodes`` episodes of the stage's task, a new seed per round), and when
-the success rate reaches ``curriculum.threshold`` the run moves to the next stage: every env runner of
+the success rate (or ``curriculum.metric``) reaches ``curriculum.threshold`` in ``curriculum.consecutive``
+evaluations in a row (the paper: one) the run moves to the next stage: every env runner of
 the training (and evaluation) group gets the new task, which its sub-envs start at their next reset.
 When the last stage passes, the curriculum is done and the run stops.
 
 Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
     result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
-                            "updates_in_stage", "passed", "done", "threshold"}
+                            "updates_in_stage", "passed", "done", "threshold", "metric",
+                            "consecutive", "evals_in_row"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
                       "episode_length", "episodes", "time_s"}          # evaluation iterations only
 
@@ -47,13 +49,16 @@ class CurriculumState:
         stage: index of the current stage.
         updates_in_stage: training iterations (PPO updates) spent in it so far.
         done: the last stage passed.
-        passed: one record per passed stage: stage, updates, iteration, env steps, success, time_s.
+        passed: one record per passed stage: stage, updates, iteration, env steps, success,
+            collision_free_success, time_s, module_dir.
+        evals_in_row: evaluations in a row, in this stage, at or above the threshold.
     """
 
     stage: int = 0
     updates_in_stage: int = 0
     done: bool = False
     passed: list[dict[str, Any]] = field(default_factory=list)
+    evals_in_row: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (goes into checkpoints)."""
@@ -67,7 +72,29 @@ class CurriculumState:
             updates_in_stage=int(data["updates_in_stage"]),
             done=bool(data["done"]),
             passed=[dict(p) for p in data.get("passed", [])],
+            evals_in_row=int(data.get("evals_in_row", 0)),  # absent in checkpoints of earlier versions
         )
+
+
+def judge_evaluation(
+    state: CurriculumState,
+    figures: dict[str, Any],
+    threshold: float,
+    metric: str = "success",
+    consecutive: int = 1,
+    min_updates: int = 1,
+) -> bool:
+    """Count one evaluation of the current stage in ``state``; True when it passes the stage.
+
+    An evaluation whose ``figures[metric]`` is at or above ``threshold`` extends ``state.evals_in_row``, any
+    other resets it to 0. The stage passes when ``consecutive`` evaluations in a row met the threshold and
+    the stage has had ``min_updates`` updates (``state.updates_in_stage``, this one counted).
+    """
+    if figures[metric] >= threshold:
+        state.evals_in_row += 1
+    else:
+        state.evals_in_row = 0
+    return state.evals_in_row >= consecutive and state.updates_in_stage >= min_updates
 
 
 def stage_envs(base: EnvConfig, stages: tuple[dict[str, Any], ...]) -> list[EnvConfig]:
@@ -116,8 +143,10 @@ class CurriculumCallback(RLlibCallback):
 
     Args:
         stages: the env config of each stage (:func:`stage_envs`).
-        threshold: evaluation success rate that passes a stage.
+        threshold: evaluation figure (``metric``) that passes a stage.
         min_updates: updates a stage needs before it may pass.
+        metric: the evaluation figure the threshold applies to (``success`` or ``collision_free_success``).
+        consecutive: evaluations in a row at or above the threshold that pass a stage.
         eval_interval: evaluate every this many iterations (0: never, so no stage ever passes).
         eval_episodes: episodes per evaluation.
         seed: the run's seed; round r is seeded ``eval_round_seed(seed, r)``.
@@ -135,6 +164,8 @@ class CurriculumCallback(RLlibCallback):
         seed: int,
         module_id: str,
         explore: bool = False,
+        metric: str = "success",
+        consecutive: int = 1,
     ) -> None:
         super().__init__()
         if not stages:
@@ -147,6 +178,8 @@ class CurriculumCallback(RLlibCallback):
         self.seed = seed
         self.module_id = module_id
         self.explore = explore
+        self.metric = metric
+        self.consecutive = consecutive
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
@@ -167,7 +200,9 @@ class CurriculumCallback(RLlibCallback):
                 algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration, explore=self.explore
             )
             result[EVAL_KEY] = figures
-            passed = figures["success"] >= self.threshold and state.updates_in_stage >= self.min_updates
+            passed = judge_evaluation(
+                state, figures, self.threshold, self.metric, self.consecutive, self.min_updates
+            )
         result[CURRICULUM_KEY] = {
             "stage": stage,
             "stages": len(self.stages),
@@ -178,6 +213,9 @@ class CurriculumCallback(RLlibCallback):
             "passed": passed,
             "done": state.done or (passed and stage == len(self.stages) - 1),
             "threshold": self.threshold,
+            "metric": self.metric,
+            "consecutive": self.consecutive,
+            "evals_in_row": state.evals_in_row,
         }
         if passed:
             runners = result.get("env_runners", {})
@@ -188,12 +226,14 @@ class CurriculumCallback(RLlibCallback):
                     "iteration": iteration,
                     "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
                     "success": result[EVAL_KEY]["success"],
+                    "collision_free_success": result[EVAL_KEY]["collision_free_success"],
                     "time_s": float(result.get("time_total_s", 0.0) or 0.0),
                 }
             )
             state.passed[-1]["module_dir"] = save_stage_module(
                 algorithm, self.module_id, stage, env, explore=self.explore
             )
+            state.evals_in_row = 0
             if stage == len(self.stages) - 1:
                 state.done = True
             else:

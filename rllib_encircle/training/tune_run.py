@@ -89,6 +89,8 @@ class ConsoleProgress(tune.Callback):
         if curriculum:
             c = curriculum
             extra = f"  n={c['n_robots']} v={c['target_speed']:g} upd {c['updates_in_stage']}"
+            if int(c.get("consecutive", 1)) > 1 and result.get("eval"):
+                extra += f"  in a row {c['evals_in_row']}/{c['consecutive']}"
             if curriculum.get("passed"):
                 extra += "  PASSED" + ("  (curriculum done)" if curriculum.get("done") else "")
         print(format_row(row) + extra, flush=True)
