@@ -178,7 +178,10 @@ def load_trial(path: str | Path) -> list[dict[str, Any]]:
             try:
                 row = json.loads(line)
             except json.JSONDecodeError as err:
-                warn(f"{file}:{number}: skipping a line that is not valid JSON ({err.msg}; a truncated write, or a copy still in progress?)")
+                warn(
+                    f"{file}:{number}: skipping a line that is not valid JSON "
+                    f"({err.msg}; a truncated write, or a copy still in progress?)"
+                )
                 continue
             if not isinstance(row, dict):
                 warn(f"{file}:{number}: skipping a line that is not a JSON object")
