@@ -176,7 +176,11 @@ def test_pass_rule_counts_evaluations_in_a_row_on_the_chosen_metric() -> None:
     # On collision-free success: only the third and fourth evaluations meet it.
     assert _evals(CurriculumState(), seq, metric="collision_free_success") == [False, False, True, True, False]
     assert _evals(CurriculumState(), seq, metric="collision_free_success", consecutive=2) == [
-        False, False, False, True, False
+        False,
+        False,
+        False,
+        True,
+        False,
     ]
     # min_updates holds a stage back even when the evaluations are in a row already.
     assert _evals(CurriculumState(), seq, consecutive=2, min_updates=5) == [False, False, False, False, True]

@@ -200,9 +200,7 @@ class CurriculumCallback(RLlibCallback):
                 algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration, explore=self.explore
             )
             result[EVAL_KEY] = figures
-            passed = judge_evaluation(
-                state, figures, self.threshold, self.metric, self.consecutive, self.min_updates
-            )
+            passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
         result[CURRICULUM_KEY] = {
             "stage": stage,
             "stages": len(self.stages),
