@@ -43,6 +43,20 @@ def test_grid_cells_are_the_evaluations_of_each_task(tmp_path: Path) -> None:
     assert free[1][2] == f"{100 * cells[(2, 3)]['collision_free_success_rate']:.1f}"
 
 
+def test_each_sampled_cell_is_its_own_seeded_run(tmp_path: Path) -> None:
+    from rllib_encircle.policies.learned import SampledPolicy
+
+    out = tmp_path / "sampled.json"
+    done = run_tool(MODULE, "--robots", "2", "3", "--obstacles", "2", "--episodes", "10", "--sample", "--json", out)
+    assert done.returncode == 0, done.stderr
+    cells = {c["n_robots"]: c for c in json.loads(out.read_text())["cells"]}
+    config = generalization_table.cell_config(str(MODULE), 3, 2, 0.0)
+    # The second cell's draws do not depend on the first cell's: a fresh sampler seeded like the tool's.
+    alone = evaluate(SampledPolicy(load_policy(MODULE), seed=0), config, episodes=10, seed=0).to_json_dict()
+    assert cells[3]["mean_per_step_reward"] == alone["mean_per_step_reward"]
+    assert cells[3]["success_rate"] == alone["success_rate"]
+
+
 def test_paper_figures_sit_beside_ours_at_its_speed() -> None:
     done = run_tool(MODULE, "--robots", "3", "--obstacles", "4", "--episodes", "4", "--target-speed", "0.4", "--paper")
     assert done.returncode == 0, done.stderr

@@ -155,14 +155,14 @@ def main(argv: list[str] | None = None) -> int:
             f"argument checkpoint: the policy has {policy.n_actions} actions; its config.json does not say "
             "it was trained with the no-op action"
         )
-    if args.sample:
-        policy = SampledPolicy(policy, seed=args.seed)
 
     cells: dict[tuple[int, int], EvalResult] = {}
     for (m, n), config in configs.items():
         start = time.perf_counter()
+        # A fresh sampler per cell: each cell's draws are those of its own `encircle eval --sample` run.
+        acting = SampledPolicy(policy, seed=args.seed) if args.sample else policy
         try:
-            cells[(m, n)] = evaluate(policy, config, episodes=args.episodes, seed=args.seed)
+            cells[(m, n)] = evaluate(acting, config, episodes=args.episodes, seed=args.seed)
         except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
             parser.error(f"arguments --robots/--obstacles: n = {n}, m = {m}: {err}")
         print(
