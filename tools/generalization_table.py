@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
-from rllib_encircle.cli import MAX_SEED, trained_env, trained_frame, trained_noop
+from rllib_encircle.cli import MAX_EPISODES, MAX_SEED, trained_env, trained_frame, trained_noop
 from rllib_encircle.evaluation import EvalResult, evaluate
 from rllib_encircle.sim.config import EnvConfig
 
@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
         "config.json says it was trained at, else the paper's 0.4)",
     )
     parser.add_argument(
-        "--episodes", type=bounded(int, 1, 10**6), default=500, help="episodes per cell (default %(default)s)"
+        "--episodes", type=bounded(int, 1, MAX_EPISODES), default=500, help="episodes per cell (default %(default)s)"
     )
     parser.add_argument(
         "--seed",
