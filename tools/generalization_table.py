@@ -171,10 +171,13 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
+    # A stage module's own config.json is its task; a run's (above an algorithm checkpoint) holds only the
+    # env section, which a curriculum overrides stage by stage.
+    own = (Path(args.checkpoint) / "config.json").is_file()
     trained_task = (
         f"trained n = {trained['n_robots']}, m = {trained['n_obstacles']}, v_T = {trained['target_speed']}"
-        if {"n_robots", "n_obstacles", "target_speed"} <= trained.keys()
-        else "training task unknown (no config.json)"
+        if own and {"n_robots", "n_obstacles", "target_speed"} <= trained.keys()
+        else "training task: see its run"
     )
     actions = "sampled" if args.sample else "greedy"
     print(
