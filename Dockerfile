@@ -23,7 +23,8 @@ LABEL org.opencontainers.image.title="rllib-encircle" \
 # The image's own non-root user `ray` (uid 1000, group users = gid 100), by number so that Kubernetes
 # can check runAsNonRoot. It owns the image's Python environment, so pip installs into it.
 USER 1000:100
-ENV PYTHONUNBUFFERED=1
+ENV PYTHONUNBUFFERED=1 \
+    OMP_WAIT_POLICY=PASSIVE
 WORKDIR /home/ray/rllib-encircle
 
 # torch first, in its own layer: the ray image has no torch, and `pip install .` below must find

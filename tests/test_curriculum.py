@@ -219,6 +219,10 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
     try:
         algo = build_ppo_config(cfg).build_algo()
         assert isinstance(algo, EncirclePPO) and runner_teams(algo) == [2]
+        waits = algo.env_runner_group.foreach_env_runner(
+            lambda r: os.environ.get("OMP_WAIT_POLICY"), local_env_runner=False
+        )
+        assert waits == ["PASSIVE"], "the env runners inherit passive OpenMP waiting (rllib_encircle/__init__.py)"
         first = algo.train()
         assert first["curriculum"]["stage"] == 0 and first["curriculum"]["passed"] is True
         assert first["eval"]["episodes"] == 4 and 0.0 <= first["eval"]["success"] <= 1.0
