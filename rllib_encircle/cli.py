@@ -228,22 +228,36 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
     Raises:
         ValueError: a value EnvConfig rejects; the message names the option.
     """
-    defaults = EnvConfig()
     try:
-        return EnvConfig(
-            n_robots=args.robots,
-            n_obstacles=args.obstacles,
-            target_speed=args.target_speed,
-            max_robots=max(defaults.max_robots, args.robots),
-            max_obstacles=max(defaults.max_obstacles, args.obstacles),
-            frame=args.frame or trained_frame(getattr(args, "checkpoint", None)) or "world",
-            noop_action=trained_noop(getattr(args, "checkpoint", None)),
+        return task_config(
+            args.robots, args.obstacles, args.target_speed, args.frame, getattr(args, "checkpoint", None)
         )
     except ValueError as err:
         message = str(err)
         field = message.split("=", 1)[0].split(" ", 1)[0]
         option = FIELD_OPTIONS.get(field)
         raise ValueError(f"argument {option}: {message}" if option else message) from None
+
+
+def task_config(
+    robots: int, obstacles: int, target_speed: float, frame: str | None = None, checkpoint: str | None = None
+) -> EnvConfig:
+    """The task to evaluate: n, m and v_T, padding raised to fit them, and the observation frame and action
+    set a ``checkpoint`` was trained with (``frame`` overrides the frame; default world).
+
+    Raises:
+        ValueError: a value EnvConfig rejects (the message names the EnvConfig field).
+    """
+    defaults = EnvConfig()
+    return EnvConfig(
+        n_robots=robots,
+        n_obstacles=obstacles,
+        target_speed=target_speed,
+        max_robots=max(defaults.max_robots, robots),
+        max_obstacles=max(defaults.max_obstacles, obstacles),
+        frame=frame or trained_frame(checkpoint) or "world",
+        noop_action=trained_noop(checkpoint),
+    )
 
 
 def trained_env(checkpoint: str | None) -> dict[str, Any]:

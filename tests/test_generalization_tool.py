@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rllib_encircle.cli import task_config
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.learned import load_policy
 from tests.test_curriculum_tools import load_tool, table_rows
@@ -34,7 +35,7 @@ def test_grid_cells_are_the_evaluations_of_each_task(tmp_path: Path) -> None:
     cells = {(c["n_obstacles"], c["n_robots"]): c for c in data["cells"]}
     assert sorted(cells) == [(1, 2), (1, 3), (2, 2), (2, 3)]
     # One cell again by hand: the same task, episodes and seed give the same figures.
-    config = generalization_table.cell_config(str(MODULE), 2, 1, 0.0)
+    config = task_config(2, 1, 0.0, checkpoint=str(MODULE))
     assert (config.frame, config.noop_action) == ("target", False), "the frame comes from config.json"
     again = evaluate(load_policy(MODULE), config, episodes=12, seed=0).to_json_dict()
     assert {**cells[(1, 2)], "n_robots": 0, "n_obstacles": 0} == {**again, "n_robots": 0, "n_obstacles": 0}
@@ -50,7 +51,7 @@ def test_each_sampled_cell_is_its_own_seeded_run(tmp_path: Path) -> None:
     done = run_tool(MODULE, "--robots", "2", "3", "--obstacles", "2", "--episodes", "10", "--sample", "--json", out)
     assert done.returncode == 0, done.stderr
     cells = {c["n_robots"]: c for c in json.loads(out.read_text())["cells"]}
-    config = generalization_table.cell_config(str(MODULE), 3, 2, 0.0)
+    config = task_config(3, 2, 0.0, checkpoint=str(MODULE))
     # The second cell's draws do not depend on the first cell's: a fresh sampler seeded like the tool's.
     alone = evaluate(SampledPolicy(load_policy(MODULE), seed=0), config, episodes=10, seed=0).to_json_dict()
     assert cells[3]["mean_per_step_reward"] == alone["mean_per_step_reward"]

@@ -65,7 +65,7 @@ class EvalPoint:
     collision_free_success: float | None
     """Greedy success with no collision at any step, in [0, 1]; None when not logged."""
     threshold: float | None
-    """The stage's pass threshold on ``success``."""
+    """The stage's pass threshold (on ``success``, or on the run's ``curriculum.metric``)."""
     passed: bool
     """Whether this evaluation passed the stage."""
     explore: bool = False
@@ -85,7 +85,7 @@ class StageRow:
     target_speed: float
     """Target speed v_T (0 for a stationary target)."""
     threshold: float | None
-    """Evaluation success needed to pass, in [0, 1]."""
+    """Evaluation figure (``metric``) needed to pass, in [0, 1]."""
     passed: bool
     """Whether an evaluation in this stage met the threshold."""
     success: float | None

@@ -23,9 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
-from rllib_encircle.cli import MAX_EPISODES, MAX_SEED, trained_env, trained_frame, trained_noop
+from rllib_encircle.cli import MAX_EPISODES, MAX_SEED, MAX_TEAM, task_config, trained_env
 from rllib_encircle.evaluation import EvalResult, evaluate
-from rllib_encircle.sim.config import EnvConfig
 
 # THE PAPER'S PUBLISHED NUMBERS, not ours: seed-paper.txt (shared/docs/), Table III "Generalization results.
 # The moving target speed is 0.4." A policy trained at n = 5, m = 2, v_T = 0.4; S% by obstacles m and robots n.
@@ -40,8 +39,6 @@ PAPER_TABLE_III: dict[tuple[int, int], float] = {
 }
 PAPER_TARGET_SPEED = 0.4
 """Table III's target speed."""
-MAX_ROBOTS = 64
-"""EnvConfig's bound on the padding, so on n."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,17 +51,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("checkpoint", help="a trained policy: an algorithm checkpoint or a module dir")
     parser.add_argument(
         "--robots",
-        type=bounded(int, 2, MAX_ROBOTS),
+        type=bounded(int, 2, MAX_TEAM),
         nargs="+",
         default=[3, 4, 5, 6, 7],
-        help=f"team sizes n to test, each in [2, {MAX_ROBOTS}] (default: the paper's 3 4 5 6 7)",
+        help=f"team sizes n to test, each in [2, {MAX_TEAM}] (default: the paper's 3 4 5 6 7)",
     )
     parser.add_argument(
         "--obstacles",
-        type=bounded(int, 0, MAX_ROBOTS),
+        type=bounded(int, 0, MAX_TEAM),
         nargs="+",
         default=[2, 3, 4],
-        help=f"obstacle counts m to test, each in [0, {MAX_ROBOTS}] (default: the paper's 2 3 4)",
+        help=f"obstacle counts m to test, each in [0, {MAX_TEAM}] (default: the paper's 2 3 4)",
     )
     parser.add_argument(
         "--target-speed",
@@ -94,19 +91,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--json", metavar="FILE", default=None, help="write every cell's figures to FILE")
     return parser
-
-
-def cell_config(checkpoint: str, n_robots: int, n_obstacles: int, target_speed: float) -> EnvConfig:
-    """The task of one cell, in the frame and action set the checkpoint was trained with."""
-    return EnvConfig(
-        n_robots=n_robots,
-        n_obstacles=n_obstacles,
-        target_speed=target_speed,
-        max_robots=max(EnvConfig().max_robots, n_robots),
-        max_obstacles=max(EnvConfig().max_obstacles, n_obstacles),
-        frame=trained_frame(checkpoint) or "world",
-        noop_action=trained_noop(checkpoint),
-    )
 
 
 def _pct(x: float) -> str:
@@ -147,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         from rllib_encircle.policies.learned import SampledPolicy, load_policy
 
         policy: Any = load_policy(args.checkpoint)
-        configs = {(m, n): cell_config(args.checkpoint, n, m, speed) for m in obstacles for n in robots}
+        configs = {(m, n): task_config(n, m, speed, checkpoint=args.checkpoint) for m in obstacles for n in robots}
     except (FileNotFoundError, ValueError) as err:
         parser.error(str(err))
     if policy.n_actions != next(iter(configs.values())).n_actions:

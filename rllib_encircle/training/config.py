@@ -233,7 +233,7 @@ class CurriculumParams:
     pass before the team has learned to avoid obstacles)."""
     consecutive: int = 1
     """Evaluations in a row at or above the threshold that pass a stage (the paper: 1). With 2, a policy
-    at 84.2 % true success passes a 100-episode, 90 % bar with probability 0.5 % instead of 6.7 %."""
+    at 84.2 % true success passes a 100-episode, 90 % bar with probability 0.45 % instead of 6.7 %."""
 
     def __post_init__(self) -> None:
         stages = self.stages
