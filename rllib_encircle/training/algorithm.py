@@ -3,7 +3,8 @@
 RLlib checkpoints hold the module, optimizer, connectors and metrics, but not a curriculum: after a
 restore the env runners are back at their ``env_config``. :class:`EncirclePPO` adds the
 :class:`~rllib_encircle.training.curriculum.CurriculumState` to ``get_state`` / ``set_state`` (so it
-lands in the checkpoint's ``state.pkl``), and on restore gives every env runner the restored stage's task.
+lands in the checkpoint's ``state.pkl``), and on restore gives every env runner the restored stage's task
+(and its rehearsal).
 Tune and ``Algorithm.from_checkpoint`` restore through ``set_state``, so both continue at the stage
 the run had reached.
 """
@@ -15,7 +16,7 @@ from typing import Any
 from ray.rllib.algorithms.ppo import PPO
 
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.training.curriculum import CurriculumState, set_task_everywhere
+from rllib_encircle.training.curriculum import CurriculumState, push_stage
 
 STATE_KEY = "encircle_curriculum"
 """Key of the curriculum state in the algorithm's state dict."""
@@ -27,10 +28,12 @@ class EncirclePPO(PPO):
     Attributes:
         curriculum_state: set by ``CurriculumCallback.on_algorithm_init``; None without a curriculum.
         curriculum_stages: env config of each stage, set by the same callback.
+        curriculum_rehearsal: probability that a training episode replays an earlier stage (same callback).
     """
 
     curriculum_state: CurriculumState | None = None
     curriculum_stages: list[EnvConfig] | None = None
+    curriculum_rehearsal: float = 0.0
 
     def get_state(self, components: Any = None, *, not_components: Any = None, **kwargs: Any) -> dict[str, Any]:
         """RLlib's state plus the curriculum's."""
@@ -44,9 +47,7 @@ class EncirclePPO(PPO):
         super().set_state(state)
         if STATE_KEY in state:
             self.curriculum_state = CurriculumState.from_dict(state[STATE_KEY])
-            if self.curriculum_stages:
-                stage = min(self.curriculum_state.stage, len(self.curriculum_stages) - 1)
-                set_task_everywhere(self, self.curriculum_stages[stage])
+            push_stage(self)
 
 
 class WarmStartPPO(EncirclePPO):
@@ -60,6 +61,27 @@ class WarmStartPPO(EncirclePPO):
         """Build the algorithm, then load the module weights of ``warm_start``."""
         super().setup(config)
         if warm_start is not None:
-            from rllib_encircle.training.config import MODULE_ID
+            load_module_weights(self, warm_start)
 
-            self.restore_from_path(warm_start, component=f"learner_group/learner/rl_module/{MODULE_ID}")
+
+def load_module_weights(algorithm: Any, module_dir: str) -> None:
+    """Load the shared module's weights from ``module_dir`` into the learner and every env runner.
+
+    ``Algorithm.restore_from_path`` loads the learner's copy and sends it to the env runners
+    asynchronously, and RLlib drops that request for a runner whose weight sync from the algorithm's
+    setup is still unanswered. Such a runner then sampled the first update with its initial random
+    weights, and that update, fitted to a random policy's episodes, undid much of what was loaded:
+    warm starts of an n = 5 policy at 69 % began at 0, 25 or 50 % training success by chance. So the
+    weights are pushed again here, waiting for every runner.
+    """
+    from rllib_encircle.training.config import MODULE_ID
+
+    component = f"rl_module/{MODULE_ID}"
+    algorithm.restore_from_path(module_dir, component=f"learner_group/learner/{component}")
+    state = algorithm.learner_group.get_state(components=[f"learner/{component}"], inference_only=True)["learner"]
+
+    def put(env_runner: Any) -> bool:
+        env_runner.set_state(state)
+        return True
+
+    algorithm.env_runner_group.foreach_env_runner(put, local_env_runner=True)

@@ -102,15 +102,16 @@ class EncircleMetricsCallback(RLlibCallback):
 
 
 def _task(env: Any, env_index: int) -> Any:
-    """The ``Task`` of sub-env ``env_index`` of a (vectorised) env, or None if it cannot be found.
+    """The ``Task`` of the episode that just ended in sub-env ``env_index`` of a (vectorised) env, or None.
 
-    The task read here is the one new episodes start with; it differs from the finished episode's only
-    right after a curriculum change.
+    The training env (``RehearsingEnv``) keeps it as ``episode_task`` (RLlib's vector env resets a sub-env
+    at the step after its episode ended, so this callback still sees it). Other envs: the task new
+    episodes start with, which differs from the finished episode's only right after a curriculum change.
     """
     sub_envs = getattr(env, "envs", None)
     target = sub_envs[env_index] if sub_envs is not None and env_index < len(sub_envs) else env
     target = getattr(target, "unwrapped", target)
-    return getattr(target, "task", None)
+    return getattr(target, "episode_task", getattr(target, "task", None))
 
 
 class TorchThreadsCallback(RLlibCallback):

@@ -141,6 +141,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         help="start from the module weights of this algorithm checkpoint (or module dir); "
         "the task comes from the options above",
     )
+    parser.add_argument(
+        "--start-stage",
+        metavar="K",
+        type=bounded(int, 0, 10**6),
+        default=None,
+        help="start the curriculum at stage K (0 = the first; usually with --restore of a module that passed "
+        "the stages before K)",
+    )
     parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=None, help=f"random seed (default {d.seed})")
     parser.add_argument(
         "--eval-interval",
@@ -259,6 +267,13 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         data["record"]["episodes"] = args.record_episodes
     if args.seed is not None:
         data["seed"] = args.seed
+    if args.start_stage is not None:
+        stages = len(base.curriculum.stages) or 1
+        if args.start_stage >= stages:
+            raise ValueError(
+                f"argument --start-stage: {args.start_stage} is out of range [0, {stages - 1}] ({stages} stages)"
+            )
+        data["curriculum"]["start_stage"] = args.start_stage
     stop = parse_stop(args.stop)
     if "success" in stop:
         data["curriculum"]["threshold"] = stop.pop("success")
@@ -344,6 +359,7 @@ def _new_run_options(args: argparse.Namespace) -> list[tuple[str, Any]]:
         ("--out", args.out),
         ("--restore", args.restore),
         ("--seed", args.seed),
+        ("--start-stage", args.start_stage),
         ("--eval-interval", args.eval_interval),
         ("--record-episodes", args.record_episodes),
         ("--no-record-episodes", args.record_enabled is False),

@@ -234,6 +234,14 @@ class CurriculumParams:
     consecutive: int = 1
     """Evaluations in a row at or above the threshold that pass a stage (the paper: 1). With 2, a policy
     at 84.2 % true success passes a 100-episode, 90 % bar with probability 0.45 % instead of 6.7 %."""
+    rehearsal: float = 0.0
+    """Probability that a training episode takes the task of an earlier stage instead of the current one
+    (drawn uniformly among the earlier stages, per episode); 0: the paper's rule, every episode trains the
+    current stage. Against forgetting: a policy trained stage by stage only is a specialist in the last
+    team size. The curriculum's evaluation always runs the current stage."""
+    start_stage: int = 0
+    """The stage a new run starts in (with ``encircle train --restore`` to continue from a module that
+    passed the stages before it). Those earlier stages are not evaluated; ``rehearsal`` still draws them."""
 
     def __post_init__(self) -> None:
         stages = self.stages
@@ -251,6 +259,17 @@ class CurriculumParams:
         if self.metric not in PASS_METRICS:
             raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
+        _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0)
+        if self.rehearsal == 1.0:
+            raise ValueError("curriculum.rehearsal=1.0 is out of range [0, 1): the current stage would never train")
+        last = max(len(self.stages), 1) - 1
+        if isinstance(self.start_stage, bool) or not isinstance(self.start_stage, int):
+            raise ValueError(f"curriculum.start_stage must be an integer, got {self.start_stage!r}")
+        if not 0 <= self.start_stage <= last:
+            raise ValueError(
+                f"curriculum.start_stage={self.start_stage} is out of range [0, {last}] "
+                f"(the index of one of the {last + 1} stages)"
+            )
 
 
 PASS_METRICS: tuple[str, ...] = ("success", "collision_free_success")
@@ -421,6 +440,8 @@ class TrainConfig:
                 "min_updates": self.curriculum.min_updates,
                 "metric": self.curriculum.metric,
                 "consecutive": self.curriculum.consecutive,
+                "rehearsal": self.curriculum.rehearsal,
+                "start_stage": self.curriculum.start_stage,
             },
             "stop": dataclasses.asdict(self.stop),
             "record": dataclasses.asdict(self.record),
@@ -458,7 +479,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
 
     from rllib_encircle.models.encircle_module import module_spec
-    from rllib_encircle.training import scaled_env  # registers the training env
+    from rllib_encircle.training import rehearsal, scaled_env  # rehearsal registers the training env
     from rllib_encircle.training.algorithm import EncirclePPO
     from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
     from rllib_encircle.training.curriculum import CurriculumCallback
@@ -466,7 +487,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
 
     # Again on every build: Tune's registry lives in the Ray session, so a registration made at import is
     # gone after ray.shutdown() + ray.init() in the same process (e.g. two test modules).
-    scaled_env.register()
+    rehearsal.register()
     ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
     callbacks: list[Any] = [
         EncircleMetricsCallback,
@@ -474,6 +495,8 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
         functools.partial(
             CurriculumCallback,
             stages=cfg.stage_envs(),
+            start_stage=cfg.curriculum.start_stage,
+            rehearsal=cfg.curriculum.rehearsal,
             threshold=cfg.curriculum.threshold,
             min_updates=cfg.curriculum.min_updates,
             metric=cfg.curriculum.metric,
@@ -502,12 +525,18 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
         )
     # The runners' envs start at the first stage's task, not at the env section's: a curriculum whose
     # first stage differs from it (moving.yaml starts at v_T = 0.2) must train that stage from update 1.
-    first_task = cfg.stage_envs()[0]
+    stages, start = cfg.stage_envs(), cfg.curriculum.start_stage
+    first_task = stages[start]
+    rehearse = {"tasks": [rehearsal.task_dict(env) for env in stages[:start]], "probability": cfg.curriculum.rehearsal}
     config = (
         PPOConfig(algo_class=EncirclePPO)
         .environment(
-            scaled_env.TRAIN_ENV_ID,
-            env_config={**first_task.to_dict(), scaled_env.REWARD_SCALE_KEY: ppo.reward_scale},
+            rehearsal.TRAIN_ENV_ID,
+            env_config={
+                **first_task.to_dict(),
+                scaled_env.REWARD_SCALE_KEY: ppo.reward_scale,
+                rehearsal.REHEARSAL_KEY: rehearse,
+            },
         )
         .framework("torch")
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_map_to_shared, policies_to_train=[MODULE_ID])

@@ -6,13 +6,15 @@ batched simulator (``evaluation.episodes`` episodes of the stage's task, a new s
 the success rate (or ``curriculum.metric``) reaches ``curriculum.threshold`` in ``curriculum.consecutive``
 evaluations in a row (the paper: one) the run moves to the next stage: every env runner of
 the training (and evaluation) group gets the new task, which its sub-envs start at their next reset.
-When the last stage passes, the curriculum is done and the run stops.
+When the last stage passes, the curriculum is done and the run stops. With ``curriculum.rehearsal`` some
+training episodes replay earlier stages (:mod:`rllib_encircle.training.rehearsal`); a run may start at
+``curriculum.start_stage``.
 
 Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
     result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
                             "updates_in_stage", "passed", "done", "threshold", "metric",
-                            "consecutive", "evals_in_row"}
+                            "consecutive", "evals_in_row", "rehearsal"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
                       "episode_length", "episodes", "time_s"}          # evaluation iterations only
 
@@ -114,28 +116,53 @@ def stage_envs(base: EnvConfig, stages: tuple[dict[str, Any], ...]) -> list[EnvC
     return envs
 
 
-def set_task_everywhere(algorithm: Any, env: EnvConfig) -> int:
+def set_task_everywhere(
+    algorithm: Any, env: EnvConfig, rehearse: list[EnvConfig] | None = None, rehearsal: float = 0.0
+) -> int:
     """Give every env runner (training and evaluation groups, local and remote) the task of ``env``.
 
-    Sub-envs take it at their next reset. Returns the number of sub-envs updated.
+    The training group's envs also get the tasks of ``rehearse`` (earlier stages), which start an episode
+    with probability ``rehearsal`` (see :mod:`rllib_encircle.training.rehearsal`); the evaluation group's
+    run ``env`` only. Sub-envs take the change at their next reset. Returns the number of sub-envs updated.
     """
-    task = {"n_robots": env.n_robots, "n_obstacles": env.n_obstacles, "target_speed": env.target_speed}
+    from rllib_encircle.training.rehearsal import task_dict
 
-    def apply(env_runner: Any) -> int:
+    task = task_dict(env)
+    earlier = [task_dict(e) for e in rehearse or []]
+
+    def apply(env_runner: Any, training: bool) -> int:
         vector_env = getattr(env_runner, "env", None)
         if vector_env is None:  # the training group's local runner when remote runners sample
             return 0
         count = 0
         for sub_env in getattr(vector_env, "envs", [vector_env]):
             sub_env.unwrapped.set_task(**task)
+            if hasattr(sub_env.unwrapped, "set_rehearsal"):
+                sub_env.unwrapped.set_rehearsal(earlier if training else [], rehearsal if training else 0.0)
             count += 1
         return count
 
     updated = 0
-    for group in (getattr(algorithm, "env_runner_group", None), getattr(algorithm, "eval_env_runner_group", None)):
+    training_group = getattr(algorithm, "env_runner_group", None)
+    eval_group = getattr(algorithm, "eval_env_runner_group", None)
+    for group, training in ((training_group, True), (eval_group, False)):
         if group is not None:
-            updated += sum(group.foreach_env_runner(apply, local_env_runner=True))
+            updated += sum(group.foreach_env_runner(lambda r, t=training: apply(r, t), local_env_runner=True))
     return updated
+
+
+def push_stage(algorithm: Any) -> int:
+    """:func:`set_task_everywhere` with the task of ``algorithm``'s current stage and its rehearsal.
+
+    Uses ``algorithm.curriculum_stages``, ``curriculum_state`` and ``curriculum_rehearsal`` (set by
+    :class:`CurriculumCallback`); returns 0 without a curriculum.
+    """
+    stages, state = getattr(algorithm, "curriculum_stages", None), getattr(algorithm, "curriculum_state", None)
+    if not stages or state is None:
+        return 0
+    stage = min(state.stage, len(stages) - 1)
+    rehearsal = getattr(algorithm, "curriculum_rehearsal", 0.0)
+    return set_task_everywhere(algorithm, stages[stage], stages[:stage], rehearsal)
 
 
 class CurriculumCallback(RLlibCallback):
@@ -152,6 +179,8 @@ class CurriculumCallback(RLlibCallback):
         seed: the run's seed; round r is seeded ``eval_round_seed(seed, r)``.
         module_id: the shared module's id.
         explore: evaluate with actions sampled from the policy (False: greedy, the paper's rule).
+        start_stage: the stage a fresh run starts in (a restored run keeps its own).
+        rehearsal: probability that a training episode takes an earlier stage's task.
     """
 
     def __init__(
@@ -166,6 +195,8 @@ class CurriculumCallback(RLlibCallback):
         explore: bool = False,
         metric: str = "success",
         consecutive: int = 1,
+        start_stage: int = 0,
+        rehearsal: float = 0.0,
     ) -> None:
         super().__init__()
         if not stages:
@@ -180,12 +211,16 @@ class CurriculumCallback(RLlibCallback):
         self.explore = explore
         self.metric = metric
         self.consecutive = consecutive
+        self.start_stage = start_stage
+        self.rehearsal = rehearsal
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
         algorithm.curriculum_stages = self.stages
+        algorithm.curriculum_rehearsal = self.rehearsal
         if getattr(algorithm, "curriculum_state", None) is None:
-            algorithm.curriculum_state = CurriculumState()
+            # The runners' env_config already holds this stage's task and rehearsal (build_ppo_config).
+            algorithm.curriculum_state = CurriculumState(stage=self.start_stage)
 
     def on_train_result(self, *, algorithm: Any, result: dict, **kwargs: Any) -> None:
         """Count the update, evaluate when due, advance the stage when it passes; fill the result keys."""
@@ -214,6 +249,7 @@ class CurriculumCallback(RLlibCallback):
             "metric": self.metric,
             "consecutive": self.consecutive,
             "evals_in_row": state.evals_in_row,
+            "rehearsal": self.rehearsal if stage > 0 else 0.0,
         }
         if passed:
             runners = result.get("env_runners", {})
@@ -236,7 +272,7 @@ class CurriculumCallback(RLlibCallback):
                 state.done = True
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
-                set_task_everywhere(algorithm, self.stages[state.stage])
+                push_stage(algorithm)
 
 
 STAGES_DIR = "stages"

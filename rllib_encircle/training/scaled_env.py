@@ -14,9 +14,9 @@ from typing import Any
 
 from rllib_encircle.envs.rllib_env import EncircleMultiAgentEnv
 
-TRAIN_ENV_ID = "encircle_v0_reward_scaled"
 REWARD_SCALE_KEY = "reward_scale"
-"""Key of the scale in the env_config RLlib passes; every other key is an EnvConfig field."""
+"""Key of the scale in the env_config RLlib passes; every other key is an EnvConfig field (training
+registers the subclass :class:`~rllib_encircle.training.rehearsal.RehearsingEnv`)."""
 
 
 class RewardScaledEnv(EncircleMultiAgentEnv):
@@ -34,13 +34,3 @@ class RewardScaledEnv(EncircleMultiAgentEnv):
         """As the base env, with every reward times ``reward_scale``."""
         obs, rewards, terminateds, truncateds, infos = super().step(action_dict)
         return obs, {a: r * self.reward_scale for a, r in rewards.items()}, terminateds, truncateds, infos
-
-
-def register() -> None:
-    """Register :data:`TRAIN_ENV_ID` with Ray Tune's env registry (idempotent)."""
-    from ray.tune.registry import register_env
-
-    register_env(TRAIN_ENV_ID, lambda env_config: RewardScaledEnv(env_config))
-
-
-register()

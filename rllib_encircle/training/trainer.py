@@ -210,16 +210,17 @@ def restore_module_weights(algo: Any, checkpoint: str | Path) -> Path:
     """Load the shared module's weights from an algorithm checkpoint or a module dir into ``algo``.
 
     Only the weights are taken (no optimizer state, no env task): this is how a policy trained on one
-    task continues on another (e.g. n = 2 -> n = 3), the task coming from ``algo``'s own config. The
-    env runners receive the weights at once (``Algorithm.restore_from_path`` syncs them).
+    task continues on another (e.g. n = 2 -> n = 3), the task coming from ``algo``'s own config. Every
+    env runner has the weights when this returns (:func:`~rllib_encircle.training.algorithm.load_module_weights`).
 
     Returns:
         The module dir that was loaded.
     """
     from rllib_encircle.policies.learned import find_module_dir
+    from rllib_encircle.training.algorithm import load_module_weights
 
     module_dir = find_module_dir(checkpoint)
-    algo.restore_from_path(str(module_dir.resolve()), component=f"learner_group/learner/rl_module/{MODULE_ID}")
+    load_module_weights(algo, str(module_dir.resolve()))
     return module_dir
 
 

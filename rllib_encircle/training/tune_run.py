@@ -222,9 +222,9 @@ def resume(
         _say_wandb_mode(prepare_wandb(), verbose)
     started = _init_ray(address)
     try:
-        from rllib_encircle.training import scaled_env
+        from rllib_encircle.training import rehearsal
 
-        scaled_env.register()  # the env registry lives in the Ray session: register again before restoring
+        rehearsal.register()  # the env registry lives in the Ray session: register again before restoring
         warm = run_dir / WARM_START_FILE
         restore = json.loads(warm.read_text(encoding="utf-8"))["module_dir"] if warm.is_file() else None
         tuner = tune.Tuner.restore(
