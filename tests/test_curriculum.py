@@ -106,7 +106,11 @@ def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
 
 @pytest.mark.parametrize(
     ("name", "changed"),
-    [("stationary_noop.yaml", {"env.noop_action": True}), ("stationary_sampled.yaml", {"evaluation.explore": True})],
+    [
+        ("stationary_noop.yaml", {"env.noop_action": True}),
+        ("stationary_sampled.yaml", {"evaluation.explore": True}),
+        ("stationary_rehearsal.yaml", {"evaluation.explore": True, "curriculum.rehearsal": 0.4}),
+    ],
 )
 def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str, object]) -> None:
     faithful = _leaves(load_config(ROOT / "tune_configs" / "stationary.yaml").to_dict())
@@ -124,6 +128,13 @@ def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str,
         ({"curriculum": {"thresold": 0.8}}, ["thresold"]),
         ({"curriculum": {"metric": "reward"}}, ["curriculum.metric", "collision_free_success", "'reward'"]),
         ({"curriculum": {"consecutive": 0}}, ["curriculum.consecutive=0", "[1, 1000]"]),
+        ({"curriculum": {"rehearsal": 1.0}}, ["curriculum.rehearsal=1.0", "[0, 1)"]),
+        ({"curriculum": {"rehearsal": -0.5}}, ["curriculum.rehearsal=-0.5", "[0.0, 1.0]"]),
+        (
+            {"curriculum": {"start_stage": 3, "stages": [{"n_robots": 2}, {"n_robots": 3}]}},
+            ["curriculum.start_stage=3", "[0, 1]", "2 stages"],
+        ),
+        ({"curriculum": {"start_stage": 1}}, ["curriculum.start_stage=1", "[0, 0]"]),
         ({"trainer": {}}, ["trainer"]),
     ],
 )
@@ -199,6 +210,79 @@ def test_the_pass_rule_reaches_the_callback() -> None:
     assert len(built) == 1
     assert (built[0].metric, built[0].consecutive, built[0].threshold) == ("collision_free_success", 2, 0.9)
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> None:
+    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.curriculum import CurriculumCallback
+    from rllib_encircle.training.rehearsal import REHEARSAL_KEY
+
+    cfg = TrainConfig.from_dict({"curriculum": {**TINY["curriculum"], "rehearsal": 0.3, "start_stage": 2}})
+    ppo = build_ppo_config(cfg)
+    assert ppo.env_config["n_robots"] == 4, "the runners start at the start stage's task"
+    assert ppo.env_config[REHEARSAL_KEY] == {
+        "tasks": [{"n_robots": n, "n_obstacles": 2, "target_speed": 0.0} for n in (2, 3)],
+        "probability": 0.3,
+    }
+    built = [c() for c in ppo.callbacks_class if getattr(c, "func", None) is CurriculumCallback]
+    assert (built[0].start_stage, built[0].rehearsal) == (2, 0.3)
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    plain = build_ppo_config(TrainConfig.from_dict({"curriculum": TINY["curriculum"]}))
+    assert plain.env_config[REHEARSAL_KEY] == {"tasks": [], "probability": 0.0}
+
+
+def test_start_stage_option(tmp_path: Path) -> None:
+    import argparse
+
+    from rllib_encircle.training.command import add_train_arguments, config_from_args
+
+    parser = add_train_arguments(argparse.ArgumentParser())
+    config = _write_yaml(tmp_path / "three.yaml", {"curriculum": TINY["curriculum"]})
+    args = parser.parse_args(["--config", str(config), "--start-stage", "2"])
+    assert config_from_args(args).curriculum.start_stage == 2
+    with pytest.raises(ValueError, match=r"argument --start-stage: 3 is out of range \[0, 2\] \(3 stages\)"):
+        config_from_args(parser.parse_args(["--config", str(config), "--start-stage", "3"]))
+    done = _train(["--resume", str(tmp_path), "--start-stage", "1"])
+    assert done.returncode == 2 and "drop --start-stage" in done.stderr, done.stderr
+
+
+def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:
+    import ray
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    from rllib_encircle.training.config import build_ppo_config
+
+    data = {**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}}
+    data["curriculum"] = {**TINY["curriculum"], "rehearsal": 0.5, "start_stage": 1}
+    cfg = TrainConfig.from_dict(data)
+
+    def runner_tasks(algo) -> list[tuple[int, list[int], float]]:
+        def read(r) -> tuple[int, list[int], float]:
+            env = r.env.envs[0].unwrapped
+            return env.task.n_robots, [t.n_robots for t in env._rehearsal], env._probability
+
+        return algo.env_runner_group.foreach_env_runner(read, local_env_runner=False)
+
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        algo = build_ppo_config(cfg).build_algo()
+        assert algo.curriculum_state.stage == 1 and algo.curriculum_state.passed == []
+        assert runner_tasks(algo) == [(3, [2], 0.5)]
+        first = algo.train()
+        assert first["curriculum"]["stage"] == 1 and first["curriculum"]["passed"] is True
+        assert first["curriculum"]["rehearsal"] == 0.5
+        assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "the next stage rehearses every stage before it"
+        checkpoint = tmp_path / "ckpt"
+        algo.save_to_path(str(checkpoint))
+        algo.stop()
+        restored = Algorithm.from_checkpoint(str(checkpoint))
+        try:
+            assert restored.curriculum_state.stage == 2
+            assert runner_tasks(restored) == [(4, [2, 3], 0.5)], "a restored run rehearses as before"
+        finally:
+            restored.stop()
+    finally:
+        ray.shutdown()
 
 
 def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:

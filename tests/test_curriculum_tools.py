@@ -239,6 +239,22 @@ def test_the_pass_rule_is_named_when_it_is_not_the_papers(tmp_path: Path) -> Non
     assert [(s.metric, s.consecutive) for s in stages] == [("collision_free_success", 2)] * 3
     plain = run_tool("results_table", write_trial(tmp_path / "paper_rule"))
     assert "A stage passes" not in plain.stdout, "the paper's rule (and runs before the keys) say nothing"
+    assert "replayed" not in plain.stdout and "started at stage" not in plain.stdout
+
+
+def test_rehearsal_and_a_late_start_are_named(tmp_path: Path) -> None:
+    trial = tmp_path / "trial"
+    trial.mkdir()
+    rows = [r for r in result_rows() if r["curriculum"]["stage"] >= 1]  # a run that started at stage 1
+    for row in rows:
+        row["curriculum"]["rehearsal"] = 0.4
+    (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    done = run_tool("results_table", trial)
+    assert done.returncode == 0, done.stderr
+    assert "The run started at stage 1" in done.stdout
+    assert "replayed an earlier stage's task with probability 40.0 %" in done.stdout
+    stages = curriculum_results.stage_summary(curriculum_results.load_trial(trial))
+    assert [(s.stage, s.rehearsal) for s in stages] == [(1, 0.4), (2, 0.4)]
 
 
 def test_results_table_with_paper_and_truncated_line(tmp_path: Path) -> None:

@@ -143,6 +143,13 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
             restore_module_weights(algo, outcome.checkpoint)
             module = algo.get_module(MODULE_ID)
             restored = module.state_dict()
+            # What the runners sample the next update with: RLlib's own sync after a restore is
+            # asynchronous and may be dropped while the sync of the algorithm's setup is in flight.
+            runner_weights = algo.env_runner_group.foreach_env_runner(
+                lambda r: {k: v.clone() for k, v in r.module[MODULE_ID].state_dict().items()},
+                local_env_runner=False,
+            )
+            runners_match = [all(torch.equal(w[k], restored[k]) for k in w) for w in runner_weights]
             changed = any(not torch.equal(fresh[k], restored[k]) for k in fresh)
             obs = _fixed_obs(3)
             with torch.no_grad():
@@ -163,6 +170,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "obs": obs,
         "expected": expected,
         "runner_n": runner_n,
+        "runners_match": runners_match,
         "sim_eval": sim_eval,
     }
 
@@ -207,6 +215,7 @@ def test_sim_evaluation_of_the_current_module(trained: dict) -> None:
 def test_restore_continues_on_a_new_task(trained: dict) -> None:
     assert trained["changed"], "restoring the checkpoint should replace the fresh module's weights"
     assert trained["runner_n"] == [3], f"the continued run's envs should run n=3, got {trained['runner_n']}"
+    assert trained["runners_match"] == [True], "every env runner must sample with the restored weights at once"
 
 
 def test_load_policy_without_ray_matches_trained_module(trained: dict) -> None:

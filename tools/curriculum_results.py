@@ -119,6 +119,8 @@ class StageRow:
     """The evaluation figure ``threshold`` applies to (``curriculum.metric``; runs before it: success)."""
     consecutive: int = 1
     """Evaluations in a row at the threshold that pass the stage (``curriculum.consecutive``)."""
+    rehearsal: float = 0.0
+    """Probability that a training episode of the stage replayed an earlier stage (``curriculum.rehearsal``)."""
 
 
 def warn(message: str) -> None:
@@ -314,6 +316,7 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
                 threshold=None if cur.get("threshold") is None else float(cur["threshold"]),
                 metric=str(cur.get("metric", "success")),
                 consecutive=int(cur.get("consecutive", 1)),
+                rehearsal=float(cur.get("rehearsal") or 0.0),
                 passed=bool(passing),
                 success=None if chosen is None else float(ev["success"]),
                 collision_free_success=None if free is None else float(free),

@@ -259,6 +259,14 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
         rule = f" A stage passes at {_pct(s0.threshold)} % {s0.metric.replace('_', ' ')}" + (
             f" in {s0.consecutive} evaluations in a row." if s0.consecutive > 1 else "."
         )
+    if stages and stages[0].stage > 0:
+        rule += f" The run started at stage {stages[0].stage} (from another run's weights, `--start-stage`)."
+    rehearsal = max((s.rehearsal for s in stages), default=0.0)
+    if rehearsal > 0:
+        rule += (
+            f" A training episode replayed an earlier stage's task with probability {_pct(rehearsal)} %"
+            " (`curriculum.rehearsal`); evaluations ran the current stage."
+        )
     parts = [
         f"## {trial_dir.name}",
         "",
