@@ -259,7 +259,8 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
     def runner_tasks(algo) -> list[tuple[int, list[int], float]]:
         def read(r) -> tuple[int, list[int], float]:
             env = r.env.envs[0].unwrapped
-            return env.task.n_robots, [t.n_robots for t in env._rehearsal], env._probability
+            tasks, probability = env.rehearsal
+            return env.task.n_robots, [t.n_robots for t in tasks], probability
 
         return algo.env_runner_group.foreach_env_runner(read, local_env_runner=False)
 

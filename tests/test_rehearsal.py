@@ -10,7 +10,10 @@ import pytest
 from rllib_encircle.envs.rllib_env import EncircleMultiAgentEnv
 from rllib_encircle.training.rehearsal import REHEARSAL_KEY, RehearsingEnv, task_dict
 
-EARLIER = [{"n_robots": 2, "n_obstacles": 2, "target_speed": 0.0}, {"n_robots": 3, "n_obstacles": 1, "target_speed": 0.2}]
+EARLIER = [
+    {"n_robots": 2, "n_obstacles": 2, "target_speed": 0.0},
+    {"n_robots": 3, "n_obstacles": 1, "target_speed": 0.2},
+]
 
 
 def _env(probability: float, tasks: list[dict] | None = None, **fields) -> RehearsingEnv:
@@ -73,6 +76,9 @@ def test_the_curriculum_moves_the_stage_and_its_rehearsal() -> None:
     draws = Counter(n for n, _, _ in _episodes(env, 400, seed=1))
     assert set(draws) == {2, 3, 5, 6} and 150 < draws[6] < 250
     assert task_dict(env.task) == {"n_robots": 6, "n_obstacles": 2, "target_speed": 0.0}
+    tasks, probability = env.rehearsal
+    assert [task_dict(t) for t in tasks] == [*EARLIER, {"n_robots": 5, "n_obstacles": 2, "target_speed": 0.0}]
+    assert probability == 0.5
 
 
 @pytest.mark.parametrize(

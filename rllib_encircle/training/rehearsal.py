@@ -78,6 +78,11 @@ class RehearsingEnv(RewardScaledEnv):
             checked.append(Task(env.n_robots, env.n_obstacles, env.target_speed))
         self._rehearsal, self._probability = checked, float(probability)
 
+    @property
+    def rehearsal(self) -> tuple[list[Task], float]:
+        """(the earlier stages' tasks, the probability that an episode takes one of them)."""
+        return list(self._rehearsal), self._probability
+
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Start an episode with the current task, or with probability p with a rehearsal task."""
         if seed is not None:
