@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.command import load_config
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
 
@@ -272,6 +273,10 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
         first = algo.train()
         assert first["curriculum"]["stage"] == 1 and first["curriculum"]["passed"] is True
         assert first["curriculum"]["rehearsal"] == 0.5
+        runners = first["env_runners"]
+        assert 0.0 <= runners[cb.REHEARSED] <= 1.0 and runners[cb.N_ROBOTS] <= 3.0
+        # n = 2 episodes (rehearsed) pull the mean team size below the stage's 3 by their share
+        assert runners[cb.N_ROBOTS] == pytest.approx(3.0 - runners[cb.REHEARSED])
         assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "the next stage rehearses every stage before it"
         checkpoint = tmp_path / "ckpt"
         algo.save_to_path(str(checkpoint))
@@ -284,6 +289,16 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
             restored.stop()
     finally:
         ray.shutdown()
+
+
+def test_the_console_shows_the_stages_own_success_under_rehearsal() -> None:
+    from rllib_encircle.training.trainer import format_row
+
+    row = {"iteration": 3, "env_steps": 12000, "env_steps_per_s": 500.0, "time_s": 60.0, "curriculum_stage": 3}
+    row.update(train_success=0.4, train_collision_free_success=0.2, train_mpr=-0.4, train_episode_length=40.0)
+    assert "train S%= 40.0 CF%= 20.0" in format_row({**row, "train_rehearsed": 0.0})
+    line = format_row({**row, "train_rehearsed": 0.41, "train_stage_success": 0.62})
+    assert "stage S%= 62.0 rehearsed  41.0%" in line and "train S%" not in line
 
 
 def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:

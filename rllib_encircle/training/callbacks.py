@@ -1,4 +1,5 @@
-"""Per-episode task metrics for RLlib: success, collision-free success, MPR, MEL, collisions, the task.
+"""Per-episode task metrics for RLlib: success, collision-free success, MPR, MEL, collisions, the task,
+and with rehearsal, which episodes replayed an earlier stage and the success of those that did not.
 
 They land in ``result["env_runners"][key]`` for training episodes and in
 ``result["evaluation"]["env_runners"][key]`` for evaluation episodes (keys in :data:`METRIC_KEYS`).
@@ -22,6 +23,10 @@ MEL = "encircle_success_episode_length"
 """Length of successful episodes only (the paper's MEL); absent while none succeeded."""
 EPISODE_LENGTH = "encircle_episode_length"
 """Length of every episode (steps)."""
+REHEARSED = "encircle_rehearsed"
+"""1 if the episode replayed an earlier curriculum stage's task (``curriculum.rehearsal``), else 0."""
+STAGE_SUCCESS = "encircle_stage_success"
+"""Success of the episodes that ran the current stage's task (not rehearsed): what the stage is judged on."""
 N_ROBOTS, N_OBSTACLES, TARGET_SPEED = "encircle_n_robots", "encircle_n_obstacles", "encircle_target_speed"
 """The task the episode ran (team size n, obstacles m, target speed v_T)."""
 METRIC_KEYS: tuple[str, ...] = (
@@ -31,6 +36,8 @@ METRIC_KEYS: tuple[str, ...] = (
     MPR,
     MEL,
     EPISODE_LENGTH,
+    REHEARSED,
+    STAGE_SUCCESS,
     N_ROBOTS,
     N_OBSTACLES,
     TARGET_SPEED,
@@ -95,10 +102,32 @@ class EncircleMetricsCallback(RLlibCallback):
         if success:
             log(MEL, float(steps))
         task = _task(env, env_index)
+        rehearsed = _rehearsed(env, env_index)
+        log(REHEARSED, float(rehearsed))
+        if not rehearsed:
+            log(STAGE_SUCCESS, float(success))
         log(N_ROBOTS, float(robots))
         if task is not None:
             log(N_OBSTACLES, float(task.n_obstacles))
             log(TARGET_SPEED, float(task.target_speed))
+
+
+def _sub_env(env: Any, env_index: int) -> Any:
+    """Sub-env ``env_index`` of a (vectorised) env, unwrapped."""
+    sub_envs = getattr(env, "envs", None)
+    target = sub_envs[env_index] if sub_envs is not None and env_index < len(sub_envs) else env
+    return getattr(target, "unwrapped", target)
+
+
+def _rehearsed(env: Any, env_index: int) -> bool:
+    """Whether the episode that just ended in sub-env ``env_index`` ran another task than the stage's.
+
+    Only the training env (``RehearsingEnv``) rehearses. An episode that started before a stage change
+    and ended after it counts as rehearsed (once per sub-env and change).
+    """
+    target = _sub_env(env, env_index)
+    episode_task = getattr(target, "episode_task", None)
+    return episode_task is not None and episode_task != getattr(target, "task", episode_task)
 
 
 def _task(env: Any, env_index: int) -> Any:
@@ -108,9 +137,7 @@ def _task(env: Any, env_index: int) -> Any:
     at the step after its episode ended, so this callback still sees it). Other envs: the task new
     episodes start with, which differs from the finished episode's only right after a curriculum change.
     """
-    sub_envs = getattr(env, "envs", None)
-    target = sub_envs[env_index] if sub_envs is not None and env_index < len(sub_envs) else env
-    target = getattr(target, "unwrapped", target)
+    target = _sub_env(env, env_index)
     return getattr(target, "episode_task", getattr(target, "task", None))
 
 

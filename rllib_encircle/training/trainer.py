@@ -108,6 +108,8 @@ def summarize(
         "mpr": cb.MPR,
         "mel": cb.MEL,
         "episode_length": cb.EPISODE_LENGTH,
+        "rehearsed": cb.REHEARSED,
+        "stage_success": cb.STAGE_SUCCESS,
         "n_robots": cb.N_ROBOTS,
         "n_obstacles": cb.N_OBSTACLES,
         "target_speed": cb.TARGET_SPEED,
@@ -159,7 +161,8 @@ def sim_evaluate(
 
 
 def format_row(row: dict[str, Any]) -> str:
-    """One console line: iteration, env steps, success (eval if present, else train), MPR, length, steps/s."""
+    """One console line: iteration, env steps, success (eval if present, else train: with rehearsal, on the
+    stage's own episodes, and the share of rehearsed ones), MPR, length, steps/s."""
 
     def pct(x: float | None) -> str:
         return "  -  " if x is None else f"{100 * x:5.1f}"
@@ -171,6 +174,9 @@ def format_row(row: dict[str, Any]) -> str:
     if row.get("eval_success") is not None:
         success = f"eval S%={pct(row['eval_success'])} CF%={pct(row['eval_collision_free_success'])}"
         mpr, length = row["eval_mpr"], row["eval_episode_length"]
+    elif row.get("train_rehearsed"):  # some episodes replayed earlier stages: success on the stage's own
+        success = f"stage S%={pct(row.get('train_stage_success'))} rehearsed {pct(row['train_rehearsed'])}%"
+        mpr, length = row["train_mpr"], row["train_episode_length"]
     else:
         success = f"train S%={pct(row['train_success'])} CF%={pct(row['train_collision_free_success'])}"
         mpr, length = row["train_mpr"], row["train_episode_length"]
