@@ -255,6 +255,7 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
 
     data = {**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}}
     data["curriculum"] = {**TINY["curriculum"], "rehearsal": 0.5, "start_stage": 1}
+    data["env_runners"] = {**TINY["env_runners"], "restart_delay_s": 0.0}
     cfg = TrainConfig.from_dict(data)
 
     def runner_tasks(algo) -> list[tuple[int, list[int], float]]:
@@ -280,6 +281,14 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
         assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "the next stage rehearses every stage before it"
         checkpoint = tmp_path / "ckpt"
         algo.save_to_path(str(checkpoint))
+        # A crashed env runner is recreated from the env_config (stage 1's task): it must get stage 2's.
+        algo.env_runner_group.foreach_env_runner_async(lambda r: os._exit(1))  # the runner process dies
+        for _ in range(3):
+            algo.train()
+            if algo.env_runner_group.num_healthy_remote_workers() == 1 and runner_tasks(algo)[0][0] == 4:
+                break
+        assert algo.env_runner_group.num_remote_worker_restarts() >= 1, "the runner was not recreated"
+        assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "a recreated runner continues at the stage"
         algo.stop()
         restored = Algorithm.from_checkpoint(str(checkpoint))
         try:

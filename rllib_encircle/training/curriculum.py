@@ -222,6 +222,11 @@ class CurriculumCallback(RLlibCallback):
             # The runners' env_config already holds this stage's task and rehearsal (build_ppo_config).
             algorithm.curriculum_state = CurriculumState(stage=self.start_stage)
 
+    def on_env_runners_recreated(self, *, algorithm: Any, **kwargs: Any) -> None:
+        """A restarted env runner comes back with the env_config's task: give it the current stage's."""
+        if getattr(algorithm, "curriculum_state", None) is not None:
+            push_stage(algorithm)
+
     def on_train_result(self, *, algorithm: Any, result: dict, **kwargs: Any) -> None:
         """Count the update, evaluate when due, advance the stage when it passes; fill the result keys."""
         state: CurriculumState = algorithm.curriculum_state
