@@ -282,10 +282,12 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
         checkpoint = tmp_path / "ckpt"
         algo.save_to_path(str(checkpoint))
         # A crashed env runner is recreated from the env_config (stage 1's task): it must get stage 2's.
-        algo.env_runner_group.foreach_env_runner_async(lambda r: os._exit(1))  # the runner process dies
-        for _ in range(3):
+        # (Without the callback's hook it came back at n = 3 and stayed there.)
+        died = algo.env_runner_group.foreach_env_runner(lambda r: os._exit(1), local_env_runner=False)
+        assert died == [], "RLlib takes the dead runner out of service: no answer"
+        for _ in range(3):  # the first update finds the runner dead, the next one recreates it
             algo.train()
-            if algo.env_runner_group.num_healthy_remote_workers() == 1 and runner_tasks(algo)[0][0] == 4:
+            if algo.env_runner_group.num_healthy_remote_workers() == 1:
                 break
         assert algo.env_runner_group.num_remote_worker_restarts() >= 1, "the runner was not recreated"
         assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "a recreated runner continues at the stage"
