@@ -111,6 +111,10 @@ def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
         ("stationary_noop.yaml", {"env.noop_action": True}),
         ("stationary_sampled.yaml", {"evaluation.explore": True}),
         ("stationary_rehearsal.yaml", {"evaluation.explore": True, "curriculum.rehearsal": 0.4}),
+        (
+            "stationary_rehearsal_lowlr.yaml",
+            {"evaluation.explore": True, "curriculum.rehearsal": 0.4, "ppo.lr": 0.0001},
+        ),
     ],
 )
 def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str, object]) -> None:
