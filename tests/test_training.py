@@ -87,7 +87,11 @@ def test_default_ppo_config_fits_two_cpus() -> None:
     assert config.clip_param == 0.2
     assert set(config.policies) == {MODULE_ID}
     assert {config.policy_mapping_fn(f"robot_{i}", None) for i in range(8)} == {MODULE_ID}
-    assert config.env_config == {**TrainConfig().env.to_dict(), "reward_scale": TrainConfig().ppo.reward_scale}
+    assert config.env_config == {
+        **TrainConfig().env.to_dict(),
+        "reward_scale": TrainConfig().ppo.reward_scale,
+        "rehearsal": {"tasks": [], "probability": 0.0},  # no curriculum, no rehearsal
+    }
     # driver 1 CPU + 2 x 0.5: a Tune trial's bundles sum to 2 CPUs
     assert config.num_cpus_for_main_process + config.num_env_runners * config.num_cpus_per_env_runner <= 2
 
