@@ -34,18 +34,29 @@ MAX_RECORD_EPISODES = 100
 
 
 def _check(
-    name: str, value: Any, low: float, high: float = math.inf, *, integer: bool = False, low_open: bool = False
+    name: str,
+    value: Any,
+    low: float,
+    high: float = math.inf,
+    *,
+    integer: bool = False,
+    low_open: bool = False,
+    high_open: bool = False,
 ) -> None:
     """Raise ``ValueError`` unless ``value`` is a number (an int if ``integer``) in the range.
 
-    The range is ``[low, high]``, or ``(low, high]`` when ``low_open``.
+    The range is ``[low, high]``; ``low_open`` / ``high_open`` leave out that end.
     """
     kind = numbers.Integral if integer else numbers.Real
     if isinstance(value, bool) or not isinstance(value, kind):
         raise ValueError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r}")
-    if math.isnan(value) or (value < low or (low_open and value == low)) or value > high:
+    if (
+        math.isnan(value)
+        or (value < low or (low_open and value == low))
+        or (value > high or (high_open and value == high))
+    ):
         left = "(" if low_open else "["
-        right = "]" if math.isfinite(high) else ")"
+        right = "]" if math.isfinite(high) and not high_open else ")"
         raise ValueError(
             f"{name}={value!r} is out of range {left}{low}, {high if math.isfinite(high) else 'inf'}{right}"
         )
@@ -259,9 +270,7 @@ class CurriculumParams:
         if self.metric not in PASS_METRICS:
             raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
-        _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0)
-        if self.rehearsal == 1.0:
-            raise ValueError("curriculum.rehearsal=1.0 is out of range [0, 1): the current stage would never train")
+        _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0, high_open=True)  # 1: the stage never trains
         last = max(len(self.stages), 1) - 1
         if isinstance(self.start_stage, bool) or not isinstance(self.start_stage, int):
             raise ValueError(f"curriculum.start_stage must be an integer, got {self.start_stage!r}")
