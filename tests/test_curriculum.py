@@ -289,10 +289,14 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
         # (Without the callback's hook it came back at n = 3 and stayed there.)
         died = algo.env_runner_group.foreach_env_runner(lambda r: os._exit(1), local_env_runner=False)
         assert died == [], "RLlib takes the dead runner out of service: no answer"
-        for _ in range(3):  # the first update finds the runner dead, the next one recreates it
+        # Updates find the runner dead until Ray has restarted its process (seconds on a loaded machine);
+        # the update after that brings it back into service.
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline:
             algo.train()
             if algo.env_runner_group.num_healthy_remote_workers() == 1:
                 break
+            time.sleep(1.0)
         assert algo.env_runner_group.num_remote_worker_restarts() >= 1, "the runner was not recreated"
         assert runner_tasks(algo) == [(4, [2, 3], 0.5)], "a recreated runner continues at the stage"
         algo.stop()
