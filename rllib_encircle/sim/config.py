@@ -20,7 +20,7 @@ FRAMES: tuple[str, ...] = ("world", "target")
 REWARD_VARIANTS: tuple[str, ...] = ("paper", "paper_literal")
 
 
-def _check_range(
+def check_range(
     name: str,
     value: float,
     low: float,
@@ -28,8 +28,13 @@ def _check_range(
     *,
     low_open: bool = False,
     integer: bool = False,
+    high_open: bool = False,
 ) -> None:
-    """Raise ``ValueError`` unless ``low <= value <= high`` (``low < value`` if ``low_open``)."""
+    """Raise ``ValueError`` unless ``value`` is a finite number (an int if ``integer``) in ``[low, high]``.
+
+    ``low_open`` / ``high_open`` leave out that end; ``inf`` passes only when ``high`` is ``inf``. The one
+    range check of every config (the training config's too).
+    """
     if integer and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
         raise ValueError(f"{name} must be an integer, got {value!r}")
     if not integer and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
@@ -37,9 +42,10 @@ def _check_range(
     if not math.isfinite(value) and not (value == math.inf and high == math.inf):
         raise ValueError(f"{name} must be finite, got {value!r}")
     bad_low = value <= low if low_open else value < low
-    if bad_low or value > high:
+    bad_high = value >= high if high_open and math.isfinite(high) else value > high
+    if bad_low or bad_high:
         left = "(" if low_open else "["
-        right = "]" if math.isfinite(high) else ")"
+        right = "]" if math.isfinite(high) and not high_open else ")"
         shown_high = high if math.isfinite(high) else "inf"
         raise ValueError(f"{name}={value!r} is out of range {left}{low}, {shown_high}{right}")
 
@@ -115,40 +121,40 @@ class EnvConfig:
     """Rejection-sampling rounds for a non-overlapping layout before giving up."""
 
     def __post_init__(self) -> None:
-        _check_range("max_robots", self.max_robots, 2, 64, integer=True)
-        _check_range("n_robots", self.n_robots, 2, self.max_robots, integer=True)
-        _check_range("max_obstacles", self.max_obstacles, 0, 64, integer=True)
-        _check_range("n_obstacles", self.n_obstacles, 0, self.max_obstacles, integer=True)
-        _check_range("target_speed", self.target_speed, 0.0, 10.0)
+        check_range("max_robots", self.max_robots, 2, 64, integer=True)
+        check_range("n_robots", self.n_robots, 2, self.max_robots, integer=True)
+        check_range("max_obstacles", self.max_obstacles, 0, 64, integer=True)
+        check_range("n_obstacles", self.n_obstacles, 0, self.max_obstacles, integer=True)
+        check_range("target_speed", self.target_speed, 0.0, 10.0)
         if self.frame not in FRAMES:
             raise ValueError(f"frame={self.frame!r} is not one of {FRAMES}")
         if self.reward_variant not in REWARD_VARIANTS:
             raise ValueError(f"reward_variant={self.reward_variant!r} is not one of {REWARD_VARIANTS}")
         if not isinstance(self.noop_action, bool):
             raise ValueError(f"noop_action must be a bool, got {self.noop_action!r}")
-        _check_range("comm_range", self.comm_range, 0.0, low_open=True)
-        _check_range("comm_hops", self.comm_hops, 1, 64, integer=True)
-        _check_range("obstacle_view_range", self.obstacle_view_range, 0.0)
-        _check_range("arena_half_size", self.arena_half_size, 0.0, 100.0, low_open=True)
-        _check_range("robot_radius", self.robot_radius, 0.0, 1.0, low_open=True)
-        _check_range("target_radius", self.target_radius, 0.0, 1.0, low_open=True)
-        _check_range("obstacle_radius", self.obstacle_radius, 0.0, 1.0, low_open=True)
-        _check_range("encircle_radius", self.encircle_radius, 0.0, self.arena_half_size, low_open=True)
-        _check_range("comfort_distance", self.comfort_distance, 0.0, 1.0)
-        _check_range("collision_gain", self.collision_gain, 0.0, 1e3)
-        _check_range("collision_penalty", self.collision_penalty, 0.0, 1e3)
-        _check_range("radius_tolerance", self.radius_tolerance, 0.0, 1.0, low_open=True)
-        _check_range("spacing_tolerance", self.spacing_tolerance, 0.0, 1.0, low_open=True)
-        _check_range("reward_clip", self.reward_clip, 0.0, 1e3, low_open=True)
-        _check_range("max_steps", self.max_steps, 1, 100_000, integer=True)
-        _check_range("dt", self.dt, 0.0, 1.0, low_open=True)
-        _check_range("damping", self.damping, 0.0, 1.0)
-        _check_range("robot_mass", self.robot_mass, 0.0, 1e3, low_open=True)
-        _check_range("action_force", self.action_force, 0.0, 1e3)
-        _check_range("max_speed", self.max_speed, 0.0, 100.0, low_open=True)
-        _check_range("contact_force", self.contact_force, 0.0, 1e5)
-        _check_range("contact_margin", self.contact_margin, 0.0, 1.0, low_open=True)
-        _check_range("max_spawn_tries", self.max_spawn_tries, 1, 10**7, integer=True)
+        check_range("comm_range", self.comm_range, 0.0, low_open=True)
+        check_range("comm_hops", self.comm_hops, 1, 64, integer=True)
+        check_range("obstacle_view_range", self.obstacle_view_range, 0.0)
+        check_range("arena_half_size", self.arena_half_size, 0.0, 100.0, low_open=True)
+        check_range("robot_radius", self.robot_radius, 0.0, 1.0, low_open=True)
+        check_range("target_radius", self.target_radius, 0.0, 1.0, low_open=True)
+        check_range("obstacle_radius", self.obstacle_radius, 0.0, 1.0, low_open=True)
+        check_range("encircle_radius", self.encircle_radius, 0.0, self.arena_half_size, low_open=True)
+        check_range("comfort_distance", self.comfort_distance, 0.0, 1.0)
+        check_range("collision_gain", self.collision_gain, 0.0, 1e3)
+        check_range("collision_penalty", self.collision_penalty, 0.0, 1e3)
+        check_range("radius_tolerance", self.radius_tolerance, 0.0, 1.0, low_open=True)
+        check_range("spacing_tolerance", self.spacing_tolerance, 0.0, 1.0, low_open=True)
+        check_range("reward_clip", self.reward_clip, 0.0, 1e3, low_open=True)
+        check_range("max_steps", self.max_steps, 1, 100_000, integer=True)
+        check_range("dt", self.dt, 0.0, 1.0, low_open=True)
+        check_range("damping", self.damping, 0.0, 1.0)
+        check_range("robot_mass", self.robot_mass, 0.0, 1e3, low_open=True)
+        check_range("action_force", self.action_force, 0.0, 1e3)
+        check_range("max_speed", self.max_speed, 0.0, 100.0, low_open=True)
+        check_range("contact_force", self.contact_force, 0.0, 1e5)
+        check_range("contact_margin", self.contact_margin, 0.0, 1.0, low_open=True)
+        check_range("max_spawn_tries", self.max_spawn_tries, 1, 10**7, integer=True)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:

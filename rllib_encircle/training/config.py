@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
-import numbers
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.config import check_range as _check
 
 if TYPE_CHECKING:  # Ray is imported only when a PPOConfig is built.
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -31,35 +30,6 @@ MODULE_ID = "shared"
 """The single RLModule id every robot maps to (all parameters shared, paper Sec. III-D)."""
 MAX_RECORD_EPISODES = 100
 """Most episodes recorded per round (``recording.EPISODE_SLOTS``: episode numbers per iteration)."""
-
-
-def _check(
-    name: str,
-    value: Any,
-    low: float,
-    high: float = math.inf,
-    *,
-    integer: bool = False,
-    low_open: bool = False,
-    high_open: bool = False,
-) -> None:
-    """Raise ``ValueError`` unless ``value`` is a number (an int if ``integer``) in the range.
-
-    The range is ``[low, high]``; ``low_open`` / ``high_open`` leave out that end.
-    """
-    kind = numbers.Integral if integer else numbers.Real
-    if isinstance(value, bool) or not isinstance(value, kind):
-        raise ValueError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r}")
-    if (
-        math.isnan(value)
-        or (value < low or (low_open and value == low))
-        or (value > high or (high_open and value == high))
-    ):
-        left = "(" if low_open else "["
-        right = "]" if math.isfinite(high) and not high_open else ")"
-        raise ValueError(
-            f"{name}={value!r} is out of range {left}{low}, {high if math.isfinite(high) else 'inf'}{right}"
-        )
 
 
 def _from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
