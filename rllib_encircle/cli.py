@@ -39,6 +39,7 @@ FIELD_OPTIONS = {
     "max_obstacles": "--obstacles",
     "target_speed": "--target-speed",
     "frame": "--frame",
+    "obstacle_on_circle": "--obstacle-on-circle",
 }
 
 
@@ -208,6 +209,14 @@ def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
         help="escape speed of the target in m/s, in [0, 10] (default 0: stationary; the paper uses 0.2, 0.4, 0.6)",
     )
     sub.add_argument(
+        "--obstacle-on-circle",
+        type=bounded(float, 0.0, 1.0),
+        default=0.0,
+        metavar="P",
+        help="probability, in [0, 1], that an episode's first obstacle is placed where it blocks a slot "
+        "of the rho circle, the hard case (default 0: the paper's uniform layouts; 1: hard layouts only)",
+    )
+    sub.add_argument(
         "--frame",
         choices=FRAMES,
         default=None,
@@ -230,7 +239,12 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
     """
     try:
         return task_config(
-            args.robots, args.obstacles, args.target_speed, args.frame, getattr(args, "checkpoint", None)
+            args.robots,
+            args.obstacles,
+            args.target_speed,
+            args.frame,
+            getattr(args, "checkpoint", None),
+            obstacle_on_circle=args.obstacle_on_circle,
         )
     except ValueError as err:
         message = str(err)
@@ -240,10 +254,16 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
 
 
 def task_config(
-    robots: int, obstacles: int, target_speed: float, frame: str | None = None, checkpoint: str | None = None
+    robots: int,
+    obstacles: int,
+    target_speed: float,
+    frame: str | None = None,
+    checkpoint: str | None = None,
+    obstacle_on_circle: float = 0.0,
 ) -> EnvConfig:
     """The task to evaluate: n, m and v_T, padding raised to fit them, and the observation frame and action
-    set a ``checkpoint`` was trained with (``frame`` overrides the frame; default world).
+    set a ``checkpoint`` was trained with (``frame`` overrides the frame; default world); the share of
+    hard layouts ``obstacle_on_circle`` (default 0, the paper's uniform ones).
 
     Raises:
         ValueError: a value EnvConfig rejects (the message names the EnvConfig field).
@@ -257,6 +277,7 @@ def task_config(
         max_obstacles=max(defaults.max_obstacles, obstacles),
         frame=frame or trained_frame(checkpoint) or "world",
         noop_action=trained_noop(checkpoint),
+        obstacle_on_circle=obstacle_on_circle,
     )
 
 

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.geometry import obstacle_on_circle
 from rllib_encircle.sim.state import WorldState
 from rllib_encircle.sim.world import EncircleWorld
 
@@ -28,6 +29,8 @@ JSON_KEYS: tuple[str, ...] = (
     "mean_per_step_reward",
     "mean_episode_length",
     "collision_rate",
+    "obstacle_on_circle_rate",
+    "obstacle_on_circle_success_rate",
     "episodes",
     "config",
 )
@@ -50,6 +53,8 @@ class EvalResult:
         collided: (E,) bool per episode.
         length: (E,) int steps per episode.
         per_step_reward: (E,) per-episode MPR.
+        obstacle_on_circle: (E,) bool, the episode started with an obstacle blocking a slot of the rho
+            circle (``sim.geometry.obstacle_on_circle``): the hard layouts.
         trajectory: the states of every step of the first episode (B = 1 each, the reset state first)
             when ``record_first``, else None.
     """
@@ -65,17 +70,31 @@ class EvalResult:
     collided: np.ndarray = field(repr=False)
     length: np.ndarray = field(repr=False)
     per_step_reward: np.ndarray = field(repr=False)
+    obstacle_on_circle: np.ndarray = field(repr=False)
     trajectory: list[WorldState] | None = field(default=None, repr=False)
+
+    @property
+    def obstacle_on_circle_rate(self) -> float:
+        """Fraction of episodes that started with an obstacle blocking a slot of the rho circle."""
+        return float(self.obstacle_on_circle.mean())
+
+    @property
+    def obstacle_on_circle_success_rate(self) -> float:
+        """Success rate of the episodes that started with an obstacle on the rho circle; NaN if none."""
+        hard = self.obstacle_on_circle
+        return float(self.success[hard].mean()) if hard.any() else math.nan
 
     def to_json_dict(self) -> dict[str, Any]:
         """The metrics as a JSON-safe dict with exactly the keys of :data:`JSON_KEYS` (MEL None if NaN)."""
-        mel = None if math.isnan(self.mean_episode_length) else float(self.mean_episode_length)
+        mel = _or_none(self.mean_episode_length)
         return {
             "success_rate": float(self.success_rate),
             "collision_free_success_rate": float(self.collision_free_success_rate),
             "mean_per_step_reward": float(self.mean_per_step_reward),
             "mean_episode_length": mel,
             "collision_rate": float(self.collision_rate),
+            "obstacle_on_circle_rate": self.obstacle_on_circle_rate,
+            "obstacle_on_circle_success_rate": _or_none(self.obstacle_on_circle_success_rate),
             "episodes": int(self.episodes),
             "config": self.config.to_dict(),
         }
@@ -83,12 +102,15 @@ class EvalResult:
     def format_table(self) -> str:
         """The paper's metrics as a small text table."""
         mel = "n/a" if math.isnan(self.mean_episode_length) else f"{self.mean_episode_length:.2f}"
+        hard = self.obstacle_on_circle_success_rate
         rows = [
             ("S%", f"{100 * self.success_rate:.1f}"),
             ("S% collision-free", f"{100 * self.collision_free_success_rate:.1f}"),
             ("MPR", f"{self.mean_per_step_reward:.3f}"),
             ("MEL", mel),
             ("collision %", f"{100 * self.collision_rate:.1f}"),
+            ("obstacle on circle %", f"{100 * self.obstacle_on_circle_rate:.1f}"),
+            ("S% of those", "n/a" if math.isnan(hard) else f"{100 * hard:.1f}"),
             ("episodes", str(self.episodes)),
         ]
         width = max(len(name) for name, _ in rows)
@@ -96,6 +118,11 @@ class EvalResult:
         rule = "-" * (width + value_width + 3)
         lines = [rule, *(f"{name:<{width}} | {value:>{value_width}}" for name, value in rows), rule]
         return "\n".join(lines)
+
+
+def _or_none(value: float) -> float | None:
+    """``value`` as a float, or None for NaN (JSON has no NaN)."""
+    return None if math.isnan(value) else float(value)
 
 
 def flatten_robots(obs: dict[str, np.ndarray], rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -151,6 +178,8 @@ def evaluate(
     collided = np.zeros(episodes, bool)
     length = np.zeros(episodes, np.int64)
     per_step_reward = np.zeros(episodes)
+    on_circle = np.zeros(episodes, bool)
+    on_circle[:b] = obstacle_on_circle(world.state, config)
     episode_of = np.arange(b)  # (B,) index of the episode each world is running
     running = np.ones(b, bool)  # (B,) False once a world idles
     started = b
@@ -194,6 +223,7 @@ def evaluate(
             reward_sum[restart] = 0.0
             any_collision[restart] = False
             obs = world.reset(restart)
+            on_circle[episode_of[restart]] = obstacle_on_circle(world.state, config)[restart]
     bar.close()
 
     mel = float(length[success].mean()) if success.any() else math.nan
@@ -209,5 +239,6 @@ def evaluate(
         collided=collided,
         length=length,
         per_step_reward=per_step_reward,
+        obstacle_on_circle=on_circle,
         trajectory=trajectory,
     )

@@ -66,8 +66,11 @@ def test_bad_values_give_a_one_line_error(capsys: pytest.CaptureFixture[str], ar
 
 
 def test_config_errors_name_the_option() -> None:
-    args = argparse.Namespace(robots=3, obstacles=2, target_speed=-1.0, frame="world")
+    args = argparse.Namespace(robots=3, obstacles=2, target_speed=-1.0, frame="world", obstacle_on_circle=0.0)
     with pytest.raises(ValueError, match="--target-speed"):
+        eval_config(args)
+    args = argparse.Namespace(robots=3, obstacles=2, target_speed=0.0, frame="world", obstacle_on_circle=1.5)
+    with pytest.raises(ValueError, match=r"argument --obstacle-on-circle: obstacle_on_circle=1.5 is out of range"):
         eval_config(args)
 
 

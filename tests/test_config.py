@@ -27,6 +27,7 @@ def test_defaults_are_the_papers():
         ("damping", 1.5, r"damping=1.5 is out of range \[0.0, 1.0\]"),
         ("frame", "robot", r"frame='robot' is not one of \('world', 'target'\)"),
         ("reward_variant", "x", r"reward_variant='x'"),
+        ("obstacle_on_circle", 1.2, r"obstacle_on_circle=1.2 is out of range \[0.0, 1.0\]"),
         ("n_robots", 2.5, r"n_robots must be an integer"),
         ("encircle_radius", float("nan"), r"encircle_radius must be finite"),
     ],

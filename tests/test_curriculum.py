@@ -236,6 +236,23 @@ def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> No
     assert plain.env_config[REHEARSAL_KEY] == {"tasks": [], "probability": 0.0}
 
 
+def test_training_only_hard_layouts_reach_the_training_env_config_but_not_the_evaluation() -> None:
+    from rllib_encircle.training.config import build_ppo_config
+
+    cfg = TrainConfig.from_dict(
+        {"curriculum": {**TINY["curriculum"], "train_obstacle_on_circle": 0.4}, "evaluation": {"backend": "rllib"}}
+    )
+    ppo = build_ppo_config(cfg)
+    assert ppo.env_config["obstacle_on_circle"] == 0.4
+    assert ppo.evaluation_config["env_config"]["obstacle_on_circle"] == 0.0, "evaluations keep uniform layouts"
+    assert all(env.obstacle_on_circle == 0.0 for env in cfg.stage_envs()), "so does the simulator evaluation"
+    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
+    plain = build_ppo_config(TrainConfig.from_dict({"curriculum": TINY["curriculum"]}))
+    assert plain.env_config["obstacle_on_circle"] == 0.0
+    with pytest.raises(ValueError, match=r"curriculum.train_obstacle_on_circle=1.5 is out of range \[0.0, 1.0\]"):
+        TrainConfig.from_dict({"curriculum": {"train_obstacle_on_circle": 1.5}})
+
+
 def test_start_stage_option(tmp_path: Path) -> None:
     import argparse
 

@@ -12,7 +12,7 @@ from rllib_encircle import evaluation
 from rllib_encircle.evaluation import JSON_KEYS, evaluate
 from rllib_encircle.policies import RandomPolicy, ScriptedPolicy
 from rllib_encircle.sim import EncircleWorld, EnvConfig
-from rllib_encircle.sim.geometry import team_geometry
+from rllib_encircle.sim.geometry import obstacle_on_circle, team_geometry
 from rllib_encircle.sim.reward import encircled, reward_terms
 
 CONFIG = EnvConfig(n_robots=3, n_obstacles=1)
@@ -99,6 +99,8 @@ def test_json_dict_has_exactly_the_documented_keys(scripted_result: evaluation.E
             "mean_per_step_reward",
             "mean_episode_length",
             "collision_rate",
+            "obstacle_on_circle_rate",
+            "obstacle_on_circle_success_rate",
             "episodes",
             "config",
         }
@@ -126,3 +128,20 @@ def test_format_table_shows_the_paper_metrics(scripted_result: evaluation.EvalRe
 def test_rejects_bad_episode_counts(bad) -> None:
     with pytest.raises(ValueError, match="episodes"):
         evaluate(ScriptedPolicy(CONFIG), CONFIG, episodes=bad)
+
+
+def test_hard_layout_flags_are_those_of_each_episodes_start() -> None:
+    config = CONFIG.replace(obstacle_on_circle=0.5)
+    # One world per episode: every episode starts at the one reset, whose states a twin world rebuilds.
+    result = evaluate(ScriptedPolicy(config), config, episodes=40, seed=3, num_worlds=40)
+    twin = EncircleWorld(config, num_worlds=40, seed=3)
+    twin.reset()
+    assert result.obstacle_on_circle.tolist() == obstacle_on_circle(twin.state, config).tolist()
+    assert 0.4 <= result.obstacle_on_circle_rate < 1.0
+    hard = result.obstacle_on_circle
+    assert result.obstacle_on_circle_success_rate == pytest.approx(result.success[hard].mean())
+    # Restarted worlds flag their new episodes: with p = 1 every episode of a 1-obstacle task is hard.
+    always = evaluate(ScriptedPolicy(CONFIG), CONFIG.replace(obstacle_on_circle=1.0), episodes=30, seed=0, num_worlds=4)
+    assert always.obstacle_on_circle.all() and always.to_json_dict()["obstacle_on_circle_rate"] == 1.0
+    never = evaluate(ScriptedPolicy(CONFIG), CONFIG.replace(n_obstacles=0), episodes=6, seed=0, num_worlds=3)
+    assert not never.obstacle_on_circle.any() and never.to_json_dict()["obstacle_on_circle_success_rate"] is None

@@ -34,6 +34,7 @@ def _result(success: list[bool], collided: list[bool], length: list[int]) -> Eva
         collided=np.array(collided),
         length=np.array(length),
         per_step_reward=np.zeros(e),
+        obstacle_on_circle=np.zeros(e, bool),
     )
 
 

@@ -85,6 +85,46 @@ def test_spawn_places_entities_inside_the_arena_without_overlap():
     assert (dist >= radii[:, None] + radii[None, :]).all()
 
 
+def _first_obstacle_off_circle(cfg: EnvConfig, worlds: int, seed: int) -> np.ndarray:
+    """(W,) distance from the first obstacle's centre to the rho circle at reset, plus the state."""
+    w = EncircleWorld(cfg, num_worlds=worlds, seed=seed)
+    w.reset()
+    s = w.state
+    return np.abs(np.linalg.norm(s.obstacle_pos[:, 0] - s.target_pos, axis=1) - cfg.encircle_radius), s
+
+
+def test_obstacle_on_circle_places_the_first_obstacle_where_it_blocks_a_slot():
+    cfg = EnvConfig(n_robots=8, n_obstacles=2, obstacle_on_circle=1.0)
+    off, s = _first_obstacle_off_circle(cfg, 2000, 1)
+    band = cfg.blocking_band
+    assert band == pytest.approx(0.05 + 0.1 + 0.05)
+    assert (off <= band + 1e-12).all(), "every first obstacle lies in the band around the rho circle"
+    assert off.max() > 0.9 * band, "both sides of the circle are used"
+    # Still a valid layout: inside the arena, no overlap (the second obstacle stays uniform).
+    pos = np.concatenate([s.robot_pos, s.target_pos[:, None], s.obstacle_pos[:, :2]], axis=1)  # (B, 11, 2)
+    radii = np.array([0.05] * 8 + [0.05] + [0.1] * 2)
+    assert (np.abs(pos) <= 1.0 - radii[None, :, None] + 1e-12).all()
+    dist = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1) + np.eye(11) * 9
+    assert (dist >= radii[:, None] + radii[None, :]).all()
+    # The bearing of the obstacle seen from the target is uniform: each quadrant holds about a quarter.
+    rel = s.obstacle_pos[:, 0] - s.target_pos
+    quadrant = (rel[:, 0] > 0).astype(int) * 2 + (rel[:, 1] > 0)
+    assert np.bincount(quadrant, minlength=4).min() > 0.2 * 2000
+
+
+def test_obstacle_on_circle_mixes_hard_layouts_into_uniform_ones_at_its_rate():
+    base = EnvConfig(n_robots=4, n_obstacles=1)
+    band = base.blocking_band
+    uniform, _ = _first_obstacle_off_circle(base, 4000, 2)
+    q = float((uniform <= band).mean())  # chance that a uniform layout is hard
+    assert 0.05 < q < 0.3
+    mixed, _ = _first_obstacle_off_circle(base.replace(obstacle_on_circle=0.4), 4000, 2)
+    assert float((mixed <= band).mean()) == pytest.approx(0.4 + 0.6 * q, abs=0.03)
+    # p = 0 draws nothing extra: the seeded layouts are the paper rule's, world for world.
+    zero, _ = _first_obstacle_off_circle(base.replace(obstacle_on_circle=0.0), 4000, 2)
+    assert np.array_equal(zero, uniform)
+
+
 def test_set_task_changes_the_next_episodes_only_and_is_validated():
     w = EncircleWorld(EnvConfig(n_robots=2, n_obstacles=0), num_worlds=3, seed=0)
     w.reset()

@@ -119,6 +119,11 @@ class EnvConfig:
     """MPE soft-contact margin (m)."""
     max_spawn_tries: int = 1000
     """Rejection-sampling rounds for a non-overlapping layout before giving up."""
+    obstacle_on_circle: float = 0.0
+    """Probability that a new episode's first obstacle is centred in the band where it blocks a slot of
+    the rho circle (within robot_radius + obstacle_radius + radius_tolerance of it, at a uniform bearing);
+    the others are uniform among the layouts where it fits. 0 is the paper's uniform layout. Such layouts
+    come up in about one episode in five by chance and are where trained policies fail most (docs/RESULTS.md)."""
 
     def __post_init__(self) -> None:
         check_range("max_robots", self.max_robots, 2, 64, integer=True)
@@ -155,6 +160,7 @@ class EnvConfig:
         check_range("contact_force", self.contact_force, 0.0, 1e5)
         check_range("contact_margin", self.contact_margin, 0.0, 1.0, low_open=True)
         check_range("max_spawn_tries", self.max_spawn_tries, 1, 10**7, integer=True)
+        check_range("obstacle_on_circle", self.obstacle_on_circle, 0.0, 1.0)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
@@ -181,3 +187,13 @@ class EnvConfig:
     def spacing(self, n_robots: int) -> float:
         """d = 2 rho sin(pi / n): the chord between equally spaced robots on the rho circle."""
         return 2.0 * self.encircle_radius * math.sin(math.pi / n_robots)
+
+    @property
+    def blocking_band(self) -> float:
+        """Half-width (m) of the band around the rho circle where an obstacle's centre blocks a slot.
+
+        A robot within ``radius_tolerance`` of the circle touches an obstacle whose centre is closer than
+        robot_radius + obstacle_radius to it; so an obstacle centre within this band of the circle
+        forbids some bearings to the encircling team.
+        """
+        return self.robot_radius + self.obstacle_radius + self.radius_tolerance

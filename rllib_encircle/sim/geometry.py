@@ -118,6 +118,22 @@ class TeamGeometry:
     pair_dist: np.ndarray
 
 
+def obstacle_on_circle(state: WorldState, config: EnvConfig) -> np.ndarray:
+    """(B,) bool: some active obstacle's centre lies within ``config.blocking_band`` of the rho circle
+    around the target, so it blocks a slot of the encirclement (the task's hard layouts).
+
+    Example:
+        >>> state = WorldState.zeros(2, 2, 1)
+        >>> state.obstacle_active[:] = True
+        >>> state.obstacle_pos[:] = [[[0.3, 0.0]], [[0.8, 0.0]]]  # 0.06 and 0.56 m off the 0.24 m circle
+        >>> obstacle_on_circle(state, EnvConfig()).tolist()
+        [True, False]
+    """
+    distance = np.linalg.norm(state.obstacle_pos - state.target_pos[:, None, :], axis=2)  # (B, M)
+    off = np.abs(distance - config.encircle_radius)  # (B, M) centre to circle
+    return (state.obstacle_active & (off < config.blocking_band)).any(axis=1)
+
+
 def team_geometry(state: WorldState, config: EnvConfig) -> TeamGeometry:
     """Compute every geometric quantity the simulator needs, once, for B worlds."""
     active = state.robot_active  # (B, N)

@@ -223,6 +223,11 @@ class CurriculumParams:
     start_stage: int = 0
     """The stage a new run starts in (with ``encircle train --restore`` to continue from a module that
     passed the stages before it). Those earlier stages are not evaluated; ``rehearsal`` still draws them."""
+    train_obstacle_on_circle: float | None = None
+    """``env.obstacle_on_circle`` for training episodes only: the share of them whose first obstacle
+    blocks a slot of the rho circle, the layouts trained policies fail most. Evaluations and the final
+    test keep ``env``'s value (default 0: the paper's uniform layouts), so a stage passes on the task
+    the paper measures. None: training uses ``env``'s value too."""
 
     def __post_init__(self) -> None:
         stages = self.stages
@@ -241,6 +246,8 @@ class CurriculumParams:
             raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
         _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0, high_open=True)  # 1: the stage never trains
+        if self.train_obstacle_on_circle is not None:
+            _check("curriculum.train_obstacle_on_circle", self.train_obstacle_on_circle, 0.0, 1.0)
         last = max(len(self.stages), 1) - 1
         if isinstance(self.start_stage, bool) or not isinstance(self.start_stage, int):
             raise ValueError(f"curriculum.start_stage must be an integer, got {self.start_stage!r}")
@@ -421,6 +428,7 @@ class TrainConfig:
                 "consecutive": self.curriculum.consecutive,
                 "rehearsal": self.curriculum.rehearsal,
                 "start_stage": self.curriculum.start_stage,
+                "train_obstacle_on_circle": self.curriculum.train_obstacle_on_circle,
             },
             "stop": dataclasses.asdict(self.stop),
             "record": dataclasses.asdict(self.record),
@@ -507,16 +515,14 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
     stages, start = cfg.stage_envs(), cfg.curriculum.start_stage
     first_task = stages[start]
     rehearse = {"tasks": [rehearsal.task_dict(env) for env in stages[:start]], "probability": cfg.curriculum.rehearsal}
+    env_config = {
+        **first_task.to_dict(),
+        scaled_env.REWARD_SCALE_KEY: ppo.reward_scale,
+        rehearsal.REHEARSAL_KEY: rehearse,
+    }
     config = (
         PPOConfig(algo_class=EncirclePPO)
-        .environment(
-            rehearsal.TRAIN_ENV_ID,
-            env_config={
-                **first_task.to_dict(),
-                scaled_env.REWARD_SCALE_KEY: ppo.reward_scale,
-                rehearsal.REHEARSAL_KEY: rehearse,
-            },
-        )
+        .environment(rehearsal.TRAIN_ENV_ID, env_config={**env_config, **_training_layouts(cfg.curriculum)})
         .framework("torch")
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_map_to_shared, policies_to_train=[MODULE_ID])
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: module_spec(cfg.model)}))
@@ -560,12 +566,20 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             evaluation_duration_unit="episodes",
             evaluation_num_env_runners=ev.num_env_runners,
             evaluation_config={
+                "env_config": env_config,  # the stage's layouts, not the training-only ones
                 "explore": ev.explore,
                 "num_envs_per_env_runner": ev.num_envs_per_env_runner,
                 "metrics_num_episodes_for_smoothing": ev.episodes,
             },
         )
     return config
+
+
+def _training_layouts(curriculum: CurriculumParams) -> dict[str, float]:
+    """The env fields that training episodes take over the stage's (evaluation keeps the stage's)."""
+    if curriculum.train_obstacle_on_circle is None:
+        return {}
+    return {"obstacle_on_circle": curriculum.train_obstacle_on_circle}
 
 
 def _map_to_shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:

@@ -16,7 +16,8 @@ Per iteration the result gets (tools read these from Tune's ``result.json``)::
                             "updates_in_stage", "passed", "done", "threshold", "metric",
                             "consecutive", "evals_in_row", "rehearsal"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
-                      "episode_length", "episodes", "time_s"}          # evaluation iterations only
+                      "episode_length", "obstacle_on_circle_success", "episodes",
+                      "time_s"}                                        # evaluation iterations only
 
 ``stage`` is the stage this iteration trained and was evaluated in; ``passed`` says the next iteration
 starts the next stage. The state (stage, updates in it, when each stage passed) lives on the algorithm
@@ -350,7 +351,9 @@ def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dic
 
     Returns:
         success, collision_free_success, collision_rate, mpr, mel (None without a success),
-        episode_length (mean over all episodes), episodes, time_s.
+        episode_length (mean over all episodes), obstacle_on_circle_success (the success rate of the
+        episodes that started with an obstacle blocking a slot of the rho circle; None if none did),
+        episodes, time_s.
     """
     import numpy as np
 
@@ -359,6 +362,7 @@ def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dic
     t0 = time.perf_counter()
     res = evaluate(policy, env, episodes=episodes, seed=seed)
     mel = float(res.mean_episode_length)
+    hard = res.obstacle_on_circle_success_rate
     return {
         "success": float(res.success_rate),
         "collision_free_success": float(res.collision_free_success_rate),
@@ -366,6 +370,7 @@ def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dic
         "mpr": float(res.mean_per_step_reward),
         "mel": mel if math.isfinite(mel) else None,
         "episode_length": float(np.mean(res.length)),
+        "obstacle_on_circle_success": hard if math.isfinite(hard) else None,
         "episodes": int(res.episodes),
         "time_s": round(time.perf_counter() - t0, 3),
     }
