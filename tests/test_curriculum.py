@@ -251,6 +251,17 @@ def test_training_only_hard_layouts_reach_the_training_env_config_but_not_the_ev
     assert plain.env_config["obstacle_on_circle"] == 0.0
     with pytest.raises(ValueError, match=r"curriculum.train_obstacle_on_circle=1.5 is out of range \[0.0, 1.0\]"):
         TrainConfig.from_dict({"curriculum": {"train_obstacle_on_circle": 1.5}})
+    # The env RLlib builds from that env_config places the obstacles so: with p = 1 every episode is hard.
+    from rllib_encircle.sim.geometry import obstacle_on_circle
+    from rllib_encircle.training.rehearsal import RehearsingEnv
+
+    always = build_ppo_config(TrainConfig.from_dict({"curriculum": {"train_obstacle_on_circle": 1.0}}))
+    env = RehearsingEnv(always.env_config)
+    hard = []
+    for episode in range(20):
+        env.reset(seed=episode)
+        hard.append(bool(obstacle_on_circle(env.world.state, env.config)[0]))
+    assert all(hard)
 
 
 def test_start_stage_option(tmp_path: Path) -> None:

@@ -20,7 +20,7 @@ MODULE = ROOT / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_
 greedy_vs_sampled = load_tool("greedy_vs_sampled")
 
 
-def _result(success: list[bool], collided: list[bool], length: list[int]) -> EvalResult:
+def _result(success: list[bool], collided: list[bool], length: list[int], hard: list[bool] | None = None) -> EvalResult:
     e = len(success)
     return EvalResult(
         success_rate=float(np.mean(success)),
@@ -34,7 +34,7 @@ def _result(success: list[bool], collided: list[bool], length: list[int]) -> Eva
         collided=np.array(collided),
         length=np.array(length),
         per_step_reward=np.zeros(e),
-        obstacle_on_circle=np.zeros(e, bool),
+        obstacle_on_circle=np.zeros(e, bool) if hard is None else np.array(hard),
     )
 
 
@@ -44,13 +44,16 @@ def test_outcome_split_on_hand_made_episodes() -> None:
         [False, False, False, True, True, True, True, True],
         [True, True, False, True, False, False, False, False],
         [50, 50, 50, 10, 12, 20, 30, 40],
+        [True, True, False, True, False, False, False, False],
     )
     split = greedy_vs_sampled.outcome_split(res)
     assert split["failed_collided"] == 2 / 3 and split["success_collided"] == 1 / 5
     assert split["success_median_steps"] == 20.0
     assert split["success_p90_steps"] == 36.0  # linear between 30 and 40 at 0.9 * 4 = 3.6
+    assert split["obstacle_on_circle"] == 3 / 8 and split["obstacle_on_circle_success"] == 1 / 3
     none_won = greedy_vs_sampled.outcome_split(_result([False, False], [True, False], [50, 50]))
     assert none_won["failed_collided"] == 0.5 and math.isnan(none_won["success_median_steps"])
+    assert none_won["obstacle_on_circle"] == 0.0 and math.isnan(none_won["obstacle_on_circle_success"])
 
 
 def test_tool_prints_both_modes_with_the_split_of_the_same_episodes() -> None:
@@ -76,5 +79,12 @@ def test_tool_prints_both_modes_with_the_split_of_the_same_episodes() -> None:
         assert f"S%={100 * res.success_rate:5.1f}" in line
         split = greedy_vs_sampled.outcome_split(res)
         shown = [float("nan" if x == "n/a" else x) for x in re.findall(r"(n/a|[\d.]+) % of", split_line)]
-        expected = [100 * split["failed_collided"], 100 * split["success_collided"]]
+        expected = [100 * split["failed_collided"], 100 * split["success_collided"], 100 * split["obstacle_on_circle"]]
         assert np.allclose(shown, expected, atol=0.05, equal_nan=True)
+        hard = re.search(r"S%=\s*(n/a|[\d.]+)$", split_line).group(1)
+        assert np.allclose(
+            float("nan" if hard == "n/a" else hard),
+            100 * split["obstacle_on_circle_success"],
+            atol=0.05,
+            equal_nan=True,
+        )

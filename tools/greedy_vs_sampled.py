@@ -5,7 +5,9 @@ robot at its slot overshoots; sampling gives it the dithering it learned with. T
 
 Beside each success rate it splits the episodes by outcome: the share of failed and of successful
 episodes with a collision at any step (every failure runs to the time limit, so this says whether
-collisions or slowness lose them), and the median and 90th percentile length of the successes.
+collisions or slowness lose them), the median and 90th percentile length of the successes, and the
+share of episodes that started with an obstacle blocking a slot of the rho circle with their success
+rate (the hard layouts, where trained policies lose most of their failures).
 
 ``encircle eval --checkpoint PATH --sample`` gives the sampled figure alone.
 
@@ -32,7 +34,9 @@ def outcome_split(res: EvalResult) -> dict[str, float]:
 
     Returns:
         failed_collided / success_collided: fraction of the failed / successful episodes with a collision;
-        success_median_steps / success_p90_steps: quantiles of the successful episodes' lengths.
+        success_median_steps / success_p90_steps: quantiles of the successful episodes' lengths;
+        obstacle_on_circle / obstacle_on_circle_success: share of episodes that started with an obstacle
+        blocking a slot of the rho circle, and their success rate.
     """
     failed, won = ~res.success, res.success
     lengths = res.length[won]
@@ -41,6 +45,8 @@ def outcome_split(res: EvalResult) -> dict[str, float]:
         "success_collided": float(res.collided[won].mean()) if won.any() else float("nan"),
         "success_median_steps": float(np.median(lengths)) if won.any() else float("nan"),
         "success_p90_steps": float(np.percentile(lengths, 90)) if won.any() else float("nan"),
+        "obstacle_on_circle": res.obstacle_on_circle_rate,
+        "obstacle_on_circle_success": res.obstacle_on_circle_success_rate,
     }
 
 
@@ -76,7 +82,9 @@ def main(argv: list[str] | None = None) -> int:
             f"{'':8s} collided: {_shown(split['failed_collided'])} % of failures,"
             f" {_shown(split['success_collided'])} % of successes;"
             f"  success steps median {_shown(split['success_median_steps'], 1, '.0f')},"
-            f" 90 % within {_shown(split['success_p90_steps'], 1, '.0f')}"
+            f" 90 % within {_shown(split['success_p90_steps'], 1, '.0f')};"
+            f"  obstacle on circle in {_shown(split['obstacle_on_circle'])} % of episodes,"
+            f" S%={_shown(split['obstacle_on_circle_success'])}"
         )
     return 0
 
