@@ -26,6 +26,7 @@ from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 from rllib_encircle.sim.config import FRAMES, EnvConfig
 from rllib_encircle.training.command import add_train_arguments, run_from_args
+from rllib_encircle.training.imitation_command import add_imitate_arguments, run_imitate
 
 MAX_TEAM = 64  # EnvConfig's bound on max_robots
 MAX_EPISODES = 10_000_000
@@ -137,6 +138,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_train_arguments(tr)
     tr.set_defaults(run=run_from_args, subparser=tr)
+
+    im = sub.add_parser(
+        "imitate",
+        help="clone the scripted controller into a policy module (a warm start for train --restore)",
+        description=(
+            "Run the scripted controller on the batched simulator for each team size, record every robot's "
+            "observation and action, and fit a fresh GAT+LSTM module to them (cross-entropy; its value head "
+            "fits the discounted returns). Each further round (DAgger) lets the module act and the "
+            "controller label the states it visits. Writes a module dir that 'encircle eval --checkpoint' "
+            "and 'encircle train --restore' read. No Ray."
+        ),
+    )
+    add_imitate_arguments(im)
+    im.set_defaults(run=run_imitate, subparser=im)
     return parser
 
 

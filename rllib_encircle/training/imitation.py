@@ -1,0 +1,322 @@
+"""Imitation of the scripted controller: a warm start for PPO, with DAgger rounds against drift.
+
+The scripted controller (:class:`~rllib_encircle.policies.scripted.ScriptedPolicy`) is decentralised: it
+reads only robot i's own observation, the very input the shared module gets. So its actions can be
+cloned into an :class:`~rllib_encircle.models.encircle_module.EncircleRLModule` by supervised learning:
+
+1. round 0 runs the scripted controller on the batched simulator and records every robot's observation
+   and action, over the given team sizes;
+2. each later round (DAgger) runs the module being trained, greedily, and labels the states *it* visits
+   with the scripted actions, so the module learns to recover from its own mistakes;
+3. after each round the module fits all data gathered so far: cross-entropy on the actions, and its
+   value head regresses the discounted return of the executed episodes (PPO's gamma and reward scale),
+   so that PPO continuing from it starts with a critic that fits the policy.
+
+The result is a module dir, what ``encircle train --restore`` and ``encircle eval --checkpoint`` read.
+Torch and numpy only: no Ray.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rllib_encircle.evaluation import flatten_robots
+from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.sim.config import EnvConfig, check_range
+from rllib_encircle.sim.observe import OBS_KEYS
+from rllib_encircle.sim.world import EncircleWorld
+
+
+@dataclass(frozen=True)
+class ImitationParams:
+    """What to imitate and how long; validated once.
+
+    Example:
+        >>> ImitationParams(team_sizes=(2, 3), episodes=50).team_sizes
+        (2, 3)
+        >>> ImitationParams(team_sizes=(1,))
+        Traceback (most recent call last):
+        ...
+        ValueError: team_sizes[0]=1 is out of range [2, 8]
+    """
+
+    team_sizes: tuple[int, ...] = (2, 3, 4, 5, 6, 7, 8)
+    """Team sizes n to demonstrate, each with the same number of episodes."""
+    episodes: int = 400
+    """Episodes per team size and round."""
+    rounds: int = 3
+    """Data rounds: 1 = the scripted controller's own episodes only; each more is a DAgger round."""
+    epochs: int = 4
+    """Passes over all data gathered so far after each round."""
+    minibatch_size: int = 1024
+    """Robot observations per gradient step."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    value_loss_coeff: float = 0.5
+    """Weight of the value head's squared error beside the action cross-entropy."""
+    gamma: float = 0.99
+    """Discount of the value head's returns (PPO's)."""
+    reward_scale: float = 0.1
+    """Rewards are multiplied by this for the value head (PPO's ``reward_scale``)."""
+    seed: int = 0
+    """Seed of the simulator, the minibatch order and the module's initial weights."""
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(n_robots=2, n_obstacles=2, frame="target"))
+    """The task apart from the team size: obstacles, target speed, frame, padding."""
+
+    def __post_init__(self) -> None:
+        sizes = self.team_sizes
+        if isinstance(sizes, (str, bytes)) or not isinstance(sizes, (list, tuple)) or not sizes:
+            raise ValueError(f"team_sizes must be a non-empty list of team sizes, got {sizes!r}")
+        object.__setattr__(self, "team_sizes", tuple(sizes))
+        for i, n in enumerate(self.team_sizes):
+            check_range(f"team_sizes[{i}]", n, 2, self.env.max_robots, integer=True)
+        check_range("episodes", self.episodes, 1, 10**6, integer=True)
+        check_range("rounds", self.rounds, 1, 100, integer=True)
+        check_range("epochs", self.epochs, 1, 1000, integer=True)
+        check_range("minibatch_size", self.minibatch_size, 1, 10**6, integer=True)
+        check_range("lr", self.lr, 0.0, 1.0, low_open=True)
+        check_range("value_loss_coeff", self.value_loss_coeff, 0.0, 100.0)
+        check_range("gamma", self.gamma, 0.0, 1.0)
+        check_range("reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
+        check_range("seed", self.seed, 0, 2**31 - 1, integer=True)
+
+
+@dataclass
+class Demonstrations:
+    """Robot observations with the scripted action and the discounted return, one row each (R rows).
+
+    Attributes:
+        obs: per observation key, (R, ...) float32 (the shapes of ``sim.observe``, per robot).
+        actions: (R,) int64 scripted actions.
+        returns: (R,) float32 discounted, scaled return of the executed episode from that step on.
+    """
+
+    obs: dict[str, np.ndarray]
+    actions: np.ndarray
+    returns: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+    @staticmethod
+    def concatenate(parts: Sequence[Demonstrations]) -> Demonstrations:
+        """All rows of ``parts``, in order."""
+        return Demonstrations(
+            obs={k: np.concatenate([p.obs[k] for p in parts]) for k in OBS_KEYS},
+            actions=np.concatenate([p.actions for p in parts]),
+            returns=np.concatenate([p.returns for p in parts]),
+        )
+
+
+def discounted_returns(rewards: np.ndarray, alive: np.ndarray, gamma: float) -> np.ndarray:
+    """Return G_t = sum_k gamma^k r_{t+k} of each robot within its episode (no bootstrap at the end).
+
+    Args:
+        rewards: (T, B, N) rewards of T steps.
+        alive: (T, B, N) bool, the robot acted at that step (its episode was running).
+        gamma: discount.
+
+    Returns:
+        (T, B, N) float64 returns; 0 where not alive.
+
+    Example:
+        >>> r = np.ones((3, 1, 1)); alive = np.ones((3, 1, 1), bool)
+        >>> discounted_returns(r, alive, 0.5)[:, 0, 0].tolist()
+        [1.75, 1.5, 1.0]
+    """
+    out = np.zeros(rewards.shape)
+    running = np.zeros(rewards.shape[1:])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = np.where(alive[t], rewards[t] + gamma * running, 0.0)
+        out[t] = running
+    return out
+
+
+def collect(
+    actor: Callable[[dict[str, np.ndarray]], np.ndarray] | None,
+    config: EnvConfig,
+    episodes: int,
+    seed: int,
+    gamma: float,
+    reward_scale: float,
+) -> tuple[Demonstrations, float]:
+    """Run ``episodes`` episodes at once, acting with ``actor`` (the scripted controller when None),
+    and label every robot observation with the scripted controller's action.
+
+    Returns:
+        The labelled rows and the episodes' success rate under ``actor``.
+    """
+    expert = ScriptedPolicy(config)
+    world = EncircleWorld(config, num_worlds=episodes, seed=seed)
+    obs = world.reset()
+    running = np.ones(episodes, bool)
+    success = np.zeros(episodes, bool)
+    steps_obs: list[dict[str, np.ndarray]] = []
+    steps_labels, steps_rewards, steps_alive = [], [], []
+    while running.any():
+        rows = world.state.robot_active & running[:, None]  # (B, N)
+        robot_obs = flatten_robots(obs, rows)  # (R, ...)
+        labels = expert.compute_actions(robot_obs)  # (R,)
+        executed = labels if actor is None else actor(robot_obs)
+        actions = np.zeros(rows.shape, np.int64)
+        actions[rows] = executed
+        result = world.step(actions)
+        steps_obs.append(robot_obs)
+        steps_labels.append(labels)
+        steps_rewards.append(result.reward * reward_scale)  # (B, N)
+        steps_alive.append(rows)
+        done = running & (result.terminated | result.truncated)
+        success[done] = result.encircled[done]
+        running &= ~done
+        obs = result.obs
+    alive = np.stack(steps_alive)  # (T, B, N)
+    returns = discounted_returns(np.stack(steps_rewards), alive, gamma)  # (T, B, N)
+    demos = Demonstrations(
+        obs={k: np.concatenate([o[k] for o in steps_obs]) for k in OBS_KEYS},
+        actions=np.concatenate(steps_labels).astype(np.int64),
+        returns=returns[alive].astype(np.float32),  # (T, B, N) -> (R,) in the same (step, world, robot) order
+    )
+    return demos, float(success.mean())
+
+
+def build_module(env: EnvConfig, model_config: dict[str, Any] | None = None, seed: int = 0) -> Any:
+    """A fresh ``EncircleRLModule`` for ``env``'s spaces (the paper's sizes unless ``model_config``)."""
+    import torch
+
+    from rllib_encircle.envs.common import action_space, observation_space
+    from rllib_encircle.models.encircle_module import EncircleModelConfig, EncircleRLModule
+
+    torch.manual_seed(seed)
+    return EncircleRLModule(
+        observation_space=observation_space(env),
+        action_space=action_space(env),
+        model_config=EncircleModelConfig.from_dict(model_config).to_dict(),
+    )
+
+
+def fit(
+    module: Any, data: Demonstrations, params: ImitationParams, optimizer: Any, rng: np.random.Generator
+) -> dict[str, float]:
+    """``params.epochs`` passes of minibatch Adam over ``data``; returns the last epoch's mean losses and
+    the share of rows whose greedy action matches the label."""
+    import torch
+    import torch.nn.functional as F  # noqa: N812
+
+    module.train()
+    tensors = {k: torch.from_numpy(v) for k, v in data.obs.items()}
+    actions = torch.from_numpy(data.actions)
+    returns = torch.from_numpy(data.returns)
+    stats: dict[str, float] = {}
+    for _ in range(params.epochs):
+        order = torch.from_numpy(rng.permutation(len(data)))
+        sums = {"action_loss": 0.0, "value_loss": 0.0, "agreement": 0.0}
+        for start in range(0, len(data), params.minibatch_size):
+            index = order[start : start + params.minibatch_size]
+            batch = {"obs": {k: v[index] for k, v in tensors.items()}}
+            out = module.forward_train(batch)
+            logits = out["action_dist_inputs"]  # (b, n_actions)
+            values = module.compute_values(batch, embeddings=out["embeddings"])  # (b,)
+            action_loss = F.cross_entropy(logits, actions[index])
+            value_loss = F.mse_loss(values, returns[index])
+            loss = action_loss + params.value_loss_coeff * value_loss
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(module.parameters(), 0.5)
+            optimizer.step()
+            weight = len(index)
+            sums["action_loss"] += action_loss.item() * weight
+            sums["value_loss"] += value_loss.item() * weight
+            sums["agreement"] += (logits.argmax(-1) == actions[index]).sum().item()
+        stats = {k: v / len(data) for k, v in sums.items()}
+    module.eval()
+    return stats
+
+
+def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Clone the scripted controller into a fresh module (with DAgger rounds) and save it to ``out_dir``.
+
+    Returns:
+        A summary: per round the rows gathered, the acting policy's success per team size, the fit's
+        losses and agreement; also written to ``out_dir/imitation.json``.
+    """
+    import torch
+
+    from rllib_encircle.policies.learned import LearnedPolicy
+
+    module = build_module(params.env, seed=params.seed)
+    policy = LearnedPolicy(module)
+    optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
+    rng = np.random.default_rng(params.seed)
+    parts: list[Demonstrations] = []
+    rounds: list[dict[str, Any]] = []
+    for round_index in range(params.rounds):
+        t0 = time.perf_counter()
+        actor = None if round_index == 0 else policy.compute_actions
+        success = {}
+        for k, n in enumerate(params.team_sizes):
+            task = params.env.replace(n_robots=n)
+            seed = params.seed * 1_000_003 + round_index * 1009 + k
+            demos, success[n] = collect(actor, task, params.episodes, seed, params.gamma, params.reward_scale)
+            parts.append(demos)
+        data = Demonstrations.concatenate(parts)
+        fitted = fit(module, data, params, optimizer, rng)
+        row = {
+            "round": round_index,
+            "acting": "scripted" if actor is None else "module (greedy)",
+            "rows": len(data),
+            "success_by_n": success,
+            **fitted,
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
+        rounds.append(row)
+        shown = " ".join(f"n{n}={100 * s:.0f}%" for n, s in success.items())
+        log(
+            f"round {round_index} ({row['acting']}): {shown} | {len(data)} rows, agreement "
+            f"{100 * fitted['agreement']:.1f}%, action loss {fitted['action_loss']:.3f}, "
+            f"value loss {fitted['value_loss']:.4f}, {row['seconds']} s"
+        )
+    summary = {"params": _params_dict(params), "rounds": rounds}
+    save_module(module, params.env, out_dir, summary)
+    return summary
+
+
+def _params_dict(params: ImitationParams) -> dict[str, Any]:
+    """JSON-safe dict of the params (the env as its fields)."""
+    data = {f.name: getattr(params, f.name) for f in dataclasses.fields(params) if f.name != "env"}
+    data["team_sizes"] = list(params.team_sizes)
+    data["env"] = params.env.to_dict()
+    return data
+
+
+def save_module(module: Any, env: EnvConfig, out_dir: str | Path, summary: dict[str, Any]) -> Path:
+    """Write ``module`` as a module dir (RLlib's format) with ``config.json`` (the env, as a stage module
+    has) and ``imitation.json`` (``summary``); written beside and renamed, so a kill leaves no half dir."""
+    import shutil
+
+    target = Path(out_dir)
+    tmp = target.with_name(f".{target.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    module.save_to_path(str(tmp))
+    (tmp / "config.json").write_text(json.dumps({"env": env.to_dict(), "explore": False}, indent=2) + "\n")
+    (tmp / "imitation.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    shutil.rmtree(target, ignore_errors=True)
+    tmp.rename(target)
+    return target
+
+
+def _json_default(value: Any) -> Any:
+    """numpy scalars and NaN for ``json.dumps``."""
+    if isinstance(value, (np.integer, np.floating)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

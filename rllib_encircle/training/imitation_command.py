@@ -1,0 +1,110 @@
+"""The ``encircle imitate`` subcommand: clone the scripted controller into a module for ``train --restore``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rllib_encircle.argtypes import bounded
+from rllib_encircle.sim.config import FRAMES
+
+
+def team_sizes(text: str) -> tuple[int, ...]:
+    """An argparse type: ``2,3,4`` or ``2-8`` or a mix (``2,4-6``) -> sorted distinct team sizes.
+
+    Example:
+        >>> team_sizes("2,4-6")
+        (2, 4, 5, 6)
+    """
+    sizes: set[int] = set()
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            sizes.update(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected team sizes like 2,3,4 or 2-8, got {text!r}") from None
+    if not sizes or min(sizes) < 2 or max(sizes) > 64:
+        raise argparse.ArgumentTypeError(f"team sizes must lie in [2, 64], got {text!r}")
+    return tuple(sorted(sizes))
+
+
+def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``encircle imitate`` options (defaults are :class:`ImitationParams`')."""
+    parser.add_argument("--out", required=True, metavar="DIR", help="module dir to write (replaced if it exists)")
+    parser.add_argument(
+        "--robots",
+        type=team_sizes,
+        default=(2, 3, 4, 5, 6, 7, 8),
+        metavar="SIZES",
+        help="team sizes to demonstrate, e.g. 2-8 or 2,3,4 (default 2-8; above 8 the padding is raised)",
+    )
+    parser.add_argument(
+        "--obstacles", type=bounded(int, 0, 64), default=2, help="static obstacles m (default %(default)s)"
+    )
+    parser.add_argument(
+        "--target-speed",
+        type=bounded(float, 0.0, 10.0),
+        default=0.0,
+        help="escape speed of the target in m/s, in [0, 10] (default 0: stationary)",
+    )
+    parser.add_argument(
+        "--frame", choices=FRAMES, default="target", help="observation frame (default %(default)s, as training)"
+    )
+    parser.add_argument(
+        "--episodes",
+        type=bounded(int, 1, 10**6),
+        default=400,
+        help="episodes per team size and round (default %(default)s)",
+    )
+    parser.add_argument(
+        "--rounds",
+        type=bounded(int, 1, 100),
+        default=3,
+        help="data rounds: 1 = the scripted controller's episodes only, each more a DAgger round in which "
+        "the module acts and the controller labels (default %(default)s)",
+    )
+    parser.add_argument(
+        "--epochs",
+        type=bounded(int, 1, 1000),
+        default=4,
+        help="passes over all data after each round (default %(default)s)",
+    )
+    parser.add_argument(
+        "--lr", type=bounded(float, 1e-8, 1.0), default=1e-3, help="Adam learning rate (default %(default)s)"
+    )
+    parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="seed (default %(default)s)")
+
+
+def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """Validate the options into :class:`ImitationParams`, run :func:`imitate`, print where it went."""
+    from rllib_encircle.sim.config import EnvConfig
+    from rllib_encircle.training.imitation import ImitationParams, imitate
+
+    try:
+        env = EnvConfig(
+            n_robots=min(args.robots),
+            n_obstacles=args.obstacles,
+            target_speed=args.target_speed,
+            frame=args.frame,
+            max_robots=max(8, max(args.robots)),
+            max_obstacles=max(4, args.obstacles),
+        )
+        params = ImitationParams(
+            team_sizes=args.robots,
+            episodes=args.episodes,
+            rounds=args.rounds,
+            epochs=args.epochs,
+            lr=args.lr,
+            seed=args.seed,
+            env=env,
+        )
+    except ValueError as err:
+        parser.error(str(err))
+    summary = imitate(params, args.out, log=lambda line: print(line, flush=True))
+    last = summary["rounds"][-1]
+    print(
+        f"wrote {args.out} (agreement with the scripted controller {100 * last['agreement']:.1f}% on "
+        f"{last['rows']} rows); continue it with: encircle train --restore {args.out} ...",
+        file=sys.stdout,
+    )
+    return 0

@@ -1,0 +1,100 @@
+"""Imitation of the scripted controller: returns, demonstrations, the fit, the module dir, the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.learned import load_policy
+from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.sim import EnvConfig
+from rllib_encircle.training.imitation import (
+    ImitationParams,
+    build_module,
+    collect,
+    discounted_returns,
+    fit,
+    imitate,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = EnvConfig(n_robots=2, n_obstacles=1, frame="target")
+
+
+def test_discounted_returns_stop_at_each_robots_episode_end() -> None:
+    # Two worlds of one robot; the second ends after step 1 (not alive at step 2).
+    rewards = np.array([[[1.0], [2.0]], [[1.0], [2.0]], [[1.0], [5.0]]])  # (T=3, B=2, N=1)
+    alive = np.array([[[True], [True]], [[True], [True]], [[True], [False]]])
+    g = discounted_returns(rewards, alive, 0.5)
+    assert g[:, 0, 0].tolist() == [1.75, 1.5, 1.0]
+    assert g[:, 1, 0].tolist() == [3.0, 2.0, 0.0], "the dead step's reward must not leak into the return"
+
+
+def test_scripted_demonstrations_are_the_controllers_episodes() -> None:
+    demos, success = collect(None, ENV, episodes=12, seed=4, gamma=0.99, reward_scale=0.1)
+    # The same episodes as evaluate() runs with one world per episode.
+    reference = evaluate(ScriptedPolicy(ENV), ENV, episodes=12, seed=4, num_worlds=12)
+    assert success == reference.success_rate
+    assert len(demos) == int(reference.length.sum()) * ENV.n_robots, "one row per robot and step"
+    assert demos.obs["robots"].shape == (len(demos), ENV.max_robots, 5)
+    # Labels are the scripted actions of those very observations.
+    assert np.array_equal(ScriptedPolicy(ENV).compute_actions(demos.obs), demos.actions)
+    # Returns: the first row of each robot's episode sums the scaled rewards (all negative here).
+    assert (demos.returns <= 0).all() and demos.returns.min() > -0.1 * 2 * 4 * 50
+
+
+def test_fit_learns_the_scripted_actions() -> None:
+    demos, _ = collect(None, ENV, episodes=40, seed=0, gamma=0.99, reward_scale=0.1)
+    import torch
+
+    module = build_module(ENV, seed=0)
+    params = ImitationParams(team_sizes=(2,), epochs=6, minibatch_size=256, env=ENV)
+    optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
+    first = fit(
+        module,
+        demos,
+        ImitationParams(team_sizes=(2,), epochs=1, minibatch_size=256, env=ENV),
+        optimizer,
+        np.random.default_rng(0),
+    )
+    later = fit(module, demos, params, optimizer, np.random.default_rng(1))
+    assert later["action_loss"] < first["action_loss"] and later["value_loss"] < first["value_loss"]
+    assert later["agreement"] > 0.4, "well above the 25 % of a uniform guess over four actions"
+
+
+def test_imitate_writes_a_module_dir_that_eval_and_restore_read(tmp_path: Path) -> None:
+    out = tmp_path / "bc"
+    params = ImitationParams(team_sizes=(2, 3), episodes=10, rounds=2, epochs=1, env=ENV)
+    lines: list[str] = []
+    summary = imitate(params, out, log=lines.append)
+    assert [r["round"] for r in summary["rounds"]] == [0, 1] and len(lines) == 2
+    assert summary["rounds"][0]["acting"] == "scripted" and summary["rounds"][1]["acting"] == "module (greedy)"
+    assert summary["rounds"][1]["rows"] > summary["rounds"][0]["rows"], "DAgger rounds add to the data"
+    saved = json.loads((out / "imitation.json").read_text())
+    assert saved["params"]["team_sizes"] == [2, 3] and len(saved["rounds"]) == 2
+    assert EnvConfig.from_kwargs(**json.loads((out / "config.json").read_text())["env"]).frame == "target"
+    policy = load_policy(out)
+    result = evaluate(policy, ENV.replace(n_robots=3), episodes=4, seed=0)
+    assert result.episodes == 4 and not list(tmp_path.glob(".*tmp"))
+
+
+def test_params_are_validated_naming_the_field() -> None:
+    with pytest.raises(ValueError, match=r"team_sizes\[1\]=9 is out of range \[2, 8\]"):
+        ImitationParams(team_sizes=(2, 9))
+    with pytest.raises(ValueError, match=r"rounds=0 is out of range"):
+        ImitationParams(rounds=0)
+
+
+def test_cli_help_and_bad_sizes() -> None:
+    run = [sys.executable, "-m", "rllib_encircle.cli", "imitate"]
+    help_ = subprocess.run([*run, "--help"], capture_output=True, text=True, cwd=ROOT)
+    assert help_.returncode == 0 and "DAgger" in help_.stdout and "--rounds" in help_.stdout
+    bad = subprocess.run([*run, "--out", "x", "--robots", "2-x"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "argument --robots: expected team sizes like 2,3,4 or 2-8" in bad.stderr
+    assert "Traceback" not in bad.stderr
