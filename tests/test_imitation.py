@@ -68,8 +68,11 @@ def test_fit_learns_the_scripted_actions() -> None:
     assert later["agreement"] > 0.4, "well above the 25 % of a uniform guess over four actions"
 
 
-def test_imitate_writes_a_module_dir_that_eval_and_restore_read(tmp_path: Path) -> None:
-    out = tmp_path / "bc"
+def test_imitate_writes_a_module_dir_that_eval_and_restore_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    out = Path("bc")  # relative, as a user types it
     params = ImitationParams(team_sizes=(2, 3), episodes=10, rounds=2, epochs=1, env=ENV)
     lines: list[str] = []
     summary = imitate(params, out, log=lines.append)

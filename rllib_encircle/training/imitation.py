@@ -246,7 +246,8 @@ def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], N
 
     Returns:
         A summary: per round the rows gathered, the acting policy's success per team size, the fit's
-        losses and agreement; also written to ``out_dir/imitation.json``.
+        losses and agreement; also written to ``out_dir/imitation.json``. The module dir is written
+        after every round, so an interrupted run keeps its last finished round.
     """
     import torch
 
@@ -278,15 +279,15 @@ def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], N
             "seconds": round(time.perf_counter() - t0, 1),
         }
         rounds.append(row)
+        # Saved after every round: an interrupted run keeps the module of its last finished round.
+        save_module(module, params.env, out_dir, {"params": _params_dict(params), "rounds": rounds})
         shown = " ".join(f"n{n}={100 * s:.0f}%" for n, s in success.items())
         log(
             f"round {round_index} ({row['acting']}): {shown} | {len(data)} rows, agreement "
             f"{100 * fitted['agreement']:.1f}%, action loss {fitted['action_loss']:.3f}, "
             f"value loss {fitted['value_loss']:.4f}, {row['seconds']} s"
         )
-    summary = {"params": _params_dict(params), "rounds": rounds}
-    save_module(module, params.env, out_dir, summary)
-    return summary
+    return {"params": _params_dict(params), "rounds": rounds}
 
 
 def _params_dict(params: ImitationParams) -> dict[str, Any]:
@@ -302,7 +303,7 @@ def save_module(module: Any, env: EnvConfig, out_dir: str | Path, summary: dict[
     has) and ``imitation.json`` (``summary``); written beside and renamed, so a kill leaves no half dir."""
     import shutil
 
-    target = Path(out_dir)
+    target = Path(out_dir).resolve()  # RLlib's save_to_path reads a relative path as a URI and fails
     tmp = target.with_name(f".{target.name}.tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     module.save_to_path(str(tmp))
