@@ -23,6 +23,11 @@ DOCUMENTED_SUCCESS = {
     "stationary_rehearsal/stage03_n5_m2_v0.0": 0.820,
     "generalization/stage00_n2_m2_v0.4": 0.952,
     "generalization/stage01_n3_m2_v0.4": 0.904,
+    "imitation/stage00_n2_m2_v0.0": 0.998,
+    "imitation/stage01_n3_m2_v0.0": 0.988,
+    "imitation/stage02_n4_m2_v0.0": 0.986,
+    "imitation/stage03_n5_m2_v0.0": 0.984,
+    "imitation/stage04_n6_m2_v0.0": 0.970,
 }
 """S% of each shipped module on 500 episodes of its task, seed 0, evaluated as its stage passed (greedy, or
 sampled where config.json says ``"explore": true``): the figures of docs/RESULTS.md and
