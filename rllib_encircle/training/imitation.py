@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -259,6 +258,7 @@ def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], N
     rng = np.random.default_rng(params.seed)
     parts: list[Demonstrations] = []
     rounds: list[dict[str, Any]] = []
+    summary = {"params": _params_dict(params), "rounds": rounds}  # rounds fill in as they finish
     for round_index in range(params.rounds):
         t0 = time.perf_counter()
         actor = None if round_index == 0 else policy.compute_actions
@@ -280,14 +280,14 @@ def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], N
         }
         rounds.append(row)
         # Saved after every round: an interrupted run keeps the module of its last finished round.
-        save_module(module, params.env, out_dir, {"params": _params_dict(params), "rounds": rounds})
+        save_module(module, params.env, out_dir, summary)
         shown = " ".join(f"n{n}={100 * s:.0f}%" for n, s in success.items())
         log(
             f"round {round_index} ({row['acting']}): {shown} | {len(data)} rows, agreement "
             f"{100 * fitted['agreement']:.1f}%, action loss {fitted['action_loss']:.3f}, "
             f"value loss {fitted['value_loss']:.4f}, {row['seconds']} s"
         )
-    return {"params": _params_dict(params), "rounds": rounds}
+    return summary
 
 
 def _params_dict(params: ImitationParams) -> dict[str, Any]:
@@ -308,16 +308,7 @@ def save_module(module: Any, env: EnvConfig, out_dir: str | Path, summary: dict[
     shutil.rmtree(tmp, ignore_errors=True)
     module.save_to_path(str(tmp))
     (tmp / "config.json").write_text(json.dumps({"env": env.to_dict(), "explore": False}, indent=2) + "\n")
-    (tmp / "imitation.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
+    (tmp / "imitation.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     shutil.rmtree(target, ignore_errors=True)
     tmp.rename(target)
     return target
-
-
-def _json_default(value: Any) -> Any:
-    """numpy scalars and NaN for ``json.dumps``."""
-    if isinstance(value, (np.integer, np.floating)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.sim.config import FRAMES
@@ -104,7 +103,6 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     last = summary["rounds"][-1]
     print(
         f"wrote {args.out} (agreement with the scripted controller {100 * last['agreement']:.1f}% on "
-        f"{last['rows']} rows); continue it with: encircle train --restore {args.out} ...",
-        file=sys.stdout,
+        f"{last['rows']} rows); continue it with: encircle train --restore {args.out} ..."
     )
     return 0
