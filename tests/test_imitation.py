@@ -21,6 +21,7 @@ from rllib_encircle.training.imitation import (
     discounted_returns,
     fit,
     imitate,
+    starting_policy,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,6 +88,35 @@ def test_imitate_writes_a_module_dir_that_eval_and_restore_read(
     assert result.episodes == 4 and not list(tmp_path.glob(".*tmp"))
 
 
+def test_init_continues_from_the_given_weights(tmp_path: Path) -> None:
+    first = tmp_path / "first"
+    imitate(ImitationParams(team_sizes=(2,), episodes=6, rounds=1, epochs=1, env=ENV), first, log=lambda _: None)
+    start = starting_policy(ENV, first)
+    weights = {k: v.clone() for k, v in start.module.state_dict().items()}
+
+    def largest_change(path: Path) -> float:
+        moved = load_policy(path).module.state_dict()
+        return max(float((moved[k] - w).abs().max()) for k, w in weights.items())
+
+    # A learning rate of ~0 leaves the weights where they start: the output is the init's weights, not
+    # those of a fresh module of the same seed.
+    still = ImitationParams(team_sizes=(3,), episodes=4, rounds=1, epochs=1, lr=1e-12, env=ENV)
+    summary = imitate(still, tmp_path / "second", log=lambda _: None, init=start)
+    assert summary["init"] == str(first.resolve())
+    assert largest_change(tmp_path / "second") < 1e-6
+    fresh = imitate(still, tmp_path / "fresh", log=lambda _: None)
+    assert fresh["init"] is None
+    assert largest_change(tmp_path / "fresh") > 1e-3
+
+
+def test_init_of_another_action_set_is_refused(tmp_path: Path) -> None:
+    imitate(
+        ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, env=ENV), tmp_path / "m", log=lambda _: None
+    )
+    with pytest.raises(ValueError, match=r"has 4 actions; this task has 5"):
+        starting_policy(ENV.replace(noop_action=True), tmp_path / "m")
+
+
 def test_params_are_validated_naming_the_field() -> None:
     with pytest.raises(ValueError, match=r"team_sizes\[1\]=9 is out of range \[2, 8\]"):
         ImitationParams(team_sizes=(2, 9))
@@ -101,3 +131,6 @@ def test_cli_help_and_bad_sizes() -> None:
     bad = subprocess.run([*run, "--out", "x", "--robots", "2-x"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "argument --robots: expected team sizes like 2,3,4 or 2-8" in bad.stderr
     assert "Traceback" not in bad.stderr
+    missing = subprocess.run([*run, "--out", "x", "--init", "no/such/dir"], capture_output=True, text=True, cwd=ROOT)
+    assert missing.returncode == 2 and "--init:" in missing.stderr and "no/such/dir" in missing.stderr
+    assert "Traceback" not in missing.stderr

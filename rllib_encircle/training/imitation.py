@@ -240,8 +240,37 @@ def fit(
     return stats
 
 
-def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Clone the scripted controller into a fresh module (with DAgger rounds) and save it to ``out_dir``.
+def starting_policy(env: EnvConfig, path: str | Path) -> Any:
+    """Load the trained policy at ``path`` (checkpoint or module dir) for :func:`imitate` to continue.
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        ValueError: no module there, or it has another number of actions than ``env``'s task.
+    """
+    from rllib_encircle.envs.common import action_space
+    from rllib_encircle.policies.learned import load_policy
+
+    policy = load_policy(path)
+    wanted = int(action_space(env).n)
+    if policy.n_actions != wanted:
+        raise ValueError(f"--init {str(path)!r} has {policy.n_actions} actions; this task has {wanted}")
+    return policy
+
+
+def imitate(
+    params: ImitationParams,
+    out_dir: str | Path,
+    log: Callable[[str], None] = print,
+    init: Any | None = None,
+) -> dict[str, Any]:
+    """Clone the scripted controller into a module (with DAgger rounds) and save it to ``out_dir``.
+
+    Args:
+        params: what to imitate and how long.
+        out_dir: the module dir to write.
+        log: receives one line per finished round.
+        init: a :class:`LearnedPolicy` whose module is trained on instead of fresh weights, e.g. an
+            earlier clone continued on other team sizes (:func:`starting_policy` loads and checks one).
 
     Returns:
         A summary: per round the rows gathered, the acting policy's success per team size, the fit's
@@ -252,13 +281,17 @@ def imitate(params: ImitationParams, out_dir: str | Path, log: Callable[[str], N
 
     from rllib_encircle.policies.learned import LearnedPolicy
 
-    module = build_module(params.env, seed=params.seed)
-    policy = LearnedPolicy(module)
+    policy = LearnedPolicy(build_module(params.env, seed=params.seed)) if init is None else init
+    module = policy.module
     optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
     rng = np.random.default_rng(params.seed)
     parts: list[Demonstrations] = []
     rounds: list[dict[str, Any]] = []
-    summary = {"params": _params_dict(params), "rounds": rounds}  # rounds fill in as they finish
+    summary = {
+        "params": _params_dict(params),
+        "init": None if init is None else str(policy.source),
+        "rounds": rounds,  # filled in as they finish
+    }
     for round_index in range(params.rounds):
         t0 = time.perf_counter()
         actor = None if round_index == 0 else policy.compute_actions

@@ -72,12 +72,18 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "--lr", type=bounded(float, 1e-8, 1.0), default=1e-3, help="Adam learning rate (default %(default)s)"
     )
     parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="seed (default %(default)s)")
+    parser.add_argument(
+        "--init",
+        metavar="PATH",
+        help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
+        "fresh weights; it must have the task's action set (default: fresh weights)",
+    )
 
 
 def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Validate the options into :class:`ImitationParams`, run :func:`imitate`, print where it went."""
     from rllib_encircle.sim.config import EnvConfig
-    from rllib_encircle.training.imitation import ImitationParams, imitate
+    from rllib_encircle.training.imitation import ImitationParams, imitate, starting_policy
 
     try:
         env = EnvConfig(
@@ -99,7 +105,13 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         )
     except ValueError as err:
         parser.error(str(err))
-    summary = imitate(params, args.out, log=lambda line: print(line, flush=True))
+    init = None
+    if args.init is not None:
+        try:
+            init = starting_policy(env, args.init)
+        except (FileNotFoundError, ValueError) as err:
+            parser.error(f"--init: {err}")
+    summary = imitate(params, args.out, log=lambda line: print(line, flush=True), init=init)
     last = summary["rounds"][-1]
     print(
         f"wrote {args.out} (agreement with the scripted controller {100 * last['agreement']:.1f}% on "
