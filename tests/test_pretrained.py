@@ -28,6 +28,10 @@ DOCUMENTED_SUCCESS = {
     "imitation/stage02_n4_m2_v0.0": 0.986,
     "imitation/stage03_n5_m2_v0.0": 0.984,
     "imitation/stage04_n6_m2_v0.0": 0.970,
+    "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
+    "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
+    "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
+    "generalization_imitation/stage03_n5_m2_v0.4": 0.946,
 }
 """S% of each shipped module on 500 episodes of its task, seed 0, evaluated as its stage passed (greedy, or
 sampled where config.json says ``"explore": true``): the figures of docs/RESULTS.md and
@@ -53,9 +57,10 @@ def test_pretrained_stage_encircles_its_task(stage_dir: Path) -> None:
     result = evaluate(policy, env, episodes=TEST_EPISODES, seed=20261213)
     # New episodes: the rate may differ from the documented one by chance; 3 standard errors of the
     # difference between a 200- and a 500-episode estimate is 0.03-0.09 here.
-    p = DOCUMENTED_SUCCESS[f"{stage_dir.parent.name}/{stage_dir.name}"]
+    documented = DOCUMENTED_SUCCESS[f"{stage_dir.parent.name}/{stage_dir.name}"]
+    p = min(documented, 1.0 - 1.0 / 500)  # 500 of 500 is no proof of a rate of 1: at most one miss in 500
     margin = 3.0 * (p * (1.0 - p) * (1.0 / TEST_EPISODES + 1.0 / 500)) ** 0.5
-    assert result.success_rate >= p - margin, (stage_dir.name, result.success_rate, p, margin)
+    assert result.success_rate >= documented - margin, (stage_dir.name, result.success_rate, documented, margin)
 
 
 @pytest.mark.parametrize("stage_dir", STAGES, ids=lambda p: f"{p.parent.name}/{p.name}")
