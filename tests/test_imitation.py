@@ -117,11 +117,26 @@ def test_init_of_another_action_set_is_refused(tmp_path: Path) -> None:
         starting_policy(ENV.replace(noop_action=True), tmp_path / "m")
 
 
+def test_several_speeds_demonstrate_every_team_size_at_each(tmp_path: Path) -> None:
+    params = ImitationParams(team_sizes=(2, 3), target_speeds=(0.0, 0.6), episodes=4, rounds=1, epochs=1, env=ENV)
+    summary = imitate(params, tmp_path / "m", log=lambda _: None)
+    assert list(summary["rounds"][0]["success_by_task"]) == ["v0 n2", "v0 n3", "v0.6 n2", "v0.6 n3"]
+    assert summary["params"]["target_speeds"] == [0.0, 0.6]
+    one = ImitationParams(team_sizes=(2, 3), episodes=4, rounds=1, epochs=1, env=ENV.replace(target_speed=0.4))
+    assert one.target_speeds == (0.4,), "no speeds given: the env's own"
+    rows = imitate(one, tmp_path / "one", log=lambda _: None)["rounds"][0]
+    assert list(rows["success_by_task"]) == ["n2", "n3"]
+    # The two speeds' data: each task's rows are its own episodes, so two speeds give more rows.
+    assert summary["rounds"][0]["rows"] > rows["rows"]
+
+
 def test_params_are_validated_naming_the_field() -> None:
     with pytest.raises(ValueError, match=r"team_sizes\[1\]=9 is out of range \[2, 8\]"):
         ImitationParams(team_sizes=(2, 9))
     with pytest.raises(ValueError, match=r"rounds=0 is out of range"):
         ImitationParams(rounds=0)
+    with pytest.raises(ValueError, match=r"target_speeds\[1\]=11.0 is out of range \[0.0, 10.0\]"):
+        ImitationParams(target_speeds=(0.2, 11.0))
 
 
 def test_cli_help_and_bad_sizes() -> None:
@@ -131,6 +146,8 @@ def test_cli_help_and_bad_sizes() -> None:
     bad = subprocess.run([*run, "--out", "x", "--robots", "2-x"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "argument --robots: expected team sizes like 2,3,4 or 2-8" in bad.stderr
     assert "Traceback" not in bad.stderr
+    speeds = subprocess.run([*run, "--out", "x", "--target-speed", "0.2,x"], capture_output=True, text=True, cwd=ROOT)
+    assert speeds.returncode == 2 and "expected speeds like 0.4 or 0.2,0.4,0.6" in speeds.stderr
     missing = subprocess.run([*run, "--out", "x", "--init", "no/such/dir"], capture_output=True, text=True, cwd=ROOT)
     assert missing.returncode == 2 and "--init:" in missing.stderr and "no/such/dir" in missing.stderr
     assert "Traceback" not in missing.stderr

@@ -50,6 +50,8 @@ class ImitationParams:
 
     team_sizes: tuple[int, ...] = (2, 3, 4, 5, 6, 7, 8)
     """Team sizes n to demonstrate, each with the same number of episodes."""
+    target_speeds: tuple[float, ...] = ()
+    """Escape speeds v_T to demonstrate, each with every team size; empty: ``env.target_speed`` only."""
     episodes: int = 400
     """Episodes per team size and round."""
     rounds: int = 3
@@ -78,6 +80,12 @@ class ImitationParams:
         object.__setattr__(self, "team_sizes", tuple(sizes))
         for i, n in enumerate(self.team_sizes):
             check_range(f"team_sizes[{i}]", n, 2, self.env.max_robots, integer=True)
+        speeds = self.target_speeds
+        if isinstance(speeds, (str, bytes)) or not isinstance(speeds, (list, tuple)):
+            raise ValueError(f"target_speeds must be a list of speeds, got {speeds!r}")
+        object.__setattr__(self, "target_speeds", tuple(float(v) for v in speeds) or (self.env.target_speed,))
+        for i, v in enumerate(self.target_speeds):
+            check_range(f"target_speeds[{i}]", v, 0.0, 10.0)
         check_range("episodes", self.episodes, 1, 10**6, integer=True)
         check_range("rounds", self.rounds, 1, 100, integer=True)
         check_range("epochs", self.epochs, 1, 1000, integer=True)
@@ -273,7 +281,8 @@ def imitate(
             earlier clone continued on other team sizes (:func:`starting_policy` loads and checks one).
 
     Returns:
-        A summary: per round the rows gathered, the acting policy's success per team size, the fit's
+        A summary: per round the rows gathered, the acting policy's success per task (team size, and
+        speed when there are several), the fit's
         losses and agreement; also written to ``out_dir/imitation.json``. The module dir is written
         after every round, so an interrupted run keeps its last finished round.
     """
@@ -296,10 +305,12 @@ def imitate(
         t0 = time.perf_counter()
         actor = None if round_index == 0 else policy.compute_actions
         success = {}
-        for k, n in enumerate(params.team_sizes):
-            task = params.env.replace(n_robots=n)
+        tasks = [(v, n) for v in params.target_speeds for n in params.team_sizes]
+        for k, (v, n) in enumerate(tasks):
+            task = params.env.replace(n_robots=n, target_speed=v)
             seed = params.seed * 1_000_003 + round_index * 1009 + k
-            demos, success[n] = collect(actor, task, params.episodes, seed, params.gamma, params.reward_scale)
+            name = f"n{n}" if len(params.target_speeds) == 1 else f"v{v:g} n{n}"
+            demos, success[name] = collect(actor, task, params.episodes, seed, params.gamma, params.reward_scale)
             parts.append(demos)
         data = Demonstrations.concatenate(parts)
         fitted = fit(module, data, params, optimizer, rng)
@@ -307,14 +318,14 @@ def imitate(
             "round": round_index,
             "acting": "scripted" if actor is None else "module (greedy)",
             "rows": len(data),
-            "success_by_n": success,
+            "success_by_task": success,
             **fitted,
             "seconds": round(time.perf_counter() - t0, 1),
         }
         rounds.append(row)
         # Saved after every round: an interrupted run keeps the module of its last finished round.
         save_module(module, params.env, out_dir, summary)
-        shown = " ".join(f"n{n}={100 * s:.0f}%" for n, s in success.items())
+        shown = " ".join(f"{name}={100 * rate:.0f}%" for name, rate in success.items())
         log(
             f"round {round_index} ({row['acting']}): {shown} | {len(data)} rows, agreement "
             f"{100 * fitted['agreement']:.1f}%, action loss {fitted['action_loss']:.3f}, "
@@ -327,6 +338,7 @@ def _params_dict(params: ImitationParams) -> dict[str, Any]:
     """JSON-safe dict of the params (the env as its fields)."""
     data = {f.name: getattr(params, f.name) for f in dataclasses.fields(params) if f.name != "env"}
     data["team_sizes"] = list(params.team_sizes)
+    data["target_speeds"] = list(params.target_speeds)
     data["env"] = params.env.to_dict()
     return data
 

@@ -27,6 +27,22 @@ def team_sizes(text: str) -> tuple[int, ...]:
     return tuple(sorted(sizes))
 
 
+def target_speeds(text: str) -> tuple[float, ...]:
+    """An argparse type: ``0.4`` or ``0.2,0.4,0.6`` -> the distinct escape speeds, in order given.
+
+    Example:
+        >>> target_speeds("0.2,0.4,0.2")
+        (0.2, 0.4)
+    """
+    try:
+        speeds = tuple(dict.fromkeys(float(part) for part in text.split(",")))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected speeds like 0.4 or 0.2,0.4,0.6, got {text!r}") from None
+    if not all(0.0 <= v <= 10.0 for v in speeds):
+        raise argparse.ArgumentTypeError(f"target speeds must lie in [0, 10] m/s, got {text!r}")
+    return speeds
+
+
 def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``encircle imitate`` options (defaults are :class:`ImitationParams`')."""
     parser.add_argument("--out", required=True, metavar="DIR", help="module dir to write (replaced if it exists)")
@@ -42,9 +58,11 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--target-speed",
-        type=bounded(float, 0.0, 10.0),
-        default=0.0,
-        help="escape speed of the target in m/s, in [0, 10] (default 0: stationary)",
+        type=target_speeds,
+        default=(0.0,),
+        metavar="SPEEDS",
+        help="escape speed of the target in m/s, in [0, 10], or several (0.2,0.4,0.6: every team size at "
+        "each) (default 0: stationary)",
     )
     parser.add_argument(
         "--frame", choices=FRAMES, default="target", help="observation frame (default %(default)s, as training)"
@@ -53,7 +71,7 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "--episodes",
         type=bounded(int, 1, 10**6),
         default=400,
-        help="episodes per team size and round (default %(default)s)",
+        help="episodes per task (team size, and speed) and round (default %(default)s)",
     )
     parser.add_argument(
         "--rounds",
@@ -89,13 +107,14 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         env = EnvConfig(
             n_robots=min(args.robots),
             n_obstacles=args.obstacles,
-            target_speed=args.target_speed,
+            target_speed=args.target_speed[0],
             frame=args.frame,
             max_robots=max(8, max(args.robots)),
             max_obstacles=max(4, args.obstacles),
         )
         params = ImitationParams(
             team_sizes=args.robots,
+            target_speeds=args.target_speed,
             episodes=args.episodes,
             rounds=args.rounds,
             epochs=args.epochs,
