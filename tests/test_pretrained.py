@@ -28,6 +28,8 @@ DOCUMENTED_SUCCESS = {
     "imitation/stage02_n4_m2_v0.0": 0.986,
     "imitation/stage03_n5_m2_v0.0": 0.984,
     "imitation/stage04_n6_m2_v0.0": 0.970,
+    "imitation/stage05_n7_m2_v0.0": 0.964,
+    "imitation/stage06_n8_m2_v0.0": 0.922,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
