@@ -115,6 +115,10 @@ def test_init_of_another_action_set_is_refused(tmp_path: Path) -> None:
     )
     with pytest.raises(ValueError, match=r"has 4 actions; this task has 5"):
         starting_policy(ENV.replace(noop_action=True), tmp_path / "m")
+    run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--out", str(tmp_path / "x"), "--init"]
+    world = subprocess.run([*run, str(tmp_path / "m"), "--frame", "world"], capture_output=True, text=True, cwd=ROOT)
+    assert world.returncode == 2 and "was trained in the 'target' frame; this task uses --frame 'world'" in world.stderr
+    assert "Traceback" not in world.stderr and not (tmp_path / "x").exists()
 
 
 def test_several_speeds_demonstrate_every_team_size_at_each(tmp_path: Path) -> None:

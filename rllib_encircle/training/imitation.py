@@ -53,7 +53,7 @@ class ImitationParams:
     target_speeds: tuple[float, ...] = ()
     """Escape speeds v_T to demonstrate, each with every team size; empty: ``env.target_speed`` only."""
     episodes: int = 400
-    """Episodes per team size and round."""
+    """Episodes per task (team size and speed) and round."""
     rounds: int = 3
     """Data rounds: 1 = the scripted controller's own episodes only; each more is a DAgger round."""
     epochs: int = 4
@@ -282,8 +282,8 @@ def imitate(
 
     Returns:
         A summary: per round the rows gathered, the acting policy's success per task (team size, and
-        speed when there are several), the fit's
-        losses and agreement; also written to ``out_dir/imitation.json``. The module dir is written
+        speed when there are several), the fit's losses and agreement; also written to
+        ``out_dir/imitation.json``. The module dir is written
         after every round, so an interrupted run keeps its last finished round.
     """
     import torch

@@ -126,10 +126,17 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         parser.error(str(err))
     init = None
     if args.init is not None:
+        from rllib_encircle.cli import trained_frame
+
         try:
             init = starting_policy(env, args.init)
         except (FileNotFoundError, ValueError) as err:
             parser.error(f"--init: {err}")
+        frame = trained_frame(args.init)
+        if frame is not None and frame != args.frame:
+            parser.error(
+                f"--init {args.init!r} was trained in the {frame!r} frame; this task uses --frame {args.frame!r}"
+            )
     summary = imitate(params, args.out, log=lambda line: print(line, flush=True), init=init)
     last = summary["rounds"][-1]
     print(
