@@ -301,15 +301,18 @@ def imitate(
         "init": None if init is None else str(policy.source),
         "rounds": rounds,  # filled in as they finish
     }
+    one_speed = len(params.target_speeds) == 1
+    tasks = {  # name in the summary -> task; with one speed, task k is team size k (the seeds of earlier runs)
+        (f"n{n}" if one_speed else f"v{v:g} n{n}"): params.env.replace(n_robots=n, target_speed=v)
+        for v in params.target_speeds
+        for n in params.team_sizes
+    }
     for round_index in range(params.rounds):
         t0 = time.perf_counter()
         actor = None if round_index == 0 else policy.compute_actions
         success = {}
-        tasks = [(v, n) for v in params.target_speeds for n in params.team_sizes]
-        for k, (v, n) in enumerate(tasks):
-            task = params.env.replace(n_robots=n, target_speed=v)
+        for k, (name, task) in enumerate(tasks.items()):
             seed = params.seed * 1_000_003 + round_index * 1009 + k
-            name = f"n{n}" if len(params.target_speeds) == 1 else f"v{v:g} n{n}"
             demos, success[name] = collect(actor, task, params.episodes, seed, params.gamma, params.reward_scale)
             parts.append(demos)
         data = Demonstrations.concatenate(parts)
