@@ -7,6 +7,7 @@ import pytest
 
 from rllib_encircle.evaluation import evaluate, flatten_robots
 from rllib_encircle.policies import Policy, RandomPolicy, ScriptedPolicy, make_policy
+from rllib_encircle.policies.scripted import ScriptedParams, bearing_ring
 from rllib_encircle.sim import EncircleWorld, EnvConfig
 
 
@@ -63,6 +64,40 @@ def test_target_frame_gives_same_actions_as_world_frame(task: dict) -> None:
         np.testing.assert_array_equal(got, expected, err_msg="target frame changed the scripted actions")
         checked += len(expected)
     assert checked > 1000
+
+
+def test_only_a_fast_target_or_one_held_by_a_wall_is_herded() -> None:
+    config = EnvConfig(n_robots=4)
+    policy = ScriptedPolicy(config)
+    # Four robots on the rho circle around targets: [vx, vy, x, y] per row.
+    angles = np.arange(4) * np.pi / 2 + 0.3
+    rel = np.zeros((4, config.max_robots, 2))
+    rel[:, :4] = config.encircle_radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    known = np.zeros((4, config.max_robots), bool)
+    known[:, :4] = True
+    wall = config.arena_half_size - config.target_radius
+    target = np.array(
+        [
+            [0.2, 0.0, 0.1, 0.1],  # slow, in the open: encircled where it runs
+            [0.0, 0.29, 0.1, 0.1],  # just below herd_min_speed = 0.3
+            [0.6, 0.0, 0.1, 0.1],  # fast: herded
+            [0.0, 0.2, wall, 0.1],  # slow but held by the +x wall: herded
+        ]
+    )
+    ring = bearing_ring(rel, known)
+    direction, _ = policy._herd(target, ring)
+    assert np.isnan(direction[:2]).all() and np.isfinite(direction[2:]).all(), direction
+    always = ScriptedPolicy(config, ScriptedParams(herd_min_speed=0.0))
+    assert np.isfinite(always._herd(target, ring)[0]).all(), "herd_min_speed=0 herds every moving target"
+
+
+def test_a_slow_target_is_encircled_better_unherded() -> None:
+    config = EnvConfig(n_robots=5, n_obstacles=2, target_speed=0.2)
+    unherded = evaluate(ScriptedPolicy(config), config, episodes=200, seed=4).success_rate
+    always = ScriptedPolicy(config, ScriptedParams(herd_min_speed=0.0))
+    herded = evaluate(always, config, episodes=200, seed=4).success_rate
+    assert unherded >= 0.93, f"n=5, v_T=0.2: expected S% >= 93 without herding, got {100 * unherded}"
+    assert unherded - herded >= 0.04, f"herding a slow target should cost success: {unherded} vs {herded}"
 
 
 def test_actions_depend_only_on_each_robots_own_observation() -> None:

@@ -6,8 +6,8 @@ Each robot works from its own observation only (one row of the batch). It
    ``phase + 2 pi k / n`` on the rho circle, with ``phase`` fitted to the current bearings and nudged
    so that slots keep clear of the obstacles the team sees. Robots that hear the same team compute the
    same ring, so they agree without talking, and the bearing order is kept, so nobody has to pass;
-2. when the target escapes, widens the ring's gap that faces the nearest arena corner: the target
-   flees through the widest gap, so it runs into the corner, is clipped there and stops (herding);
+2. when the target escapes fast enough, widens the ring's gap that faces the nearest arena corner: the
+   target flees through the widest gap, so it runs into the corner, is clipped there and stops (herding);
 3. predicts the target's next move with its known escape rule (head for the midpoint of the largest
    bearing gap, paper Fig. 5) at its observed speed;
 4. rolls every sequence of H discrete actions through the known MPE dynamics and takes the first action
@@ -157,6 +157,9 @@ class ScriptedParams:
     between here and rho (m)."""
     herd: bool = True
     """Drive a moving target into the nearest arena corner with a ring whose gap facing it is widest."""
+    herd_min_speed: float = 0.3
+    """Herd only a target seen moving at least this fast, or one held by a wall (m/s). A slower target is
+    encircled where it runs: at v_T = 0.2, herding it cost 10 points of success at n = 5 and 8."""
     chase_spacing: float = 0.9
     """While herding, the other gaps shrink to this share of 2 pi / n (the horseshoe)."""
     corner_radius: float = 0.3
@@ -301,8 +304,9 @@ class ScriptedPolicy:
         where it is clipped on both axes and stops. Near the corner the horseshoe closes, by at most
         ``close_rate`` per step below the gap the robots actually leave, so that the facing gap stays
         the widest and the target stays pinned, down to an even ring whose facing gap is only slightly
-        wider (within the spacing tolerance). A target that is still (speed 0, away from the walls) is
-        left alone: an even ring is the most tolerant.
+        wider (within the spacing tolerance). A target that is still or slow (below ``herd_min_speed``,
+        away from the walls) is left alone: an even ring is the most tolerant, and the robots, five times
+        faster than a 0.2 m/s target, catch it where it runs.
 
         Args:
             target: (R, 4) the target row [v, p] (absolute position).
@@ -317,7 +321,8 @@ class ScriptedPolicy:
         limit = cfg.arena_half_size - cfg.target_radius
         sign = np.where(pos >= 0.0, 1.0, -1.0)  # (R, 2) quadrant of the nearest corner
         at_wall = np.abs(pos) >= limit - 1e-6  # (R, 2)
-        moving = (np.linalg.norm(target[:, 0:2], axis=1) > 1e-6) | at_wall.any(axis=1)
+        speed = np.linalg.norm(target[:, 0:2], axis=1)
+        moving = (speed >= max(prm.herd_min_speed, 1e-6)) | at_wall.any(axis=1)
         to_corner = sign * limit - pos
         distance = np.linalg.norm(to_corner, axis=1)
         toward = np.where((distance < 1e-6)[:, None], sign, to_corner)  # in the corner: diagonally into it
