@@ -34,6 +34,8 @@ DOCUMENTED_SUCCESS = {
     "moving_imitation/stage01_n3_m2_v0.2": 0.994,
     "moving_imitation/stage02_n4_m2_v0.2": 0.992,
     "moving_imitation/stage03_n5_m2_v0.2": 0.976,
+    "moving_imitation/stage04_n6_m2_v0.2": 0.944,
+    "moving_imitation/stage05_n7_m2_v0.2": 0.918,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
