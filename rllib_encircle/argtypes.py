@@ -25,3 +25,38 @@ def bounded(kind: Callable[[str], Any], low: float, high: float) -> Callable[[st
         return value
 
     return parse
+
+
+def team_sizes(text: str) -> tuple[int, ...]:
+    """An argparse type: ``2,3,4`` or ``2-8`` or a mix (``2,4-6``) -> sorted distinct team sizes.
+
+    Example:
+        >>> team_sizes("2,4-6")
+        (2, 4, 5, 6)
+    """
+    sizes: set[int] = set()
+    try:
+        for part in text.split(","):
+            low, _, high = part.strip().partition("-")
+            sizes.update(range(int(low), int(high or low) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected team sizes like 2,3,4 or 2-8, got {text!r}") from None
+    if not sizes or min(sizes) < 2 or max(sizes) > 64:
+        raise argparse.ArgumentTypeError(f"team sizes must lie in [2, 64], got {text!r}")
+    return tuple(sorted(sizes))
+
+
+def target_speeds(text: str) -> tuple[float, ...]:
+    """An argparse type: ``0.4`` or ``0.2,0.4,0.6`` -> the distinct escape speeds, in order given.
+
+    Example:
+        >>> target_speeds("0.2,0.4,0.2")
+        (0.2, 0.4)
+    """
+    try:
+        speeds = tuple(dict.fromkeys(float(part) for part in text.split(",")))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected speeds like 0.4 or 0.2,0.4,0.6, got {text!r}") from None
+    if not all(0.0 <= v <= 10.0 for v in speeds):
+        raise argparse.ArgumentTypeError(f"target speeds must lie in [0, 10] m/s, got {text!r}")
+    return speeds

@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 import time
 
+from rllib_encircle.argtypes import target_speeds, team_sizes
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import make_policy
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.training.imitation_command import target_speeds, team_sizes
 
 SETTINGS = ((2, 0.0), (4, 0.0), (8, 0.0), (8, 0.6))
 
