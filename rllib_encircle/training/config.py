@@ -77,6 +77,10 @@ class PPOParams:
     """SGD minibatch, in agent steps."""
     num_epochs: int = 6
     """Passes over each train batch (learning is ~70% of an iteration at n = 8: tools/bench_train.py)."""
+    teacher_coeff: float = 0.0
+    """Weight of a cross-entropy term toward the scripted controller's action on every sampled robot
+    observation (DAgger inside PPO; ``training/learner.py``); 0: plain PPO. Costs the controller's
+    labelling of each batch: about 6 s per update at n = 8."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -94,6 +98,7 @@ class PPOParams:
         _check("ppo.train_batch_size_per_learner", self.train_batch_size_per_learner, 1, 10**8, integer=True)
         _check("ppo.minibatch_size", self.minibatch_size, 1, 10**8, integer=True)
         _check("ppo.num_epochs", self.num_epochs, 1, 1000, integer=True)
+        _check("ppo.teacher_coeff", self.teacher_coeff, 0.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -537,7 +542,12 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             restart_failed_env_runners=runners.restart_failed,
             delay_between_env_runner_restarts_s=runners.restart_delay_s,
         )
-        .learners(num_learners=0, num_gpus_per_learner=0, learner_class=EncirclePPOLearner)
+        .learners(
+            num_learners=0,
+            num_gpus_per_learner=0,
+            learner_class=EncirclePPOLearner,
+            learner_config_dict={"teacher_coeff": ppo.teacher_coeff, "teacher_env": first_task.to_dict()},
+        )
         .resources(num_cpus_for_main_process=1)
         .training(
             lr=ppo.lr,

@@ -9,11 +9,17 @@ adjacent, the views come in random order, and the order is drawn again every epo
 
 Only the order of the samples changes, and PPO's loss is a mean over each minibatch, so every minibatch
 is still a uniform sample of the batch: a view's robots land in one minibatch instead of several.
+
+With ``ppo.teacher_coeff > 0`` the learner also labels every robot observation of the train batch with
+the scripted controller's action (the controller reads only that observation) and adds
+``teacher_coeff`` times the cross-entropy toward it to PPO's loss: DAgger inside PPO, on the states the
+policy itself visits. It keeps a module cloned from the controller near its teacher while PPO improves
+it (``docs/RESULTS.md``: PPO alone lowered such clones when the target moves).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -23,7 +29,17 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_encircle.models.encircle_module import team_view_groups
+from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
+
+TEACHER_ACTIONS = "teacher_actions"
+"""Train-batch column: the scripted controller's action for each robot observation (int64)."""
+TEACHER_SETTINGS = ("teacher_coeff", "teacher_env")
+"""Keys of ``learner_config_dict``: the term's weight, and the env config dict the controller reads
+observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it)."""
+TEACHER_CHUNK = 4096
+"""Robot observations labelled per call of the controller (bounds its (R, S, H) planning arrays)."""
 
 
 def team_view_ids(obs: dict[str, Any]) -> np.ndarray:
@@ -92,17 +108,78 @@ class TeamStepBatch(SampleBatch):
         return self
 
 
+def teacher_actions(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEACHER_CHUNK) -> np.ndarray:
+    """The scripted controller's action for every robot observation of a batch.
+
+    Args:
+        teacher: the controller.
+        obs: observation dict with a leading batch axis B (torch tensors or numpy arrays).
+        chunk: rows per call of the controller.
+
+    Returns:
+        (B,) int64 actions.
+    """
+    arrays = {k: np.asarray(obs[k].cpu() if isinstance(obs[k], torch.Tensor) else obs[k]) for k in OBS_KEYS}
+    b = arrays["robots"].shape[0]
+    parts = [teacher.compute_actions({k: v[i : i + chunk] for k, v in arrays.items()}) for i in range(0, b, chunk)]
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Mean of (B,) ``values`` over the rows where the (B,) bool ``mask`` is set (all rows when None)."""
+    return values.mean() if mask is None else values[mask].sum() / mask.sum().clamp(min=1)
+
+
 class EncirclePPOLearner(PPOTorchLearner):
-    """RLlib's torch PPO learner whose train batches shuffle by team view (``TeamStepBatch``).
+    """RLlib's torch PPO learner whose train batches shuffle by team view (``TeamStepBatch``), with an
+    optional cross-entropy term toward the scripted controller (see the module docstring).
 
     Used with ``shuffle_batch_per_epoch=True`` (PPO's default): the minibatch iterator then calls
-    :meth:`TeamStepBatch.shuffle` at every epoch.
+    :meth:`TeamStepBatch.shuffle` at every epoch. The teacher term is read from the algorithm config's
+    ``learner_config_dict`` (:data:`TEACHER_SETTINGS`); without them it is off.
     """
+
+    teacher_coeff: float = 0.0
+    """Weight of the cross-entropy toward the scripted controller's action; 0: plain PPO."""
+    teacher: ScriptedPolicy | None = None
+    """The controller that labels the batches, when ``teacher_coeff > 0``."""
+
+    def build(self) -> None:
+        """RLlib's build, then the teacher from ``learner_config_dict``."""
+        super().build()
+        settings = self.config.learner_config_dict or {}
+        self.teacher_coeff = float(settings.get("teacher_coeff", 0.0))
+        if self.teacher_coeff > 0:
+            self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]))
 
     def _make_batch_if_necessary(self, training_data: Any) -> MultiAgentBatch:
         batch = super()._make_batch_if_necessary(training_data)
         for module_id, module_batch in list(batch.policy_batches.items()):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
+                if self.teacher is not None:
+                    module_batch[TEACHER_ACTIONS] = torch.as_tensor(teacher_actions(self.teacher, obs))
                 batch.policy_batches[module_id] = TeamStepBatch.from_batch(module_batch)
         return batch
+
+    def compute_loss_for_module(
+        self, *, module_id: str, config: Any, batch: dict[str, Any], fwd_out: dict[str, Any]
+    ) -> torch.Tensor:
+        """PPO's loss, plus ``teacher_coeff`` x the mean cross-entropy toward the controller's actions.
+
+        Logs ``teacher_loss`` (that cross-entropy, nats) and ``teacher_agreement`` (share of rows whose
+        greedy action is the controller's) beside PPO's learner metrics.
+        """
+        total = cast(
+            torch.Tensor,
+            super().compute_loss_for_module(module_id=module_id, config=config, batch=batch, fwd_out=fwd_out),
+        )
+        if self.teacher is None or TEACHER_ACTIONS not in batch:
+            return total
+        logits = fwd_out[Columns.ACTION_DIST_INPUTS]  # (B, n_actions)
+        labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
+        mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
+        cross_entropy = masked_mean(torch.nn.functional.cross_entropy(logits, labels, reduction="none"), mask)
+        agreement = masked_mean((logits.argmax(-1) == labels).float(), mask)
+        self.metrics.log_dict({"teacher_loss": cross_entropy, "teacher_agreement": agreement}, key=module_id, window=1)
+        return total + self.teacher_coeff * cross_entropy

@@ -1,0 +1,160 @@
+"""The teacher term of the PPO learner: the scripted controller's labels and the loss they add.
+
+``ppo.teacher_coeff`` adds ``coeff x cross-entropy(logits, scripted action)`` to PPO's loss, the labels
+computed by the learner on every train batch. Checked here on a learner built without Ray (exact loss
+values on hand-made PPO columns), then end to end in a real tiny RLlib run, where a large coefficient
+must raise the policy's agreement with the controller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+from ray.rllib.core.columns import Columns
+from ray.rllib.evaluation.postprocessing import Postprocessing
+
+from rllib_encircle.envs.common import action_space, observation_space
+from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import EncircleWorld
+from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+from rllib_encircle.training.learner import TEACHER_ACTIONS, EncirclePPOLearner, teacher_actions
+
+
+def _robot_obs(n_robots: int, worlds: int = 20, seed: int = 5) -> dict[str, np.ndarray]:
+    """Per-robot observations (R = worlds x n_robots) of fresh layouts."""
+    world = EncircleWorld(EnvConfig(n_robots=n_robots, n_obstacles=2, frame="target"), num_worlds=worlds, seed=seed)
+    obs = world.reset()
+    rows = world.state.robot_active
+    return {key: value[rows] for key, value in obs.items()}
+
+
+def _learner(teacher_coeff: float) -> EncirclePPOLearner:
+    cfg = TrainConfig.from_dict(
+        {"env": {"frame": "target"}, "ppo": {"teacher_coeff": teacher_coeff, "entropy_coeff": 0.0}, "seed": 3}
+    )
+    env = cfg.stage_envs()[0]
+    learner = build_ppo_config(cfg).build_learner(spaces={MODULE_ID: (observation_space(env), action_space(env))})
+    assert isinstance(learner, EncirclePPOLearner)
+    return learner
+
+
+def _ppo_batch(learner: EncirclePPOLearner, obs: dict[str, np.ndarray]) -> tuple[dict, dict]:
+    """A batch whose PPO terms are all zero: ratio 1, zero advantages, value targets = the values."""
+    module = learner.module[MODULE_ID]
+    batch: dict = {Columns.OBS: {k: torch.as_tensor(v) for k, v in obs.items()}}
+    fwd_out = module.forward_train(batch)
+    logits = fwd_out[Columns.ACTION_DIST_INPUTS].detach()  # (R, n_actions)
+    actions = torch.as_tensor(np.random.default_rng(0).integers(0, logits.shape[1], logits.shape[0]))
+    batch.update(
+        {
+            Columns.ACTIONS: actions,
+            Columns.ACTION_LOGP: torch.log_softmax(logits, -1).gather(1, actions[:, None])[:, 0],
+            Columns.ACTION_DIST_INPUTS: logits,
+            Postprocessing.ADVANTAGES: torch.zeros(len(actions)),
+            Postprocessing.VALUE_TARGETS: module.compute_values(batch, embeddings=fwd_out[Columns.EMBEDDINGS]).detach(),
+            TEACHER_ACTIONS: torch.as_tensor(ScriptedPolicy(learner.teacher.config).compute_actions(obs)),
+        }
+    )
+    return batch, fwd_out
+
+
+def test_teacher_labels_are_the_controllers_actions_in_any_chunking() -> None:
+    obs = _robot_obs(5)
+    teacher = ScriptedPolicy(EnvConfig(n_robots=5, frame="target"))
+    whole = teacher.compute_actions(obs)
+    torch_obs = {k: torch.as_tensor(v) for k, v in obs.items()}
+    for chunk in (7, 64, 10_000):
+        np.testing.assert_array_equal(teacher_actions(teacher, torch_obs, chunk=chunk), whole)
+    assert whole.shape == (100,) and len(np.unique(whole)) > 1, "a real labelling, not one action everywhere"
+
+
+def test_teacher_term_adds_coeff_times_cross_entropy() -> None:
+    obs = _robot_obs(3)
+    for coeff in (0.5, 2.0):
+        learner = _learner(coeff)
+        batch, fwd_out = _ppo_batch(learner, obs)
+        config = learner.config.get_config_for_module(MODULE_ID)
+        loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=batch, fwd_out=fwd_out)
+        expected = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS])
+        assert loss.item() == pytest.approx(coeff * expected.item(), rel=1e-5, abs=1e-7)
+        assert expected.item() > 0.1, "an untrained module disagrees with the controller"
+        # Only the rows the loss mask keeps (RLlib masks its artificial bootstrap steps).
+        mask = torch.arange(len(batch[Columns.ACTIONS])) % 3 == 0
+        masked = {**batch, Columns.LOSS_MASK: mask}
+        loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=masked, fwd_out=fwd_out)
+        ce_rows = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS], reduction="none")
+        assert loss.item() == pytest.approx(coeff * ce_rows[mask].mean().item(), rel=1e-5, abs=1e-7)
+
+
+def test_without_teacher_the_loss_is_ppos() -> None:
+    learner = _learner(0.0)
+    assert learner.teacher is None
+    batch, fwd_out = _ppo_batch(_learner(1.0), _robot_obs(3))  # same seed: same initial weights
+    config = learner.config.get_config_for_module(MODULE_ID)
+    loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=batch, fwd_out=fwd_out)
+    assert abs(loss.item()) < 1e-6, "ratio 1, zero advantages, exact values, no entropy bonus: PPO's loss is 0"
+
+
+def test_bad_teacher_coeff_names_the_field() -> None:
+    with pytest.raises(ValueError, match=r"ppo\.teacher_coeff"):
+        TrainConfig.from_dict({"ppo": {"teacher_coeff": -0.1}})
+
+
+def _agreement(module: object, obs: dict[str, np.ndarray], labels: np.ndarray) -> float:
+    """Share of robot observations where the module's greedy action is the controller's."""
+    with torch.no_grad():
+        out = module.forward_inference({Columns.OBS: {k: torch.as_tensor(v) for k, v in obs.items()}})  # type: ignore[attr-defined]
+    return float((out[Columns.ACTION_DIST_INPUTS].argmax(-1).numpy() == labels).mean())
+
+
+@pytest.fixture(scope="module")
+def teacher_run() -> dict:
+    """Three tiny PPO updates with a dominant teacher term, on Ray (2 CPUs); Ray is shut down after.
+
+    Returns the learner results of each update and the module's greedy agreement with the controller
+    on 300 fixed robot observations before and after.
+    """
+    ray = pytest.importorskip("ray")
+    from rllib_encircle.training.trainer import build_algo
+
+    cfg = TrainConfig.from_dict(
+        {
+            "env": {"n_robots": 3, "frame": "target"},
+            "ppo": {
+                "teacher_coeff": 20.0,
+                "lr": 3e-3,
+                "train_batch_size_per_learner": 300,
+                "minibatch_size": 128,
+                "num_epochs": 4,
+            },
+            "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 4},
+            "evaluation": {"interval": 0},
+            "record": {"enabled": False},
+            "seed": 1,
+        }
+    )
+    obs = _robot_obs(3, worlds=100, seed=11)
+    labels = ScriptedPolicy(cfg.stage_envs()[0]).compute_actions(obs)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        algo = build_algo(cfg)
+        try:
+            before = _agreement(algo.get_module(MODULE_ID), obs, labels)
+            results = [algo.train()["learners"][MODULE_ID] for _ in range(3)]
+            after = _agreement(algo.get_module(MODULE_ID), obs, labels)
+        finally:
+            algo.stop()
+    finally:
+        ray.shutdown()
+    return {"results": results, "before": before, "after": after}
+
+
+def test_teacher_term_reaches_the_learner_metrics_and_pulls_toward_the_controller(teacher_run: dict) -> None:
+    for result in teacher_run["results"]:
+        assert 0.0 <= float(result["teacher_agreement"]) <= 1.0, result
+        assert float(result["teacher_loss"]) > 0.0, result
+    before, after = teacher_run["before"], teacher_run["after"]
+    assert after > before + 0.2 and after > 0.6, f"greedy agreement with the controller: {before:.2f} -> {after:.2f}"
