@@ -20,7 +20,13 @@ from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
-from rllib_encircle.training.learner import TEACHER_ACTIONS, EncirclePPOLearner, teacher_actions
+from rllib_encircle.training.learner import (
+    TEACHER_ACTIONS,
+    TEACHER_WEIGHTS,
+    EncirclePPOLearner,
+    obstacle_rows,
+    teacher_actions,
+)
 
 
 def _robot_obs(n_robots: int, worlds: int = 20, seed: int = 5) -> dict[str, np.ndarray]:
@@ -158,3 +164,40 @@ def test_teacher_term_reaches_the_learner_metrics_and_pulls_toward_the_controlle
         assert float(result["teacher_loss"]) > 0.0, result
     before, after = teacher_run["before"], teacher_run["after"]
     assert after > before + 0.2 and after > 0.6, f"greedy agreement with the controller: {before:.2f} -> {after:.2f}"
+
+
+def test_obstacle_rows_are_where_hiding_the_obstacles_changes_the_controllers_action() -> None:
+    obs = _robot_obs(4, worlds=50)
+    teacher = ScriptedPolicy(EnvConfig(n_robots=4, frame="target"))
+    labels = teacher_actions(teacher, obs)
+    rows = obstacle_rows(teacher, obs, labels)
+    blind = {**obs, "obstacle_mask": np.zeros_like(obs["obstacle_mask"])}
+    np.testing.assert_array_equal(rows, teacher.compute_actions(blind) != labels)
+    assert 0 < rows.sum() < len(rows), "some rows, not all, depend on the obstacles"
+    unseen = obs["obstacle_mask"].reshape(len(labels), -1).sum(1) == 0  # no robot in the view sees one
+    assert not rows[unseen].any(), "a row whose team sees no obstacle cannot depend on the obstacles"
+
+
+def test_obstacle_weights_weigh_the_cross_entropy() -> None:
+    learner = _learner(1.5)
+    batch, fwd_out = _ppo_batch(learner, _robot_obs(3))
+    config = learner.config.get_config_for_module(MODULE_ID)
+    # Make the cross-entropy differ between rows (a fresh module is near uniform): every other row leans
+    # toward its label. PPO's part stays 0 (zero advantages, exact values, no entropy bonus).
+    labels = batch[TEACHER_ACTIONS]
+    lean = torch.nn.functional.one_hot(labels, fwd_out[Columns.ACTION_DIST_INPUTS].shape[1]).float() * 3.0
+    lean[1::2] = 0.0
+    fwd_out = {**fwd_out, Columns.ACTION_DIST_INPUTS: fwd_out[Columns.ACTION_DIST_INPUTS] + lean}
+    weights = torch.ones(len(labels))
+    weights[::4] = 10.0
+    loss = learner.compute_loss_for_module(
+        module_id=MODULE_ID, config=config, batch={**batch, TEACHER_WEIGHTS: weights}, fwd_out=fwd_out
+    )
+    ce = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS], reduction="none")
+    assert loss.item() == pytest.approx(1.5 * (weights * ce).sum().item() / weights.sum().item(), rel=1e-5)
+    assert loss.item() != pytest.approx(1.5 * ce.mean().item(), rel=1e-3), "the weights matter"
+
+
+def test_bad_obstacle_weight_names_the_field() -> None:
+    with pytest.raises(ValueError, match=r"ppo\.teacher_obstacle_weight"):
+        TrainConfig.from_dict({"ppo": {"teacher_obstacle_weight": 0.0}})

@@ -81,6 +81,9 @@ class PPOParams:
     """Weight of a cross-entropy term toward the scripted controller's action on every sampled robot
     observation (DAgger inside PPO; ``training/learner.py``); 0: plain PPO. Costs the controller's
     labelling of each batch: about 6 s per update at n = 8."""
+    teacher_obstacle_weight: float = 1.0
+    """With the teacher term: weight of the robot observations where the obstacles change the controller's
+    action (5-7 % of them), against 1 for the rest; 1: all alike. Not 1: labelling costs twice as much."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -99,6 +102,7 @@ class PPOParams:
         _check("ppo.minibatch_size", self.minibatch_size, 1, 10**8, integer=True)
         _check("ppo.num_epochs", self.num_epochs, 1, 1000, integer=True)
         _check("ppo.teacher_coeff", self.teacher_coeff, 0.0, 100.0)
+        _check("ppo.teacher_obstacle_weight", self.teacher_obstacle_weight, 0.0, 1000.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -546,7 +550,11 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             num_learners=0,
             num_gpus_per_learner=0,
             learner_class=EncirclePPOLearner,
-            learner_config_dict={"teacher_coeff": ppo.teacher_coeff, "teacher_env": first_task.to_dict()},
+            learner_config_dict={
+                "teacher_coeff": ppo.teacher_coeff,
+                "teacher_env": first_task.to_dict(),
+                "teacher_obstacle_weight": ppo.teacher_obstacle_weight,
+            },
         )
         .resources(num_cpus_for_main_process=1)
         .training(

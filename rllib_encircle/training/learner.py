@@ -15,6 +15,10 @@ the scripted controller's action (the controller reads only that observation) an
 ``teacher_coeff`` times the cross-entropy toward it to PPO's loss: DAgger inside PPO, on the states the
 policy itself visits. It keeps a module cloned from the controller near its teacher while PPO improves
 it (``docs/RESULTS.md``: PPO alone lowered such clones when the target moves).
+
+The rows where the obstacles change the controller's action (hide them and it would act otherwise) are
+5-7 % of a batch, and a module trained with uniform weights agreed with the controller on them no more
+than chance. ``ppo.teacher_obstacle_weight`` weighs those rows that much more in the term.
 """
 
 from __future__ import annotations
@@ -35,9 +39,13 @@ from rllib_encircle.sim.observe import OBS_KEYS
 
 TEACHER_ACTIONS = "teacher_actions"
 """Train-batch column: the scripted controller's action for each robot observation (int64)."""
-TEACHER_SETTINGS = ("teacher_coeff", "teacher_env")
-"""Keys of ``learner_config_dict``: the term's weight, and the env config dict the controller reads
-observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it)."""
+TEACHER_WEIGHTS = "teacher_weights"
+"""Train-batch column: each row's weight in the teacher term (float32; present when the obstacle weight
+is not 1)."""
+TEACHER_SETTINGS = ("teacher_coeff", "teacher_env", "teacher_obstacle_weight")
+"""Keys of ``learner_config_dict``: the term's weight, the env config dict the controller reads
+observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it), and
+the weight of the rows where the obstacles change the controller's action."""
 TEACHER_CHUNK = 4096
 """Robot observations labelled per call of the controller (bounds its (R, S, H) planning arrays)."""
 
@@ -125,9 +133,30 @@ def teacher_actions(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = T
     return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
 
 
-def masked_mean(values: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-    """Mean of (B,) ``values`` over the rows where the (B,) bool ``mask`` is set (all rows when None)."""
-    return values.mean() if mask is None else values[mask].sum() / mask.sum().clamp(min=1)
+def obstacle_rows(teacher: ScriptedPolicy, obs: dict[str, Any], actions: np.ndarray) -> np.ndarray:
+    """Rows whose controller action ``actions`` would change if no robot saw any obstacle.
+
+    Args:
+        teacher: the controller.
+        obs: observation dict with a leading batch axis B (torch tensors or numpy arrays).
+        actions: (B,) the controller's actions on ``obs`` (:func:`teacher_actions`).
+
+    Returns:
+        (B,) bool.
+    """
+    blind = {k: v for k, v in obs.items() if k in OBS_KEYS}
+    mask = blind["obstacle_mask"]
+    blind["obstacle_mask"] = torch.zeros_like(mask) if isinstance(mask, torch.Tensor) else np.zeros_like(mask)
+    return teacher_actions(teacher, blind) != actions
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor | None, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean of (B,) ``values`` over the rows where the (B,) bool ``mask`` is set (all rows when None),
+    each row weighted by (B,) ``weights`` (equal weights when None)."""
+    w = torch.ones_like(values) if weights is None else weights.to(values.dtype)
+    if mask is not None:
+        w = w * mask.to(values.dtype)
+    return (values * w).sum() / w.sum().clamp(min=1e-12)
 
 
 class EncirclePPOLearner(PPOTorchLearner):
@@ -143,12 +172,15 @@ class EncirclePPOLearner(PPOTorchLearner):
     """Weight of the cross-entropy toward the scripted controller's action; 0: plain PPO."""
     teacher: ScriptedPolicy | None = None
     """The controller that labels the batches, when ``teacher_coeff > 0``."""
+    teacher_obstacle_weight: float = 1.0
+    """Weight of the rows where the obstacles change the controller's action (1: all rows alike)."""
 
     def build(self) -> None:
         """RLlib's build, then the teacher from ``learner_config_dict``."""
         super().build()
         settings = self.config.learner_config_dict or {}
         self.teacher_coeff = float(settings.get("teacher_coeff", 0.0))
+        self.teacher_obstacle_weight = float(settings.get("teacher_obstacle_weight", 1.0))
         if self.teacher_coeff > 0:
             self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]))
 
@@ -158,17 +190,25 @@ class EncirclePPOLearner(PPOTorchLearner):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
                 if self.teacher is not None:
-                    module_batch[TEACHER_ACTIONS] = torch.as_tensor(teacher_actions(self.teacher, obs))
+                    labels = teacher_actions(self.teacher, obs)
+                    module_batch[TEACHER_ACTIONS] = torch.as_tensor(labels)
+                    if self.teacher_obstacle_weight != 1.0:
+                        rows = obstacle_rows(self.teacher, obs, labels)
+                        weights = np.where(rows, self.teacher_obstacle_weight, 1.0).astype(np.float32)
+                        module_batch[TEACHER_WEIGHTS] = torch.as_tensor(weights)
                 batch.policy_batches[module_id] = TeamStepBatch.from_batch(module_batch)
         return batch
 
     def compute_loss_for_module(
         self, *, module_id: str, config: Any, batch: dict[str, Any], fwd_out: dict[str, Any]
     ) -> torch.Tensor:
-        """PPO's loss, plus ``teacher_coeff`` x the mean cross-entropy toward the controller's actions.
+        """PPO's loss, plus ``teacher_coeff`` x the mean cross-entropy toward the controller's actions
+        (weighted by the ``teacher_weights`` column where there is one).
 
         Logs ``teacher_loss`` (that cross-entropy, nats) and ``teacher_agreement`` (share of rows whose
-        greedy action is the controller's) beside PPO's learner metrics.
+        greedy action is the controller's) beside PPO's learner metrics; with obstacle weights also
+        ``teacher_obstacle_agreement`` (the same on the rows where the obstacles change the controller's
+        action) and ``teacher_obstacle_rows`` (their share).
         """
         total = cast(
             torch.Tensor,
@@ -179,7 +219,14 @@ class EncirclePPOLearner(PPOTorchLearner):
         logits = fwd_out[Columns.ACTION_DIST_INPUTS]  # (B, n_actions)
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
-        cross_entropy = masked_mean(torch.nn.functional.cross_entropy(logits, labels, reduction="none"), mask)
-        agreement = masked_mean((logits.argmax(-1) == labels).float(), mask)
-        self.metrics.log_dict({"teacher_loss": cross_entropy, "teacher_agreement": agreement}, key=module_id, window=1)
+        weights = batch.get(TEACHER_WEIGHTS)  # (B,) or None
+        per_row = torch.nn.functional.cross_entropy(logits, labels, reduction="none")  # (B,)
+        cross_entropy = masked_mean(per_row, mask, weights)
+        agree = (logits.argmax(-1) == labels).float()  # (B,)
+        logged = {"teacher_loss": cross_entropy, "teacher_agreement": masked_mean(agree, mask)}
+        if weights is not None:
+            rows = (weights != 1.0).float()  # (B,) the obstacle rows
+            logged["teacher_obstacle_rows"] = masked_mean(rows, mask)
+            logged["teacher_obstacle_agreement"] = masked_mean(agree, mask, rows)
+        self.metrics.log_dict(logged, key=module_id, window=1)
         return total + self.teacher_coeff * cross_entropy

@@ -118,7 +118,8 @@ def summarize(
         row[f"train_{short}"] = _num(runners.get(key))
     learner = result.get("learners", {}).get(MODULE_ID, {})
     learner_keys = ("entropy", "policy_loss", "vf_loss", "vf_explained_var", "mean_kl_loss", "curr_kl_coeff")
-    for key in (*learner_keys, "teacher_loss", "teacher_agreement"):
+    teacher_keys = ("teacher_loss", "teacher_agreement", "teacher_obstacle_agreement", "teacher_obstacle_rows")
+    for key in (*learner_keys, *teacher_keys):
         row[f"learner_{key}"] = _num(learner.get(key))
     sim_eval = result.get(EVAL_KEY)
     if sim_eval:
