@@ -155,3 +155,18 @@ def test_cli_help_and_bad_sizes() -> None:
     missing = subprocess.run([*run, "--out", "x", "--init", "no/such/dir"], capture_output=True, text=True, cwd=ROOT)
     assert missing.returncode == 2 and "--init:" in missing.stderr and "no/such/dir" in missing.stderr
     assert "Traceback" not in missing.stderr
+
+
+def test_model_config_of_a_fresh_clone_is_validated_and_used(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no_such_size"):
+        ImitationParams(model_config={"no_such_size": 3})
+    params = ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, model_config={"obstacles_relative": True})
+    imitate(params, tmp_path / "clone", log=lambda _line: None)
+    assert load_policy(tmp_path / "clone").module.model_config["obstacles_relative"] is True
+
+
+def test_cli_refuses_obstacles_relative_with_init() -> None:
+    run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--out", "x", "--obstacles-relative"]
+    stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
+    bad = subprocess.run([*run, "--init", stage], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and "--obstacles-relative: only for a fresh module" in bad.stderr

@@ -407,3 +407,34 @@ def test_sharing_respects_partial_views():
     assert first.tolist() == [0, 2] and inverse.tolist() == [0, 0, 1, 0]
     shared, plain = make_module(share_team_views=True), make_module(share_team_views=False)
     assert_close(logits(shared, obs), logits(plain, obs), "shared vs not, partial views")
+
+
+def test_relative_obstacles_see_only_the_offset_from_each_robot():
+    """obstacles_relative: the LSTM gets p_k - p_j, so moving a robot and its obstacles together leaves the
+    obstacle encoding alone; the paper's encoding sees the move."""
+    obs = env_batch(n_robots=3, n_obstacles=2)
+    shifted = {k: v.clone() for k, v in obs.items()}
+    delta = torch.tensor([0.13, -0.07])
+    seen = shifted["obstacle_mask"] > 0.5  # (B, N, M)
+    shifted["robots"][..., 2:4] += delta * (shifted["robot_mask"][..., None] > 0.5)
+    shifted["obstacles"][..., 2:4] += delta * seen[..., None]
+    assert seen.any(), "the layouts must hold seen obstacles"
+    for relative in (True, False):
+        module = make_module(obstacles_relative=relative)
+        captured = []
+        hook = module.encoder.obstacles.register_forward_hook(
+            lambda _m, _i, out, store=captured: store.append(out.detach())
+        )
+        try:
+            logits(module, obs)
+            logits(module, shifted)
+        finally:
+            hook.remove()
+        same = torch.allclose(captured[0], captured[1], atol=1e-5)
+        assert same == relative, f"obstacles_relative={relative}: encodings equal after the joint move: {same}"
+
+
+def test_relative_obstacles_is_off_by_default_and_validated():
+    assert make_module().encoder.obstacles_relative is False, "the paper's encoding unless asked"
+    with pytest.raises(ValueError, match="obstacles_relative must be a bool"):
+        make_module(obstacles_relative="yes")

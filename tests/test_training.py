@@ -116,6 +116,20 @@ def test_train_arguments_build_the_config(tmp_path: Path) -> None:
         config_from_args(bad)
 
 
+def test_restore_of_a_module_built_otherwise_is_refused(tmp_path: Path) -> None:
+    """Weights of a module built with other options load without error and then act differently: refused."""
+    from rllib_encircle.training.command import add_train_arguments, config_from_args
+
+    parser = add_train_arguments(argparse.ArgumentParser())
+    stage = "rllib_encircle/pretrained/moving_teacher/stage07_n2_m2_v0.4"
+    (tmp_path / "relative.yaml").write_text("model:\n  obstacles_relative: true\n")
+    same = config_from_args(parser.parse_args(["--restore", stage, "--out", str(tmp_path / "a")]))
+    assert same.model.get("obstacles_relative", False) is False
+    other = ["--config", str(tmp_path / "relative.yaml"), "--restore", stage, "--out", str(tmp_path / "b")]
+    with pytest.raises(ValueError, match=r"--restore: .* was built with obstacles_relative=False \(the config: True\)"):
+        config_from_args(parser.parse_args(other))
+
+
 # ------------------------------------------------------------------------------------- real training
 
 

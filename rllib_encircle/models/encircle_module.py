@@ -66,6 +66,10 @@ class EncircleModelConfig:
     ``self_index``; exact (see :func:`team_view_groups`) and up to n times cheaper."""
     activation: str = "tanh"
     """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
+    obstacles_relative: bool = False
+    """Feed the obstacle LSTM each obstacle's position relative to the robot of its row (p_k - p_j)
+    instead of as observed (world or target frame). The observation stays the paper's; only the module's
+    input to the LSTM changes. False: the paper's encoding."""
 
     def __post_init__(self) -> None:
         sizes = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden", "head_hidden")
@@ -73,7 +77,7 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        for name in ("gacm_shared_weights", "trim_padding", "share_team_views"):
+        for name in ("gacm_shared_weights", "trim_padding", "share_team_views", "obstacles_relative"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         slope = self.attention_slope
@@ -104,6 +108,17 @@ class EncircleModelConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of every field (a full ``model_config``)."""
         return dataclasses.asdict(self)
+
+    def behaviour_differences(self, other: EncircleModelConfig) -> dict[str, tuple[Any, Any]]:
+        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``) that differ:
+        ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
+        """
+        exact = {"trim_padding", "share_team_views"}
+        return {
+            f.name: (getattr(self, f.name), getattr(other, f.name))
+            for f in dataclasses.fields(self)
+            if f.name not in exact and getattr(self, f.name) != getattr(other, f.name)
+        }
 
 
 def padding_extent(real: torch.Tensor, seen: torch.Tensor, me: torch.Tensor) -> tuple[int, int]:
@@ -248,6 +263,7 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             process_hidden=cfg.process_hidden,
             broadcast_hidden=cfg.broadcast_hidden,
             activation=cfg.activation,
+            obstacles_relative=cfg.obstacles_relative,
         )
         self.gacm = GACM(
             hidden_size=cfg.broadcast_hidden,

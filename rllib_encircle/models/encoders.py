@@ -50,6 +50,7 @@ class TeamEncoder(nn.Module):
         process_hidden: int = 32,
         broadcast_hidden: int = 128,
         activation: str = "tanh",
+        obstacles_relative: bool = False,
     ) -> None:
         """Build the four parts.
 
@@ -62,6 +63,7 @@ class TeamEncoder(nn.Module):
             process_hidden: size of s̃^jn (32).
             broadcast_hidden: size of h (128).
             activation: nonlinearity after each FC layer.
+            obstacles_relative: feed the LSTM obstacle positions relative to the row's robot.
         """
         super().__init__()
         self.robot_features = robot_features
@@ -72,6 +74,7 @@ class TeamEncoder(nn.Module):
         self.process = nn.Linear(robot_features + target_hidden + obstacle_hidden, process_hidden)  # Process
         self.broadcast = nn.Linear(process_hidden, broadcast_hidden)  # Broadcast
         self.activation = make_activation(activation)
+        self.obstacles_relative = obstacles_relative
 
     def forward(
         self, target: torch.Tensor, robots: torch.Tensor, obstacles: torch.Tensor, obstacle_mask: torch.Tensor
@@ -91,6 +94,10 @@ class TeamEncoder(nn.Module):
         b, n, _ = robots.shape
         m, f = obstacles.shape[2:]
         s_target = self.activation(self.target(target))  # (B, 4) -> (B, 20)
+        if self.obstacles_relative:  # p_k - p_j: positions are columns 2:4 of both row and obstacle states
+            offset = torch.zeros_like(obstacles)
+            offset[..., 2:4] = robots[:, :, None, 2:4]
+            obstacles = obstacles - offset  # (B, N, M, 4); padding slots never reach the LSTM
         s_obst = self.obstacles(obstacles.reshape(b * n, m, f), obstacle_mask.reshape(b * n, m))  # (B*N, 10)
         s_obst = s_obst.reshape(b, n, s_obst.shape[-1])  # (B*N, 10) -> (B, N, 10)
         # Process FC on [s_j^r ‖ s̃^T ‖ s̃^o]: the same Linear(35, 32), applied part by part so the target's

@@ -286,9 +286,26 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         except (FileNotFoundError, ValueError) as err:
             raise ValueError(f"argument --restore: {err}") from None
     try:
-        return TrainConfig.from_dict(data)
+        cfg = TrainConfig.from_dict(data)
     except ValueError as err:
         raise ValueError(f"invalid training options: {err}") from None
+    if args.restore is not None:
+        _check_restored_model(args.restore, cfg)
+    return cfg
+
+
+def _check_restored_model(path: str, cfg: TrainConfig) -> None:
+    """Raise unless the module at ``path`` was built with the run's network (same sizes and options)."""
+    from rllib_encircle.models.encircle_module import EncircleModelConfig
+    from rllib_encircle.policies.learned import load_policy
+
+    saved = EncircleModelConfig.from_dict(load_policy(path).module.model_config)
+    differ = saved.behaviour_differences(EncircleModelConfig.from_dict(cfg.model))
+    if differ:
+        shown = ", ".join(f"{k}={a!r} (the config: {b!r})" for k, (a, b) in differ.items())
+        raise ValueError(
+            f"argument --restore: {path!r} was built with {shown}; set the config's model section to match"
+        )
 
 
 def run_location(args: argparse.Namespace) -> tuple[Path, str]:

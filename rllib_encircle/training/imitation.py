@@ -72,6 +72,8 @@ class ImitationParams:
     """Seed of the simulator, the minibatch order and the module's initial weights."""
     env: EnvConfig = field(default_factory=lambda: EnvConfig(n_robots=2, n_obstacles=2, frame="target"))
     """The task apart from the team size: obstacles, target speed, frame, padding."""
+    model_config: dict[str, Any] = field(default_factory=dict)
+    """``EncircleModelConfig`` keys of a fresh module (ignored with ``init``); empty: the paper's network."""
 
     def __post_init__(self) -> None:
         sizes = self.team_sizes
@@ -95,6 +97,11 @@ class ImitationParams:
         check_range("gamma", self.gamma, 0.0, 1.0)
         check_range("reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
         check_range("seed", self.seed, 0, 2**31 - 1, integer=True)
+        if self.model_config:
+            from rllib_encircle.models.encircle_module import EncircleModelConfig
+
+            object.__setattr__(self, "model_config", dict(self.model_config))
+            EncircleModelConfig.from_dict(self.model_config)  # unknown keys and bad values raise here
 
 
 @dataclass
@@ -290,7 +297,8 @@ def imitate(
 
     from rllib_encircle.policies.learned import LearnedPolicy
 
-    policy = LearnedPolicy(build_module(params.env, seed=params.seed)) if init is None else init
+    fresh = build_module(params.env, params.model_config, seed=params.seed) if init is None else None
+    policy = LearnedPolicy(fresh) if init is None else init
     module = policy.module
     optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
     rng = np.random.default_rng(params.seed)

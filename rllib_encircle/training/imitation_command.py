@@ -56,6 +56,12 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="seed (default %(default)s)")
     parser.add_argument(
+        "--obstacles-relative",
+        action="store_true",
+        help="a fresh module feeds its obstacle LSTM obstacle positions relative to each robot (model "
+        "option obstacles_relative; train it on with model: {obstacles_relative: true}) (default: the paper's)",
+    )
+    parser.add_argument(
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
@@ -86,10 +92,13 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             lr=args.lr,
             seed=args.seed,
             env=env,
+            model_config={"obstacles_relative": True} if args.obstacles_relative else {},
         )
     except ValueError as err:
         parser.error(str(err))
     init = None
+    if args.init is not None and args.obstacles_relative:
+        parser.error("--obstacles-relative: only for a fresh module; --init continues a module as it was built")
     if args.init is not None:
         from rllib_encircle.cli import trained_frame
 
