@@ -169,4 +169,4 @@ def test_cli_refuses_obstacles_relative_with_init() -> None:
     run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--out", "x", "--obstacles-relative"]
     stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
     bad = subprocess.run([*run, "--init", stage], capture_output=True, text=True, cwd=ROOT)
-    assert bad.returncode == 2 and "--obstacles-relative: only for a fresh module" in bad.stderr
+    assert bad.returncode == 2 and "only for a fresh module" in bad.stderr

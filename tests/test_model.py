@@ -438,3 +438,23 @@ def test_relative_obstacles_is_off_by_default_and_validated():
     assert make_module().encoder.obstacles_relative is False, "the paper's encoding unless asked"
     with pytest.raises(ValueError, match="obstacles_relative must be a bool"):
         make_module(obstacles_relative="yes")
+
+
+def test_obstacle_position_scale_multiplies_the_lstm_positions_only():
+    obs = env_batch(n_robots=3, n_obstacles=2)
+    inputs = {}
+    for scale in (1.0, 10.0):
+        module = make_module(obstacles_relative=True, obstacle_position_scale=scale)
+        hook = module.encoder.obstacles.register_forward_pre_hook(
+            lambda _m, args, store=inputs, key=scale: store.__setitem__(key, args[0].detach().clone())
+        )
+        try:
+            logits(module, obs)
+        finally:
+            hook.remove()
+    plain, scaled = inputs[1.0], inputs[10.0]  # (R, M, 4)
+    assert plain[..., 2:4].abs().max() > 0.1, "real obstacle positions reach the LSTM"
+    assert_close(scaled[..., 2:4], 10.0 * plain[..., 2:4], "positions")
+    assert_close(scaled[..., 0:2], plain[..., 0:2], "velocities")
+    with pytest.raises(ValueError, match=r"obstacle_position_scale=0 is out of range"):
+        make_module(obstacle_position_scale=0)

@@ -70,6 +70,9 @@ class EncircleModelConfig:
     """Feed the obstacle LSTM each obstacle's position relative to the robot of its row (p_k - p_j)
     instead of as observed (world or target frame). The observation stays the paper's; only the module's
     input to the LSTM changes. False: the paper's encoding."""
+    obstacle_position_scale: float = 1.0
+    """Factor on the obstacle positions the LSTM gets (after ``obstacles_relative``): the avoidance
+    decisions hinge on gaps of a few centimetres, which metres as inputs make tiny. 1: the paper's."""
 
     def __post_init__(self) -> None:
         sizes = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden", "head_hidden")
@@ -83,6 +86,9 @@ class EncircleModelConfig:
         slope = self.attention_slope
         if isinstance(slope, bool) or not isinstance(slope, (int, float)) or not 0.0 <= slope < 1.0:
             raise ValueError(f"attention_slope={self.attention_slope!r} is out of range [0, 1)")
+        scale = self.obstacle_position_scale
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1000.0:
+            raise ValueError(f"obstacle_position_scale={scale!r} is out of range (0, 1000]")
         if self.gacm_sigma not in SIGMAS:
             raise ValueError(f"gacm_sigma={self.gacm_sigma!r} is not one of {SIGMAS}")
         if self.activation not in ACTIVATIONS:
@@ -264,6 +270,7 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             broadcast_hidden=cfg.broadcast_hidden,
             activation=cfg.activation,
             obstacles_relative=cfg.obstacles_relative,
+            obstacle_position_scale=float(cfg.obstacle_position_scale),
         )
         self.gacm = GACM(
             hidden_size=cfg.broadcast_hidden,

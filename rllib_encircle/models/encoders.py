@@ -51,6 +51,7 @@ class TeamEncoder(nn.Module):
         broadcast_hidden: int = 128,
         activation: str = "tanh",
         obstacles_relative: bool = False,
+        obstacle_position_scale: float = 1.0,
     ) -> None:
         """Build the four parts.
 
@@ -64,6 +65,7 @@ class TeamEncoder(nn.Module):
             broadcast_hidden: size of h (128).
             activation: nonlinearity after each FC layer.
             obstacles_relative: feed the LSTM obstacle positions relative to the row's robot.
+            obstacle_position_scale: factor on the obstacle positions the LSTM gets.
         """
         super().__init__()
         self.robot_features = robot_features
@@ -75,6 +77,7 @@ class TeamEncoder(nn.Module):
         self.broadcast = nn.Linear(process_hidden, broadcast_hidden)  # Broadcast
         self.activation = make_activation(activation)
         self.obstacles_relative = obstacles_relative
+        self.obstacle_position_scale = obstacle_position_scale
 
     def forward(
         self, target: torch.Tensor, robots: torch.Tensor, obstacles: torch.Tensor, obstacle_mask: torch.Tensor
@@ -98,6 +101,10 @@ class TeamEncoder(nn.Module):
             offset = torch.zeros_like(obstacles)
             offset[..., 2:4] = robots[:, :, None, 2:4]
             obstacles = obstacles - offset  # (B, N, M, 4); padding slots never reach the LSTM
+        if self.obstacle_position_scale != 1.0:
+            scale = torch.ones(obstacles.shape[-1], dtype=obstacles.dtype, device=obstacles.device)
+            scale[2:4] = self.obstacle_position_scale
+            obstacles = obstacles * scale  # (B, N, M, 4)
         s_obst = self.obstacles(obstacles.reshape(b * n, m, f), obstacle_mask.reshape(b * n, m))  # (B*N, 10)
         s_obst = s_obst.reshape(b, n, s_obst.shape[-1])  # (B*N, 10) -> (B, N, 10)
         # Process FC on [s_j^r ‖ s̃^T ‖ s̃^o]: the same Linear(35, 32), applied part by part so the target's

@@ -62,6 +62,14 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "option obstacles_relative; train it on with model: {obstacles_relative: true}) (default: the paper's)",
     )
     parser.add_argument(
+        "--obstacle-scale",
+        type=bounded(float, 1e-3, 1000.0),
+        default=1.0,
+        metavar="K",
+        help="a fresh module multiplies the obstacle positions its LSTM gets by K (model option "
+        "obstacle_position_scale; 10 reads them in decimetres) (default %(default)s: the paper's)",
+    )
+    parser.add_argument(
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
@@ -92,13 +100,18 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             lr=args.lr,
             seed=args.seed,
             env=env,
-            model_config={"obstacles_relative": True} if args.obstacles_relative else {},
+            model_config={
+                **({"obstacles_relative": True} if args.obstacles_relative else {}),
+                **({"obstacle_position_scale": args.obstacle_scale} if args.obstacle_scale != 1.0 else {}),
+            },
         )
     except ValueError as err:
         parser.error(str(err))
     init = None
-    if args.init is not None and args.obstacles_relative:
-        parser.error("--obstacles-relative: only for a fresh module; --init continues a module as it was built")
+    if args.init is not None and (args.obstacles_relative or args.obstacle_scale != 1.0):
+        parser.error(
+            "--obstacles-relative, --obstacle-scale: only for a fresh module; --init continues a module as it was built"
+        )
     if args.init is not None:
         from rllib_encircle.cli import trained_frame
 
