@@ -27,7 +27,7 @@ import numpy as np
 
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
-from rllib_encircle.policies.base import Policy
+from rllib_encircle.policies.base import Policy, hide_obstacles
 from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import team_geometry
@@ -42,10 +42,7 @@ class BlindPolicy:
 
     def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(R,) actions of the wrapped policy on ``obs`` with every obstacle hidden."""
-        hidden = dict(obs)
-        hidden["obstacle_mask"] = np.zeros_like(obs["obstacle_mask"])
-        hidden["obstacles"] = np.zeros_like(obs["obstacles"])
-        return self.policy.compute_actions(hidden)
+        return self.policy.compute_actions(hide_obstacles(obs))
 
 
 @dataclass(frozen=True)

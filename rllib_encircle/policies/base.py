@@ -42,6 +42,17 @@ def check_observations(obs: dict[str, np.ndarray], config: EnvConfig) -> int:
     return r
 
 
+def hide_obstacles(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A copy of per-robot observations in which no robot sees any obstacle (mask and states zeroed).
+
+    What a policy does on it against what it does on ``obs`` tells whether, and where, it uses obstacles.
+    """
+    hidden = dict(obs)
+    hidden["obstacle_mask"] = np.zeros_like(obs["obstacle_mask"])
+    hidden["obstacles"] = np.zeros_like(obs["obstacles"])
+    return hidden
+
+
 def make_policy(name: str, config: EnvConfig, seed: int | None = 0) -> Policy:
     """A policy by name.
 

@@ -33,6 +33,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_encircle.models.encircle_module import team_view_groups
+from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
@@ -127,7 +128,7 @@ def teacher_actions(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = T
     Returns:
         (B,) int64 actions.
     """
-    arrays = {k: np.asarray(obs[k].cpu() if isinstance(obs[k], torch.Tensor) else obs[k]) for k in OBS_KEYS}
+    arrays = _numpy_obs(obs)
     b = arrays["robots"].shape[0]
     parts = [teacher.compute_actions({k: v[i : i + chunk] for k, v in arrays.items()}) for i in range(0, b, chunk)]
     return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
@@ -144,10 +145,12 @@ def obstacle_rows(teacher: ScriptedPolicy, obs: dict[str, Any], actions: np.ndar
     Returns:
         (B,) bool.
     """
-    blind = {k: v for k, v in obs.items() if k in OBS_KEYS}
-    mask = blind["obstacle_mask"]
-    blind["obstacle_mask"] = torch.zeros_like(mask) if isinstance(mask, torch.Tensor) else np.zeros_like(mask)
-    return teacher_actions(teacher, blind) != actions
+    return teacher_actions(teacher, hide_obstacles(_numpy_obs(obs))) != actions
+
+
+def _numpy_obs(obs: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The observation keys of a batch as numpy arrays (torch tensors are moved to the CPU)."""
+    return {k: np.asarray(obs[k].cpu() if isinstance(obs[k], torch.Tensor) else obs[k]) for k in OBS_KEYS}
 
 
 def masked_mean(values: torch.Tensor, mask: torch.Tensor | None, weights: torch.Tensor | None = None) -> torch.Tensor:
