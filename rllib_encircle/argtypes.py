@@ -60,3 +60,24 @@ def target_speeds(text: str) -> tuple[float, ...]:
     if not all(0.0 <= v <= 10.0 for v in speeds):
         raise argparse.ArgumentTypeError(f"target speeds must lie in [0, 10] m/s, got {text!r}")
     return speeds
+
+
+def setting(text: str) -> tuple[str, bool | int | float]:
+    """An argparse type: ``KEY=VALUE`` with a number or ``true`` / ``false`` -> ``(KEY, value)``.
+
+    Example:
+        >>> setting("approach_rate=8"), setting("herd=false")
+        (('approach_rate', 8), ('herd', False))
+    """
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    raw = raw.strip()
+    if raw.lower() in ("true", "false"):
+        return key.strip(), raw.lower() == "true"
+    for kind in (int, float):
+        try:
+            return key.strip(), kind(raw)
+        except ValueError:
+            pass
+    raise argparse.ArgumentTypeError(f"expected a number, true or false after {key.strip()}=, got {raw!r}")

@@ -18,11 +18,12 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from rllib_encircle.argtypes import bounded
+from rllib_encircle.argtypes import bounded, setting
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
 from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 from rllib_encircle.sim.config import FRAMES, EnvConfig
 from rllib_encircle.training.command import add_train_arguments, run_from_args
@@ -166,6 +167,15 @@ def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
         help="a trained policy: an algorithm checkpoint or a module dir (greedy actions; no Ray needed)",
     )
     sub.add_argument(
+        "--scripted-param",
+        metavar="KEY=VALUE",
+        type=setting,
+        action="append",
+        default=[],
+        help="with the scripted policy: override one of its settings (repeatable), e.g. approach_rate=8; "
+        "the names are the fields of rllib_encircle.policies.ScriptedParams, as in a config's ppo.teacher_params",
+    )
+    sub.add_argument(
         "--sample",
         action="store_true",
         help="with --checkpoint: draw each action from the policy's softmax (seeded by --seed) instead of "
@@ -193,6 +203,16 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
             return SampledPolicy(policy, seed=args.seed), os.path.abspath(args.checkpoint)
         return policy, os.path.abspath(args.checkpoint)
     name = args.policy or "scripted"
+    if args.scripted_param:
+        if name != "scripted":
+            parser.error(f"argument --scripted-param: only the scripted policy has settings, not {name!r}")
+        overrides = dict(args.scripted_param)
+        try:
+            params = ScriptedParams.from_dict(overrides, "--scripted-param")
+        except ValueError as err:
+            parser.error(str(err))
+        shown = ", ".join(f"{k}={v}" for k, v in overrides.items())
+        return ScriptedPolicy(config, params), f"scripted ({shown})"
     return make_policy(name, config, seed=args.seed), name
 
 

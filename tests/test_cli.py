@@ -65,6 +65,36 @@ def test_bad_values_give_a_one_line_error(capsys: pytest.CaptureFixture[str], ar
         assert word in line, f"expected {word!r} in the error line, got {line!r}"
 
 
+def test_scripted_settings_reach_the_policy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["eval", "--robots", "4", "--obstacles", "2", "--target-speed", "0.4", "--episodes", "6", "--seed", "2"]
+    assert main([*argv, "--json", str(tmp_path / "default.json")]) == 0
+    assert main([*argv, "--scripted-param", "approach_rate=1", "--scripted-param", "herd=false",
+                 "--json", str(tmp_path / "slow.json")]) == 0  # fmt: skip
+    default, slow = (json.loads((tmp_path / f"{name}.json").read_text()) for name in ("default", "slow"))
+    assert slow["mean_per_step_reward"] != default["mean_per_step_reward"], "other gains, other episodes"
+    assert "scripted (approach_rate=1, herd=False)" in capsys.readouterr().out, "the table names the settings"
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["--scripted-param", "approach_rat=8"], ["unknown --scripted-param keys", "approach_rat", "approach_rate"]),
+        (["--scripted-param", "approach_rate=0"], ["--scripted-param.approach_rate=0", "(0.0, inf)"]),
+        (["--scripted-param", "horizon=9"], ["--scripted-param.horizon=9", "[1, 5]"]),
+        (["--scripted-param", "herd=1"], ["--scripted-param.herd", "bool"]),
+        (["--scripted-param", "approach_rate"], ["--scripted-param", "KEY=VALUE"]),
+        (["--scripted-param", "approach_rate=fast"], ["--scripted-param", "a number, true or false"]),
+        (["--policy", "random", "--scripted-param", "approach_rate=8"], ["--scripted-param", "'random'"]),
+    ],
+)
+def test_bad_scripted_settings_give_a_one_line_error(
+    capsys: pytest.CaptureFixture[str], argv: list[str], words: list[str]
+) -> None:
+    line = run_error(capsys, ["eval", "--episodes", "1", *argv])
+    for word in words:
+        assert word in line, f"expected {word!r} in the error line, got {line!r}"
+
+
 def test_config_errors_name_the_option() -> None:
     args = argparse.Namespace(robots=3, obstacles=2, target_speed=-1.0, frame="world", obstacle_on_circle=0.0)
     with pytest.raises(ValueError, match="--target-speed"):

@@ -16,7 +16,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.evaluation.postprocessing import Postprocessing
 
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
@@ -37,9 +37,9 @@ def _robot_obs(n_robots: int, worlds: int = 20, seed: int = 5) -> dict[str, np.n
     return {key: value[rows] for key, value in obs.items()}
 
 
-def _learner(teacher_coeff: float) -> EncirclePPOLearner:
+def _learner(teacher_coeff: float, **ppo: object) -> EncirclePPOLearner:
     cfg = TrainConfig.from_dict(
-        {"env": {"frame": "target"}, "ppo": {"teacher_coeff": teacher_coeff, "entropy_coeff": 0.0}, "seed": 3}
+        {"env": {"frame": "target"}, "ppo": {"teacher_coeff": teacher_coeff, "entropy_coeff": 0.0, **ppo}, "seed": 3}
     )
     env = cfg.stage_envs()[0]
     learner = build_ppo_config(cfg).build_learner(spaces={MODULE_ID: (observation_space(env), action_space(env))})
@@ -107,6 +107,44 @@ def test_without_teacher_the_loss_is_ppos() -> None:
 def test_bad_teacher_coeff_names_the_field() -> None:
     with pytest.raises(ValueError, match=r"ppo\.teacher_coeff"):
         TrainConfig.from_dict({"ppo": {"teacher_coeff": -0.1}})
+
+
+def test_teacher_params_set_the_labelling_controller() -> None:
+    learner = _learner(0.5, teacher_params={"approach_rate": 8.0, "herd": False})
+    assert learner.teacher is not None
+    assert learner.teacher.params == ScriptedParams(approach_rate=8.0, herd=False)
+    # Ten steps into moving-target episodes, where the robots are near their slots and the gains matter.
+    world = EncircleWorld(EnvConfig(n_robots=4, n_obstacles=2, frame="target", target_speed=0.4), num_worlds=20, seed=1)
+    team_obs = world.reset()
+    for _ in range(10):
+        flat = {k: v.reshape(-1, *v.shape[2:]) for k, v in team_obs.items()}  # (B * N, ...)
+        team_obs = world.step(ScriptedPolicy(world.config).compute_actions(flat).reshape(20, -1)).obs
+    obs = {k: v[world.state.robot_active] for k, v in team_obs.items()}
+    torch_obs = {k: torch.as_tensor(v) for k, v in obs.items()}
+    labels = teacher_actions(learner.teacher, torch_obs)
+    config = learner.teacher.config
+    np.testing.assert_array_equal(
+        labels, ScriptedPolicy(config, ScriptedParams(approach_rate=8.0, herd=False)).compute_actions(obs)
+    )
+    default = ScriptedPolicy(config).compute_actions(obs)
+    assert 0 < (labels != default).sum() < len(labels), "the settings change some labels, not all"
+    assert _learner(0.5).teacher.params == ScriptedParams(), "no teacher_params: the baseline's controller"
+
+
+@pytest.mark.parametrize(
+    ("params", "words"),
+    [
+        ({"approach_rat": 8.0}, ["unknown ppo.teacher_params keys", "approach_rat", "approach_rate"]),
+        ({"approach_rate": -1.0}, ["ppo.teacher_params.approach_rate=-1.0", "(0.0, inf)"]),
+        ({"horizon": 0}, ["ppo.teacher_params.horizon=0", "[1, 5]"]),
+        ({"predict_team": "yes"}, ["ppo.teacher_params.predict_team", "bool"]),
+    ],
+)
+def test_bad_teacher_params_name_the_field(params: dict, words: list[str]) -> None:
+    with pytest.raises(ValueError) as info:
+        TrainConfig.from_dict({"ppo": {"teacher_coeff": 0.5, "teacher_params": params}})
+    for word in words:
+        assert word in str(info.value)
 
 
 def _agreement(module: object, obs: dict[str, np.ndarray], labels: np.ndarray) -> float:

@@ -18,12 +18,15 @@ Each robot works from its own observation only (one row of the batch). It
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from rllib_encircle.policies.base import check_observations
-from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import ACTION_DIRECTIONS
 from rllib_encircle.sim.target import gap_heading
@@ -178,6 +181,53 @@ class ScriptedParams:
     """Predict the target's next move from its escape rule (else assume its last velocity goes on)."""
     horizon: int = 3
     """H: steps of the action-sequence search (n_actions ** H sequences)."""
+
+    def __post_init__(self) -> None:
+        self.check("scripted")
+
+    def check(self, where: str) -> None:
+        """Raise ``ValueError`` naming ``where.FIELD`` and its allowed range for a bad value (see
+        :meth:`check_field`)."""
+        for spec in dataclasses.fields(self):
+            self.check_field(spec, getattr(self, spec.name), f"{where}.{spec.name}")
+
+    @staticmethod
+    def check_field(spec: dataclasses.Field[Any], value: Any, name: str) -> None:
+        """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences), and
+        ``phase_candidates`` one in [1, 1000]; every other gain or margin a finite number >= 0
+        (``approach_rate`` and ``max_desired_speed`` > 0)."""
+        if spec.type in ("bool", bool):
+            if not isinstance(value, bool):
+                raise ValueError(f"{name} must be a bool, got {value!r}")
+        elif spec.name == "horizon":
+            check_range(name, value, 1, 5, integer=True)
+        elif spec.name == "phase_candidates":
+            check_range(name, value, 1, 1000, integer=True)
+        else:
+            check_range(name, value, 0.0, low_open=spec.name in ("approach_rate", "max_desired_speed"))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "scripted") -> ScriptedParams:
+        """The defaults with ``data``'s overrides (e.g. ``{"approach_rate": 8.0}``).
+
+        Raises:
+            ValueError: a key that is not a field (the message lists the known ones), or a bad value; both
+                name ``where``.
+
+        Example:
+            >>> ScriptedParams.from_dict({"approach_rate": 8}).approach_rate
+            8
+        """
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where} must be a mapping of controller settings, got {type(data).__name__}")
+        known = [spec.name for spec in dataclasses.fields(cls)]
+        unknown = sorted(str(k) for k in data if k not in known)
+        if unknown:
+            raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
+        specs = {spec.name: spec for spec in dataclasses.fields(cls)}
+        for key, value in data.items():
+            cls.check_field(specs[key], value, f"{where}.{key}")
+        return cls(**data)
 
 
 class ScriptedPolicy:

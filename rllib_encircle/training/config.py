@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rllib_encircle.policies.scripted import ScriptedParams
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.config import check_range as _check
 
@@ -84,6 +85,10 @@ class PPOParams:
     teacher_obstacle_weight: float = 1.0
     """With the teacher term: weight of the robot observations where the obstacles change the controller's
     action (5-7 % of them), against 1 for the rest; 1: all alike. Not 1: labelling costs twice as much."""
+    teacher_params: dict[str, Any] = field(default_factory=dict)
+    """With the teacher term: overrides of the controller's settings
+    (:class:`~rllib_encircle.policies.scripted.ScriptedParams`), e.g. ``{approach_rate: 8.0}``; empty: its
+    defaults, the baseline's."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -103,6 +108,7 @@ class PPOParams:
         _check("ppo.num_epochs", self.num_epochs, 1, 1000, integer=True)
         _check("ppo.teacher_coeff", self.teacher_coeff, 0.0, 100.0)
         _check("ppo.teacher_obstacle_weight", self.teacher_obstacle_weight, 0.0, 1000.0, low_open=True)
+        ScriptedParams.from_dict(self.teacher_params, "ppo.teacher_params")
 
 
 @dataclass(frozen=True)
@@ -554,6 +560,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 "teacher_coeff": ppo.teacher_coeff,
                 "teacher_env": first_task.to_dict(),
                 "teacher_obstacle_weight": ppo.teacher_obstacle_weight,
+                "teacher_params": dict(ppo.teacher_params),
             },
         )
         .resources(num_cpus_for_main_process=1)

@@ -34,7 +34,7 @@ from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_encircle.models.encircle_module import team_view_groups
 from rllib_encircle.policies.base import hide_obstacles
-from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
 
@@ -43,7 +43,7 @@ TEACHER_ACTIONS = "teacher_actions"
 TEACHER_WEIGHTS = "teacher_weights"
 """Train-batch column: each row's weight in the teacher term (float32; present when the obstacle weight
 is not 1)."""
-TEACHER_SETTINGS = ("teacher_coeff", "teacher_env", "teacher_obstacle_weight")
+TEACHER_SETTINGS = ("teacher_coeff", "teacher_env", "teacher_obstacle_weight", "teacher_params")
 """Keys of ``learner_config_dict``: the term's weight, the env config dict the controller reads
 observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it), and
 the weight of the rows where the obstacles change the controller's action."""
@@ -185,7 +185,8 @@ class EncirclePPOLearner(PPOTorchLearner):
         self.teacher_coeff = float(settings.get("teacher_coeff", 0.0))
         self.teacher_obstacle_weight = float(settings.get("teacher_obstacle_weight", 1.0))
         if self.teacher_coeff > 0:
-            self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]))
+            params = ScriptedParams.from_dict(settings.get("teacher_params") or {}, "ppo.teacher_params")
+            self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]), params)
 
     def _make_batch_if_necessary(self, training_data: Any) -> MultiAgentBatch:
         batch = super()._make_batch_if_necessary(training_data)
