@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim import EnvConfig
@@ -170,3 +171,32 @@ def test_cli_refuses_obstacles_relative_with_init() -> None:
     stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
     bad = subprocess.run([*run, "--init", stage], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "only for a fresh module" in bad.stderr
+
+
+def test_avoidance_rows_are_where_hiding_the_obstacles_changes_the_label() -> None:
+    env = EnvConfig(n_robots=2, n_obstacles=2, frame="target", target_speed=0.4)
+    plain, _ = collect(None, env, episodes=30, seed=2, gamma=0.99, reward_scale=0.1)
+    marked, _ = collect(None, env, episodes=30, seed=2, gamma=0.99, reward_scale=0.1, find_avoidance=True)
+    assert not plain.avoid.any(), "not asked: nothing marked"
+    np.testing.assert_array_equal(marked.actions, plain.actions)
+    expert = ScriptedPolicy(env)
+    np.testing.assert_array_equal(marked.avoid, expert.compute_actions(hide_obstacles(marked.obs)) != marked.actions)
+    assert 0.01 < marked.avoid.mean() < 0.2, f"the controller's rare avoidance steps, got {marked.avoid.mean():.3f}"
+
+
+def test_obstacle_weight_fits_the_avoidance_rows_better() -> None:
+    import torch
+
+    env = EnvConfig(n_robots=2, n_obstacles=2, frame="target", target_speed=0.4)
+    demos, _ = collect(None, env, episodes=60, seed=0, gamma=0.99, reward_scale=0.1, find_avoidance=True)
+    stats = {}
+    for weight in (1.0 + 1e-9, 30.0):  # 1 + eps: the same fit, reporting the avoidance agreement
+        module = build_module(env, {"obstacles_relative": True, "obstacle_position_scale": 10.0}, seed=0)
+        params = ImitationParams(team_sizes=(2,), epochs=15, minibatch_size=256, env=env, obstacle_weight=weight)
+        optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
+        stats[weight] = fit(module, demos, params, optimizer, np.random.default_rng(0))
+    even, weighted = stats[1.0 + 1e-9], stats[30.0]
+    assert even["obstacle_rows"] == weighted["obstacle_rows"] == pytest.approx(demos.avoid.mean())
+    assert weighted["obstacle_agreement"] > even["obstacle_agreement"] + 0.1, (even, weighted)
+    with pytest.raises(ValueError, match=r"obstacle_weight=0.0 is out of range \(0.0, 1000.0\]"):
+        ImitationParams(obstacle_weight=0.0)

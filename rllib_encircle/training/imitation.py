@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.evaluation import flatten_robots
+from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.observe import OBS_KEYS
@@ -74,6 +75,10 @@ class ImitationParams:
     """The task apart from the team size: obstacles, target speed, frame, padding."""
     model_config: dict[str, Any] = field(default_factory=dict)
     """``EncircleModelConfig`` keys of a fresh module (ignored with ``init``); empty: the paper's network."""
+    obstacle_weight: float = 1.0
+    """Weight, in the action cross-entropy, of the robot observations where the obstacles change the
+    controller's action (its avoidance steps, 5-7 % of them), against 1 for the rest; 1: all alike. Not
+    1: the controller labels each observation twice (as it is, and with the obstacles hidden)."""
 
     def __post_init__(self) -> None:
         sizes = self.team_sizes
@@ -97,6 +102,7 @@ class ImitationParams:
         check_range("gamma", self.gamma, 0.0, 1.0)
         check_range("reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
         check_range("seed", self.seed, 0, 2**31 - 1, integer=True)
+        check_range("obstacle_weight", self.obstacle_weight, 0.0, 1000.0, low_open=True)
         if self.model_config:
             from rllib_encircle.models.encircle_module import EncircleModelConfig
 
@@ -112,11 +118,13 @@ class Demonstrations:
         obs: per observation key, (R, ...) float32 (the shapes of ``sim.observe``, per robot).
         actions: (R,) int64 scripted actions.
         returns: (R,) float32 discounted, scaled return of the executed episode from that step on.
+        avoid: (R,) bool, the obstacles change the controller's action there (all False unless asked).
     """
 
     obs: dict[str, np.ndarray]
     actions: np.ndarray
     returns: np.ndarray
+    avoid: np.ndarray
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
@@ -128,6 +136,7 @@ class Demonstrations:
             obs={k: np.concatenate([p.obs[k] for p in parts]) for k in OBS_KEYS},
             actions=np.concatenate([p.actions for p in parts]),
             returns=np.concatenate([p.returns for p in parts]),
+            avoid=np.concatenate([p.avoid for p in parts]),
         )
 
 
@@ -162,9 +171,11 @@ def collect(
     seed: int,
     gamma: float,
     reward_scale: float,
+    find_avoidance: bool = False,
 ) -> tuple[Demonstrations, float]:
     """Run ``episodes`` episodes at once, acting with ``actor`` (the scripted controller when None),
-    and label every robot observation with the scripted controller's action.
+    and label every robot observation with the scripted controller's action; with ``find_avoidance``
+    also mark the observations where that action differs from the controller's with the obstacles hidden.
 
     Returns:
         The labelled rows and the episodes' success rate under ``actor``.
@@ -175,11 +186,15 @@ def collect(
     running = np.ones(episodes, bool)
     success = np.zeros(episodes, bool)
     steps_obs: list[dict[str, np.ndarray]] = []
-    steps_labels, steps_rewards, steps_alive = [], [], []
+    steps_labels, steps_avoid, steps_rewards, steps_alive = [], [], [], []
     while running.any():
         rows = world.state.robot_active & running[:, None]  # (B, N)
         robot_obs = flatten_robots(obs, rows)  # (R, ...)
         labels = expert.compute_actions(robot_obs)  # (R,)
+        if find_avoidance:
+            steps_avoid.append(expert.compute_actions(hide_obstacles(robot_obs)) != labels)
+        else:
+            steps_avoid.append(np.zeros(len(labels), bool))
         executed = labels if actor is None else actor(robot_obs)
         actions = np.zeros(rows.shape, np.int64)
         actions[rows] = executed
@@ -198,6 +213,7 @@ def collect(
         obs={k: np.concatenate([o[k] for o in steps_obs]) for k in OBS_KEYS},
         actions=np.concatenate(steps_labels).astype(np.int64),
         returns=returns[alive].astype(np.float32),  # (T, B, N) -> (R,) in the same (step, world, robot) order
+        avoid=np.concatenate(steps_avoid),
     )
     return demos, float(success.mean())
 
@@ -221,7 +237,11 @@ def fit(
     module: Any, data: Demonstrations, params: ImitationParams, optimizer: Any, rng: np.random.Generator
 ) -> dict[str, float]:
     """``params.epochs`` passes of minibatch Adam over ``data``; returns the last epoch's mean losses and
-    the share of rows whose greedy action matches the label."""
+    the share of rows whose greedy action matches the label (with ``params.obstacle_weight`` != 1 also that
+    share on the avoidance rows, ``obstacle_agreement``, and their share of all rows, ``obstacle_rows``).
+
+    The action cross-entropy of a minibatch is its rows' mean, weighted by ``obstacle_weight`` on the
+    avoidance rows and 1 elsewhere."""
     import torch
     import torch.nn.functional as F  # noqa: N812
 
@@ -229,17 +249,20 @@ def fit(
     tensors = {k: torch.from_numpy(v) for k, v in data.obs.items()}
     actions = torch.from_numpy(data.actions)
     returns = torch.from_numpy(data.returns)
+    weights = torch.from_numpy(np.where(data.avoid, params.obstacle_weight, 1.0).astype(np.float32))  # (R,)
+    avoid = torch.from_numpy(data.avoid)
     stats: dict[str, float] = {}
     for _ in range(params.epochs):
         order = torch.from_numpy(rng.permutation(len(data)))
-        sums = {"action_loss": 0.0, "value_loss": 0.0, "agreement": 0.0}
+        sums = {"action_loss": 0.0, "value_loss": 0.0, "agreement": 0.0, "obstacle_agreement": 0.0}
         for start in range(0, len(data), params.minibatch_size):
             index = order[start : start + params.minibatch_size]
             batch = {"obs": {k: v[index] for k, v in tensors.items()}}
             out = module.forward_train(batch)
             logits = out["action_dist_inputs"]  # (b, n_actions)
             values = module.compute_values(batch, embeddings=out["embeddings"])  # (b,)
-            action_loss = F.cross_entropy(logits, actions[index])
+            w = weights[index]  # (b,)
+            action_loss = (F.cross_entropy(logits, actions[index], reduction="none") * w).sum() / w.sum()
             value_loss = F.mse_loss(values, returns[index])
             loss = action_loss + params.value_loss_coeff * value_loss
             optimizer.zero_grad()
@@ -249,8 +272,14 @@ def fit(
             weight = len(index)
             sums["action_loss"] += action_loss.item() * weight
             sums["value_loss"] += value_loss.item() * weight
-            sums["agreement"] += (logits.argmax(-1) == actions[index]).sum().item()
-        stats = {k: v / len(data) for k, v in sums.items()}
+            agree = logits.argmax(-1) == actions[index]  # (b,)
+            sums["agreement"] += agree.sum().item()
+            sums["obstacle_agreement"] += (agree & avoid[index]).sum().item()
+        stats = {k: v / len(data) for k, v in sums.items() if k != "obstacle_agreement"}
+        if params.obstacle_weight != 1.0:
+            rows = int(data.avoid.sum())
+            stats["obstacle_agreement"] = sums["obstacle_agreement"] / max(rows, 1)
+            stats["obstacle_rows"] = rows / len(data)
     module.eval()
     return stats
 
@@ -321,7 +350,9 @@ def imitate(
         success = {}
         for k, (name, task) in enumerate(tasks.items()):
             seed = params.seed * 1_000_003 + round_index * 1009 + k
-            demos, success[name] = collect(actor, task, params.episodes, seed, params.gamma, params.reward_scale)
+            demos, success[name] = collect(
+                actor, task, params.episodes, seed, params.gamma, params.reward_scale, params.obstacle_weight != 1.0
+            )
             parts.append(demos)
         data = Demonstrations.concatenate(parts)
         fitted = fit(module, data, params, optimizer, rng)
@@ -337,9 +368,14 @@ def imitate(
         # Saved after every round: an interrupted run keeps the module of its last finished round.
         save_module(module, params.env, out_dir, summary)
         shown = " ".join(f"{name}={100 * rate:.0f}%" for name, rate in success.items())
+        avoidance = (
+            f" ({100 * fitted['obstacle_agreement']:.1f}% on the {100 * fitted['obstacle_rows']:.1f}% avoidance rows)"
+            if "obstacle_agreement" in fitted
+            else ""
+        )
         log(
             f"round {round_index} ({row['acting']}): {shown} | {len(data)} rows, agreement "
-            f"{100 * fitted['agreement']:.1f}%, action loss {fitted['action_loss']:.3f}, "
+            f"{100 * fitted['agreement']:.1f}%{avoidance}, action loss {fitted['action_loss']:.3f}, "
             f"value loss {fitted['value_loss']:.4f}, {row['seconds']} s"
         )
     return summary

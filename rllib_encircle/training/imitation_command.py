@@ -70,6 +70,15 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "obstacle_position_scale; 10 reads them in decimetres) (default %(default)s: the paper's)",
     )
     parser.add_argument(
+        "--obstacle-weight",
+        type=bounded(float, 1e-3, 1000.0),
+        default=1.0,
+        metavar="W",
+        help="weigh the robot observations where the obstacles change the controller's action (its "
+        "avoidance steps, 5-7 %% of them) W times in the fit; labelling then costs twice as much "
+        "(default %(default)s: all alike)",
+    )
+    parser.add_argument(
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
@@ -100,6 +109,7 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             lr=args.lr,
             seed=args.seed,
             env=env,
+            obstacle_weight=args.obstacle_weight,
             model_config={
                 **({"obstacles_relative": True} if args.obstacles_relative else {}),
                 **({"obstacle_position_scale": args.obstacle_scale} if args.obstacle_scale != 1.0 else {}),
