@@ -1,0 +1,174 @@
+"""How closely can a module of a given shape copy the scripted controller? Held-out agreement per shape.
+
+The learned policies track their teacher from a few points below and agree with it on about 76 % of the
+robot observations, with PPO's teacher term or without. This tool asks whether that is the network: it
+records the controller's own episodes on one task, fits a fresh module of each shape on the same rows
+(``training.imitation.fit``: cross-entropy on the controller's actions, minibatch Adam), and measures the
+greedy agreement on other episodes of the same task, overall and on the avoidance steps (where hiding the
+obstacles would change the controller's action).
+
+A shape is ``NAME`` or ``NAME:key=value,key=value`` with ``EncircleModelConfig`` keys; ``paper`` alone is
+the paper's network. The same seed gives every shape the same rows and the same minibatch order.
+
+Usage:
+    python tools/clone_fidelity.py --robots 5 --target-speed 0.6 \\
+        --shape paper --shape wide:process_hidden=128,obstacle_hidden=32
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rllib_encircle.argtypes import bounded, setting
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.training.imitation import Demonstrations, ImitationParams, build_module, collect, fit
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """One shape's fit and how well it copies the controller."""
+
+    name: str
+    """The shape's name."""
+    parameters: int
+    """Trainable parameters of the module."""
+    train_agreement: float
+    """Greedy agreement on the fitted rows, in the last epoch."""
+    test_agreement: float
+    """Greedy agreement on the held-out episodes' rows."""
+    test_avoidance_agreement: float
+    """The same on the held-out avoidance rows only."""
+    seconds: float
+    """Time the fit took."""
+
+
+def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
+    """``NAME`` or ``NAME:key=value,...`` -> (NAME, model_config). Raises ``argparse.ArgumentTypeError``.
+
+    Example:
+        >>> parse_shape("wide:process_hidden=128,obstacles_relative=true")
+        ('wide', {'process_hidden': 128, 'obstacles_relative': True})
+    """
+    name, _, rest = text.partition(":")
+    if not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME or NAME:key=value,..., got {text!r}")
+    options = dict(setting(part) for part in rest.split(",") if part.strip())
+    from rllib_encircle.models.encircle_module import EncircleModelConfig
+
+    try:
+        EncircleModelConfig.from_dict(options)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"shape {name.strip()!r}: {err}") from None
+    return name.strip(), options
+
+
+def agreement(module: Any, data: Demonstrations, chunk: int = 4096) -> tuple[float, float]:
+    """Greedy agreement of ``module`` with ``data``'s labels: on all rows, and on the avoidance rows."""
+    import torch
+
+    module.eval()
+    hits = np.zeros(len(data), bool)
+    with torch.no_grad():
+        for start in range(0, len(data), chunk):
+            obs = {k: torch.from_numpy(v[start : start + chunk]) for k, v in data.obs.items()}
+            logits = module.forward_inference({"obs": obs})["action_dist_inputs"]  # (b, n_actions)
+            hits[start : start + chunk] = logits.argmax(-1).numpy() == data.actions[start : start + chunk]
+    avoid = data.avoid
+    return float(hits.mean()), float(hits[avoid].mean()) if avoid.any() else float("nan")
+
+
+def measure(
+    shapes: list[tuple[str, dict[str, Any]]],
+    task: EnvConfig,
+    episodes: int,
+    test_episodes: int,
+    epochs: int,
+    seed: int,
+    minibatch_size: int = 1024,
+    log: Any = None,
+) -> list[Fidelity]:
+    """Fit every shape on the controller's ``episodes`` episodes of ``task`` and test on ``test_episodes``
+    others (seeds ``seed`` and ``seed + 1``), in minibatches of ``minibatch_size`` rows."""
+    import torch
+
+    train, _ = collect(None, task, episodes, seed, gamma=0.99, reward_scale=0.1, find_avoidance=True)
+    test, _ = collect(None, task, test_episodes, seed + 1, gamma=0.99, reward_scale=0.1, find_avoidance=True)
+    out = []
+    for name, options in shapes:
+        t0 = time.perf_counter()
+        module = build_module(task, options, seed=seed)
+        params = ImitationParams(
+            team_sizes=(task.n_robots,), epochs=epochs, minibatch_size=minibatch_size, env=task, seed=seed
+        )
+        optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
+        fitted = fit(module, train, params, optimizer, np.random.default_rng(seed))
+        held_out, held_out_avoid = agreement(module, test)
+        result = Fidelity(
+            name=name,
+            parameters=sum(p.numel() for p in module.parameters() if p.requires_grad),
+            train_agreement=fitted["agreement"],
+            test_agreement=held_out,
+            test_avoidance_agreement=held_out_avoid,
+            seconds=time.perf_counter() - t0,
+        )
+        out.append(result)
+        if log is not None:
+            log(result)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the options, fit every shape, print one table row per shape as it finishes."""
+    parser = argparse.ArgumentParser(
+        description="Fit fresh modules of several shapes on the same scripted-controller episodes and "
+        "print how closely each copies the controller on held-out episodes.",
+    )
+    parser.add_argument("--robots", type=bounded(int, 2, 64), default=5, help="team size n (default 5)")
+    parser.add_argument("--obstacles", type=bounded(int, 0, 64), default=2, help="obstacles m (default 2)")
+    parser.add_argument("--target-speed", type=bounded(float, 0.0, 10.0), default=0.6, help="v_T (default 0.6)")
+    parser.add_argument("--episodes", type=bounded(int, 1, 10**5), default=300, help="fitted episodes (300)")
+    parser.add_argument("--test-episodes", type=bounded(int, 1, 10**5), default=100, help="held out (100)")
+    parser.add_argument("--epochs", type=bounded(int, 1, 1000), default=10, help="passes over the rows (10)")
+    parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 2), default=0, help="seed (default 0)")
+    parser.add_argument(
+        "--shape",
+        type=parse_shape,
+        action="append",
+        metavar="NAME[:key=value,...]",
+        help="a module shape: EncircleModelConfig keys over the paper's sizes (repeatable; default: paper)",
+    )
+    args = parser.parse_args(argv)
+    task = EnvConfig(
+        n_robots=args.robots,
+        n_obstacles=args.obstacles,
+        target_speed=args.target_speed,
+        frame="target",
+        max_robots=max(8, args.robots),
+        max_obstacles=max(4, args.obstacles),
+    )
+    shapes = args.shape or [("paper", {})]
+    print(
+        f"n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed}: {args.episodes} controller episodes "
+        f"fitted for {args.epochs} epochs, {args.test_episodes} held out"
+    )
+    print(f"{'shape':<24} {'parameters':>10} {'train agr.':>10} {'test agr.':>10} {'avoid agr.':>10} {'s':>6}")
+
+    def show(r: Fidelity) -> None:
+        print(
+            f"{r.name:<24} {r.parameters:>10,} {100 * r.train_agreement:>9.1f}% {100 * r.test_agreement:>9.1f}% "
+            f"{100 * r.test_avoidance_agreement:>9.1f}% {r.seconds:>6.0f}",
+            flush=True,
+        )
+
+    measure(shapes, task, args.episodes, args.test_episodes, args.epochs, args.seed, log=show)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
