@@ -200,3 +200,22 @@ def test_obstacle_weight_fits_the_avoidance_rows_better() -> None:
     assert weighted["obstacle_agreement"] > even["obstacle_agreement"] + 0.1, (even, weighted)
     with pytest.raises(ValueError, match=r"obstacle_weight=0.0 is out of range \(0.0, 1000.0\]"):
         ImitationParams(obstacle_weight=0.0)
+
+
+def test_cli_model_options_build_the_fresh_module(tmp_path: Path) -> None:
+    run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--robots", "2", "--episodes", "3", "--rounds", "1"]
+    out = tmp_path / "wide"
+    options = ["--model", "process_hidden=48", "--model", "head_hidden=64", "--obstacles-relative"]
+    ok = subprocess.run([*run, "--epochs", "1", "--out", str(out), *options], capture_output=True, text=True, cwd=ROOT)
+    assert ok.returncode == 0, ok.stderr
+    built = load_policy(out).module.model_config
+    assert (built["process_hidden"], built["head_hidden"], built["obstacles_relative"]) == (48, 64, True)
+    bad = subprocess.run(
+        [*run, "--out", str(tmp_path / "x"), "--model", "no_such_size=3"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert bad.returncode == 2 and "no_such_size" in bad.stderr and "Traceback" not in bad.stderr
+    stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
+    refused = subprocess.run(
+        [*run, "--out", "x", "--model", "process_hidden=48", "--init", stage], capture_output=True, text=True, cwd=ROOT
+    )
+    assert refused.returncode == 2 and "only for a fresh module" in refused.stderr

@@ -12,7 +12,7 @@ the paper's network. The same seed gives every shape the same rows and the same 
 
 Usage:
     python tools/clone_fidelity.py --robots 5 --target-speed 0.6 \\
-        --shape paper --shape wide:process_hidden=128,obstacle_hidden=32
+        --shape paper --shape wide:process_hidden=128,obstacle_hidden=32 [--obstacle-weight 5]
 """
 
 from __future__ import annotations
@@ -91,10 +91,12 @@ def measure(
     epochs: int,
     seed: int,
     minibatch_size: int = 1024,
+    obstacle_weight: float = 1.0,
     log: Any = None,
 ) -> list[Fidelity]:
     """Fit every shape on the controller's ``episodes`` episodes of ``task`` and test on ``test_episodes``
-    others (seeds ``seed`` and ``seed + 1``), in minibatches of ``minibatch_size`` rows."""
+    others (seeds ``seed`` and ``seed + 1``), in minibatches of ``minibatch_size`` rows, the avoidance rows
+    weighing ``obstacle_weight`` in the cross-entropy (``ImitationParams.obstacle_weight``)."""
     import torch
 
     train, _ = collect(None, task, episodes, seed, gamma=0.99, reward_scale=0.1, find_avoidance=True)
@@ -104,7 +106,12 @@ def measure(
         t0 = time.perf_counter()
         module = build_module(task, options, seed=seed)
         params = ImitationParams(
-            team_sizes=(task.n_robots,), epochs=epochs, minibatch_size=minibatch_size, env=task, seed=seed
+            team_sizes=(task.n_robots,),
+            epochs=epochs,
+            minibatch_size=minibatch_size,
+            env=task,
+            seed=seed,
+            obstacle_weight=obstacle_weight,
         )
         optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
         fitted = fit(module, train, params, optimizer, np.random.default_rng(seed))
@@ -137,6 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--epochs", type=bounded(int, 1, 1000), default=10, help="passes over the rows (10)")
     parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 2), default=0, help="seed (default 0)")
     parser.add_argument(
+        "--minibatch", type=bounded(int, 1, 10**6), default=1024, help="rows per gradient step (default 1024)"
+    )
+    parser.add_argument(
+        "--obstacle-weight",
+        type=bounded(float, 1e-3, 1000.0),
+        default=1.0,
+        metavar="W",
+        help="weight of the avoidance rows in the fit, as encircle imitate --obstacle-weight (default 1)",
+    )
+    parser.add_argument(
         "--shape",
         type=parse_shape,
         action="append",
@@ -155,7 +172,9 @@ def main(argv: list[str] | None = None) -> int:
     shapes = args.shape or [("paper", {})]
     print(
         f"n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed}: {args.episodes} controller episodes "
-        f"fitted for {args.epochs} epochs, {args.test_episodes} held out"
+        f"fitted for {args.epochs} epochs of {args.minibatch}-row minibatches (avoidance rows weighing "
+        f"{args.obstacle_weight:g}), "
+        f"{args.test_episodes} held out"
     )
     print(f"{'shape':<24} {'parameters':>10} {'train agr.':>10} {'test agr.':>10} {'avoid agr.':>10} {'s':>6}")
 
@@ -166,7 +185,17 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
 
-    measure(shapes, task, args.episodes, args.test_episodes, args.epochs, args.seed, log=show)
+    measure(
+        shapes,
+        task,
+        args.episodes,
+        args.test_episodes,
+        args.epochs,
+        args.seed,
+        minibatch_size=args.minibatch,
+        obstacle_weight=args.obstacle_weight,
+        log=show,
+    )
     return 0
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rllib_encircle.argtypes import bounded, target_speeds, team_sizes
+from rllib_encircle.argtypes import bounded, setting, target_speeds, team_sizes
 from rllib_encircle.sim.config import FRAMES
 
 
@@ -70,6 +70,16 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "obstacle_position_scale; 10 reads them in decimetres) (default %(default)s: the paper's)",
     )
     parser.add_argument(
+        "--model",
+        metavar="KEY=VALUE",
+        type=setting,
+        action="append",
+        default=[],
+        help="a fresh module's model option (repeatable), e.g. process_hidden=128: the keys of "
+        "EncircleModelConfig, as in a config's model section; train it on with the same model section "
+        "(default: the paper's network)",
+    )
+    parser.add_argument(
         "--obstacle-weight",
         type=bounded(float, 1e-3, 1000.0),
         default=1.0,
@@ -111,6 +121,7 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             env=env,
             obstacle_weight=args.obstacle_weight,
             model_config={
+                **dict(args.model),
                 **({"obstacles_relative": True} if args.obstacles_relative else {}),
                 **({"obstacle_position_scale": args.obstacle_scale} if args.obstacle_scale != 1.0 else {}),
             },
@@ -118,9 +129,10 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     except ValueError as err:
         parser.error(str(err))
     init = None
-    if args.init is not None and (args.obstacles_relative or args.obstacle_scale != 1.0):
+    if args.init is not None and (args.obstacles_relative or args.obstacle_scale != 1.0 or args.model):
         parser.error(
-            "--obstacles-relative, --obstacle-scale: only for a fresh module; --init continues a module as it was built"
+            "--model, --obstacles-relative, --obstacle-scale: only for a fresh module; --init continues a module "
+            "as it was built"
         )
     if args.init is not None:
         from rllib_encircle.cli import trained_frame
