@@ -49,6 +49,7 @@ DOCUMENTED_SUCCESS = {
     "moving_teacher_wide/stage07_n2_m2_v0.4": 0.998,
     "moving_teacher_wide/stage08_n3_m2_v0.4": 0.974,
     "moving_teacher_wide/stage09_n4_m2_v0.4": 0.928,
+    "moving_teacher_wide/stage10_n5_m2_v0.4": 0.916,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
