@@ -70,15 +70,13 @@ def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
 
 def agreement(module: Any, data: Demonstrations, chunk: int = 4096) -> tuple[float, float]:
     """Greedy agreement of ``module`` with ``data``'s labels: on all rows, and on the avoidance rows."""
-    import torch
+    from rllib_encircle.policies.learned import LearnedPolicy
 
-    module.eval()
+    policy = LearnedPolicy(module)
     hits = np.zeros(len(data), bool)
-    with torch.no_grad():
-        for start in range(0, len(data), chunk):
-            obs = {k: torch.from_numpy(v[start : start + chunk]) for k, v in data.obs.items()}
-            logits = module.forward_inference({"obs": obs})["action_dist_inputs"]  # (b, n_actions)
-            hits[start : start + chunk] = logits.argmax(-1).numpy() == data.actions[start : start + chunk]
+    for start in range(0, len(data), chunk):
+        obs = {k: v[start : start + chunk] for k, v in data.obs.items()}
+        hits[start : start + chunk] = policy.compute_actions(obs) == data.actions[start : start + chunk]
     avoid = data.avoid
     return float(hits.mean()), float(hits[avoid].mean()) if avoid.any() else float("nan")
 

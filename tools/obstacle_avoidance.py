@@ -28,7 +28,7 @@ import numpy as np
 from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
 from rllib_encircle.policies.base import Policy, hide_obstacles
-from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedPolicy, avoidance_rows
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import team_geometry
 from rllib_encircle.sim.world import EncircleWorld
@@ -117,7 +117,7 @@ def avoidance_agreement(policy: Policy, config: EnvConfig, episodes: int, seed: 
         rows = world.state.robot_active & running[:, None]
         robot_obs = flatten_robots(obs, rows)
         labels = teacher.compute_actions(robot_obs)
-        avoid = BlindPolicy(teacher).compute_actions(robot_obs) != labels  # (R,)
+        avoid = avoidance_rows(teacher, robot_obs, labels)  # (R,)
         agree = policy.compute_actions(robot_obs) == labels
         agree_avoid += int(agree[avoid].sum())
         agree_rest += int(agree[~avoid].sum())

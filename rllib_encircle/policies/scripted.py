@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from rllib_encircle.policies.base import check_observations
+from rllib_encircle.policies.base import check_observations, hide_obstacles
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import ACTION_DIRECTIONS
@@ -228,6 +228,12 @@ class ScriptedParams:
         for key, value in data.items():
             cls.check_field(specs[key], value, f"{where}.{key}")
         return cls(**data)
+
+
+def avoidance_rows(controller: ScriptedPolicy, obs: dict[str, np.ndarray], actions: np.ndarray) -> np.ndarray:
+    """(R,) bool: the robot observations where hiding the obstacles would change ``controller``'s action
+    from ``actions`` (its actions on ``obs``): its avoidance decisions."""
+    return controller.compute_actions(hide_obstacles(obs)) != actions
 
 
 class ScriptedPolicy:

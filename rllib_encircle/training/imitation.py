@@ -29,8 +29,7 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.evaluation import flatten_robots
-from rllib_encircle.policies.base import hide_obstacles
-from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedPolicy, avoidance_rows
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.observe import OBS_KEYS
 from rllib_encircle.sim.world import EncircleWorld
@@ -192,7 +191,7 @@ def collect(
         robot_obs = flatten_robots(obs, rows)  # (R, ...)
         labels = expert.compute_actions(robot_obs)  # (R,)
         if find_avoidance:
-            steps_avoid.append(expert.compute_actions(hide_obstacles(robot_obs)) != labels)
+            steps_avoid.append(avoidance_rows(expert, robot_obs, labels))
         else:
             steps_avoid.append(np.zeros(len(labels), bool))
         executed = labels if actor is None else actor(robot_obs)

@@ -45,8 +45,9 @@ TEACHER_WEIGHTS = "teacher_weights"
 is not 1)."""
 TEACHER_SETTINGS = ("teacher_coeff", "teacher_env", "teacher_obstacle_weight", "teacher_params")
 """Keys of ``learner_config_dict``: the term's weight, the env config dict the controller reads
-observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it), and
-the weight of the rows where the obstacles change the controller's action."""
+observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it), the
+weight of the rows where the obstacles change the controller's action, and the controller's settings
+(``ScriptedParams`` overrides)."""
 TEACHER_CHUNK = 4096
 """Robot observations labelled per call of the controller (bounds its (R, S, H) planning arrays)."""
 
