@@ -20,6 +20,7 @@ import pytest
 from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.command import load_config
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.recording import EPISODE_SLOTS
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -514,6 +515,55 @@ def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
     assert [c["stage"] for c in stage_configs] == [0, 1, 2] and all(c["explore"] for c in stage_configs)
     again = _train(["--resume", str(run_dir), "--robots", "3"])
     assert again.returncode == 2 and "--robots" in again.stderr
+
+
+def test_a_killed_run_keeps_the_stage_modules_and_episodes_it_wrote(tmp_path: Path) -> None:
+    # No checkpoint before the kill. Update 1 records an episode, and a periodic sync of the working dir
+    # (Tune's way) would come then and next 300 s later: stage 0 passes at update 2 (two evaluations in a
+    # row), so only a copy made when the files are written puts its module there within the deadline.
+    data = {
+        **TINY,
+        "evaluation": {**TINY["evaluation"], "interval": 1},
+        "curriculum": {**TINY["curriculum"], "consecutive": 2, "stages": [{"n_robots": 2 + i % 2} for i in range(100)]},
+        "checkpoint_interval": 1000,
+        "record": {"enabled": True, "episodes": 1, "interval": 1},
+        "stop": {**TINY["stop"], "iterations": 1000},
+    }  # 100 stages of 2 updates: the run is far from its end (and its end checkpoint) when it is killed
+    config = _write_yaml(tmp_path / "tiny.yaml", data)
+    run_dir = tmp_path / "runs" / "killed"
+    log = open(tmp_path / "run.log", "w")  # noqa: SIM115 (closed below)
+    started = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(config), "--out", str(run_dir)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        cwd=ROOT,
+        start_new_session=True,
+    )
+    stage = "stage00_n2_m2_v0.0"
+    try:
+
+        def stage_and_episode_written() -> bool:
+            return bool(list(run_dir.glob(f"trial_*/stages/{stage}/config.json"))) and bool(
+                list(run_dir.glob(f"trial_*/episodes/train_s000_e{2 * EPISODE_SLOTS:08d}.mcap"))
+            )
+
+        _wait_for(stage_and_episode_written, 200, "stage 0's module and update 2's episode in the trial dir", proc)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # no clean-up: whatever is in the trial dir now is what survives
+        proc.wait(timeout=30)
+        log.close()
+    assert time.monotonic() - started < 290, "inside Tune's sync period, so the sync cannot be what wrote them"
+    trial = _trial_dir(run_dir)
+    assert not list(trial.glob("checkpoint_*")), "the files must not have come with a checkpoint"
+    from rllib_encircle.episode_log import read_episode
+    from rllib_encircle.policies.learned import load_policy
+
+    assert load_policy(trial / "stages" / stage).module is not None, "the module is whole"
+    assert json.loads((trial / "stages" / stage / "config.json").read_text())["stage"] == 0
+    assert not [p.name for p in (trial / "stages").iterdir() if p.name.startswith(".")], "no half-copied folder"
+    episode = read_episode(trial / "episodes" / f"train_s000_e{2 * EPISODE_SLOTS:08d}.mcap")
+    assert episode.meta.policy_kind == "training" and len(episode.scenes) >= 2, "a complete, readable episode"
 
 
 def test_wandb_offline_without_a_key_and_no_secret_on_disk(tmp_path: Path) -> None:

@@ -299,9 +299,13 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
     the evaluation that passed it sampled actions}``.
 
     These folders are what ``encircle eval --checkpoint`` and ``load_policy`` read (a module dir), and what
-    the repository ships. Under Tune the trial's working dir reaches the trial dir with
-    ``SyncConfig(sync_artifacts=True)``. Returns the folder, relative to the trial dir.
+    the repository ships. The folder is written whole under a temporary name, then renamed. Under Tune it is
+    written into the trial's working dir (``algorithm.logdir``) and copied to the trial dir at once
+    (:func:`~rllib_encircle.training.persist.persist_to_trial`), so a run killed right after the pass keeps
+    it. Returns the folder, relative to the trial dir.
     """
+    from rllib_encircle.training.persist import persist_to_trial
+
     relative = Path(STAGES_DIR) / stage_module_name(stage, env)
     target = Path(algorithm.logdir) / relative
     tmp = target.with_name(f".{target.name}.tmp")
@@ -312,6 +316,7 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
     (tmp / STAGE_CONFIG).write_text(json.dumps(stage_config, indent=2) + "\n")
     shutil.rmtree(target, ignore_errors=True)
     tmp.rename(target)
+    persist_to_trial(algorithm, target)
     return str(relative)
 
 

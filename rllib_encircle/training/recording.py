@@ -20,9 +20,10 @@ cannot be reproduced one world at a time: the recorded episodes are reproducible
 copies of the evaluation's first episodes.
 
 The trial dir is the one given to :func:`~rllib_encircle.training.config.build_ppo_config` (``train``
-passes its ``out_dir``), else ``algorithm.logdir``: under Tune the trial's working dir (it reaches the
-trial's storage dir only with ``SyncConfig(sync_artifacts=True)``); without Tune a temp dir RLlib makes
-under ``~/ray_results``.
+passes its ``out_dir``), else ``algorithm.logdir``: under Tune the trial's working dir, from which each
+finished file is copied to the trial's storage dir at once
+(:func:`~rllib_encircle.training.persist.persist_to_trial`), so a killed run keeps every episode it
+recorded; without Tune a temp dir RLlib makes under ``~/ray_results``.
 """
 
 from __future__ import annotations
@@ -146,6 +147,7 @@ class EpisodeRecordingCallback(RLlibCallback):
         """
         from rllib_encircle.policies.learned import LearnedPolicy
         from rllib_encircle.rollout import rollout_episodes
+        from rllib_encircle.training.persist import persist_to_trial
 
         folder = Path(self.trial_dir if self.trial_dir is not None else algorithm.logdir) / EPISODES_DIR
         module = algorithm.get_module(self.module_id)  # the driver's copy, synced after every update
@@ -164,4 +166,6 @@ class EpisodeRecordingCallback(RLlibCallback):
             )
         finally:
             module.train()  # LearnedPolicy put it in eval mode; leave it as found
+        for result in results:
+            persist_to_trial(algorithm, result.path)
         return [r.path for r in results]

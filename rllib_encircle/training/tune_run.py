@@ -8,7 +8,13 @@ Layout of a run, ``RUN_DIR = STORAGE/NAME``::
     trial_<id>/progress.csv     the same, flattened
     trial_<id>/checkpoint_*/    algorithm checkpoints, curriculum state included (the last two kept)
     trial_<id>/final_test.json  {"test": {...}}: final test of the last checkpoint on its stage's task
-    trial_<id>/episodes/        recorded greedy episodes (MCAP), synced from the trial's working dir
+    trial_<id>/episodes/        recorded greedy episodes (MCAP)
+    trial_<id>/stages/          the module of every passed stage
+
+The trainable writes ``episodes/`` and ``stages/`` into its working dir and copies each finished file or
+folder to the trial dir at once (:mod:`rllib_encircle.training.persist`). Tune's own periodic sync of the
+working dir is off: it would copy the same files again, in place, every 300 s, and a kill during that copy
+could truncate one.
     trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
 
 The run stops when the curriculum's last stage passes, or at a ``stop`` limit, whichever is first. Tune
@@ -191,7 +197,7 @@ def run(
                     checkpoint_at_end=True,
                     num_to_keep=KEEP_CHECKPOINTS,
                 ),
-                sync_config=tune.SyncConfig(sync_artifacts=True),
+                sync_config=tune.SyncConfig(sync_artifacts=False),  # persist.py copies each file at once
                 failure_config=tune.FailureConfig(max_failures=0),
             ),
         )
