@@ -219,3 +219,39 @@ def test_cli_model_options_build_the_fresh_module(tmp_path: Path) -> None:
         [*run, "--out", "x", "--model", "process_hidden=48", "--init", stage], capture_output=True, text=True, cwd=ROOT
     )
     assert refused.returncode == 2 and "only for a fresh module" in refused.stderr
+
+
+def test_teacher_params_label_with_that_controller() -> None:
+    from rllib_encircle.policies.scripted import ScriptedParams
+
+    moving = ENV.replace(target_speed=0.4)
+    fast = ScriptedParams.from_dict({"approach_rate": 8.0})
+    default, _ = collect(None, moving, episodes=10, seed=3, gamma=0.99, reward_scale=0.1)
+    labelled, _ = collect(None, moving, episodes=10, seed=3, gamma=0.99, reward_scale=0.1, teacher=fast)
+    # its own episodes, labelled by itself: the labels are that controller's actions on those observations
+    assert np.array_equal(ScriptedPolicy(moving, fast).compute_actions(labelled.obs), labelled.actions)
+    assert not np.array_equal(ScriptedPolicy(moving).compute_actions(labelled.obs), labelled.actions)
+    assert len(default) != len(labelled) or not np.array_equal(default.actions, labelled.actions)
+    assert ImitationParams(teacher_params={"approach_rate": 8}).teacher_params == {"approach_rate": 8}
+    with pytest.raises(ValueError, match=r"teacher_params\.approach_rate"):
+        ImitationParams(teacher_params={"approach_rate": -1.0})
+    with pytest.raises(ValueError, match=r"unknown teacher_params keys: \['no_such'\]"):
+        ImitationParams(teacher_params={"no_such": 1})
+
+
+def test_cli_scripted_param_reaches_the_summary_and_bad_ones_name_the_option(tmp_path: Path) -> None:
+    run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--robots", "2", "--episodes", "3", "--rounds", "1"]
+    out = tmp_path / "fast"
+    ok = subprocess.run(
+        [*run, "--epochs", "1", "--out", str(out), "--scripted-param", "approach_rate=8"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert ok.returncode == 0, ok.stderr
+    summary = json.loads((out / "imitation.json").read_text())
+    assert summary["params"]["teacher_params"] == {"approach_rate": 8}
+    bad = subprocess.run(
+        [*run, "--out", str(tmp_path / "x"), "--scripted-param", "horizon=9"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert bad.returncode == 2 and "--scripted-param.horizon" in bad.stderr and "Traceback" not in bad.stderr

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.evaluation import flatten_robots
-from rllib_encircle.policies.scripted import ScriptedPolicy, avoidance_rows
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, avoidance_rows
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.observe import OBS_KEYS
 from rllib_encircle.sim.world import EncircleWorld
@@ -78,6 +78,9 @@ class ImitationParams:
     """Weight, in the action cross-entropy, of the robot observations where the obstacles change the
     controller's action (its avoidance steps, 5-7 % of them), against 1 for the rest; 1: all alike. Not
     1: the controller labels each observation twice (as it is, and with the obstacles hidden)."""
+    teacher_params: dict[str, Any] = field(default_factory=dict)
+    """Settings of the labelling controller, ``ScriptedParams`` fields (e.g. ``{"approach_rate": 8.0}``, as
+    ``ppo.teacher_params``); empty: its defaults."""
 
     def __post_init__(self) -> None:
         sizes = self.team_sizes
@@ -102,6 +105,8 @@ class ImitationParams:
         check_range("reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
         check_range("seed", self.seed, 0, 2**31 - 1, integer=True)
         check_range("obstacle_weight", self.obstacle_weight, 0.0, 1000.0, low_open=True)
+        object.__setattr__(self, "teacher_params", dict(self.teacher_params))
+        ScriptedParams.from_dict(self.teacher_params, "teacher_params")  # unknown keys and bad values raise here
         if self.model_config:
             from rllib_encircle.models.encircle_module import EncircleModelConfig
 
@@ -171,15 +176,17 @@ def collect(
     gamma: float,
     reward_scale: float,
     find_avoidance: bool = False,
+    teacher: ScriptedParams | None = None,
 ) -> tuple[Demonstrations, float]:
     """Run ``episodes`` episodes at once, acting with ``actor`` (the scripted controller when None),
-    and label every robot observation with the scripted controller's action; with ``find_avoidance``
-    also mark the observations where that action differs from the controller's with the obstacles hidden.
+    and label every robot observation with the scripted controller's action (its settings ``teacher``;
+    None: the defaults); with ``find_avoidance`` also mark the observations where that action differs
+    from the controller's with the obstacles hidden.
 
     Returns:
         The labelled rows and the episodes' success rate under ``actor``.
     """
-    expert = ScriptedPolicy(config)
+    expert = ScriptedPolicy(config, teacher)
     world = EncircleWorld(config, num_worlds=episodes, seed=seed)
     obs = world.reset()
     running = np.ones(episodes, bool)
@@ -337,6 +344,7 @@ def imitate(
         "init": None if init is None else str(policy.source),
         "rounds": rounds,  # filled in as they finish
     }
+    teacher = ScriptedParams.from_dict(params.teacher_params, "teacher_params")
     one_speed = len(params.target_speeds) == 1
     tasks = {  # name in the summary -> task; with one speed, task k is team size k (the seeds of earlier runs)
         (f"n{n}" if one_speed else f"v{v:g} n{n}"): params.env.replace(n_robots=n, target_speed=v)
@@ -350,7 +358,14 @@ def imitate(
         for k, (name, task) in enumerate(tasks.items()):
             seed = params.seed * 1_000_003 + round_index * 1009 + k
             demos, success[name] = collect(
-                actor, task, params.episodes, seed, params.gamma, params.reward_scale, params.obstacle_weight != 1.0
+                actor,
+                task,
+                params.episodes,
+                seed,
+                params.gamma,
+                params.reward_scale,
+                params.obstacle_weight != 1.0,
+                teacher,
             )
             parts.append(demos)
         data = Demonstrations.concatenate(parts)

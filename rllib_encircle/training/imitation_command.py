@@ -89,6 +89,16 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "(default %(default)s: all alike)",
     )
     parser.add_argument(
+        "--scripted-param",
+        metavar="KEY=VALUE",
+        type=setting,
+        action="append",
+        default=[],
+        help="a setting of the labelling controller (repeatable), e.g. approach_rate=8: the fields of "
+        "rllib_encircle.policies.ScriptedParams, as in a config's ppo.teacher_params and encircle eval "
+        "--scripted-param (default: its defaults)",
+    )
+    parser.add_argument(
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
@@ -98,10 +108,12 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Validate the options into :class:`ImitationParams`, run :func:`imitate`, print where it went."""
+    from rllib_encircle.policies.scripted import ScriptedParams
     from rllib_encircle.sim.config import EnvConfig
     from rllib_encircle.training.imitation import ImitationParams, imitate, starting_policy
 
     try:
+        ScriptedParams.from_dict(dict(args.scripted_param), "--scripted-param")  # errors name the option
         env = EnvConfig(
             n_robots=min(args.robots),
             n_obstacles=args.obstacles,
@@ -120,6 +132,7 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             seed=args.seed,
             env=env,
             obstacle_weight=args.obstacle_weight,
+            teacher_params=dict(args.scripted_param),
             model_config={
                 **dict(args.model),
                 **({"obstacles_relative": True} if args.obstacles_relative else {}),
