@@ -23,7 +23,7 @@ TASK = EnvConfig(n_robots=2, n_obstacles=2, target_speed=0.4, frame="target")
 def test_agreement_counts_the_rows_where_the_greedy_action_is_the_label() -> None:
     data, _ = collect(None, TASK, episodes=10, seed=1, gamma=0.99, reward_scale=0.1, find_avoidance=True)
     module = build_module(TASK, seed=0)
-    overall, avoid = tool.agreement(module, data, chunk=37)  # chunks that do not divide the rows
+    overall, avoid, regret = tool.agreement(module, data, chunk=37)  # chunks that do not divide the rows
     import torch
 
     with torch.no_grad():
@@ -31,6 +31,10 @@ def test_agreement_counts_the_rows_where_the_greedy_action_is_the_label() -> Non
     greedy = logits["action_dist_inputs"].argmax(-1).numpy()
     assert overall == pytest.approx(float((greedy == data.actions).mean()))
     assert avoid == pytest.approx(float((greedy == data.actions)[data.avoid].mean()))
+    # regret: the plan cost the greedy action gives up, 0 on the rows where it is the controller's action
+    lost = data.costs[np.arange(len(data)), greedy] - data.costs.min(axis=1)
+    assert regret == pytest.approx(float(lost.mean())) and regret > 0.0
+    assert (lost[greedy == data.actions] == 0).all() and (lost[greedy != data.actions] >= 0).all()
     # The controller's labels are its own actions: relabelling agrees everywhere.
     np.testing.assert_array_equal(ScriptedPolicy(TASK).compute_actions(data.obs), data.actions)
 
@@ -44,6 +48,7 @@ def test_every_shape_is_fitted_on_the_same_rows_and_learns() -> None:
         assert 0.4 < r.train_agreement <= 1.0, r  # a uniform guess over four actions: 0.25
         assert 0.4 < r.test_agreement <= 1.0, r
         assert 0.0 <= r.test_avoidance_agreement <= 1.0, r
+        assert r.test_regret >= 0.0, r
     again = tool.measure(shapes[:1], TASK, episodes=40, test_episodes=20, epochs=6, seed=0, minibatch_size=256)[0]
     assert again.test_agreement == paper.test_agreement, "seeded: the same rows, order and weights"
 

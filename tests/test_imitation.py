@@ -255,3 +255,36 @@ def test_cli_scripted_param_reaches_the_summary_and_bad_ones_name_the_option(tmp
         [*run, "--out", str(tmp_path / "x"), "--scripted-param", "horizon=9"], capture_output=True, text=True, cwd=ROOT
     )
     assert bad.returncode == 2 and "--scripted-param.horizon" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_soft_targets_follow_the_plan_costs() -> None:
+    from rllib_encircle.training.imitation import soft_targets
+
+    demos, _ = collect(None, ENV, episodes=6, seed=5, gamma=0.99, reward_scale=0.1)
+    assert demos.costs.shape == (len(demos), ENV.n_actions)
+    np.testing.assert_array_equal(np.argmin(demos.costs, axis=1), demos.actions)  # the label is the cheapest
+    cold, warm = soft_targets(demos.costs, 1e-4), soft_targets(demos.costs, 0.3)
+    np.testing.assert_allclose(cold.sum(1), 1.0, rtol=1e-6)
+    assert (cold[np.arange(len(demos)), demos.actions] > 0.999).mean() > 0.99, "cold: the label, one-hot"
+    assert (warm.argmax(1) == demos.actions).all() and (warm.max(1) < cold.max(1) + 1e-6).all()
+    with pytest.raises(ValueError, match=r"label_temperature=-1.0 is out of range \[0.0, 100.0\]"):
+        ImitationParams(label_temperature=-1.0)
+
+
+def test_label_temperature_spreads_the_fitted_policy_over_near_ties() -> None:
+    import torch
+
+    demos, _ = collect(None, ENV, episodes=30, seed=0, gamma=0.99, reward_scale=0.1)
+    entropy = {}
+    for temperature in (0.0, 1e-4, 100.0):
+        module = build_module(ENV, seed=0)
+        params = ImitationParams(team_sizes=(2,), epochs=10, minibatch_size=128, env=ENV, label_temperature=temperature)
+        optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
+        fit(module, demos, params, optimizer, np.random.default_rng(0))
+        with torch.no_grad():
+            logits = module.forward_inference({"obs": {k: torch.from_numpy(v) for k, v in demos.obs.items()}})
+        p = torch.softmax(logits["action_dist_inputs"], -1)
+        entropy[temperature] = float(-(p * p.clamp_min(1e-12).log()).sum(-1).mean())
+    assert entropy[1e-4] == pytest.approx(entropy[0.0], abs=0.02), "a cold target is the hard label"
+    # a hot target is nearly uniform over the four actions: the fit moves toward log 4 = 1.386
+    assert entropy[100.0] > 1.38 and entropy[0.0] < 1.2, entropy

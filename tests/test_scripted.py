@@ -165,3 +165,18 @@ def test_random_policy_is_seeded() -> None:
 def test_make_policy_rejects_unknown_names() -> None:
     with pytest.raises(ValueError, match="scripted"):
         make_policy("learned", EnvConfig())
+
+
+def test_first_action_costs_rank_the_actions_the_controller_takes() -> None:
+    config = EnvConfig(n_robots=4, n_obstacles=2, target_speed=0.4)
+    world = EncircleWorld(config, num_worlds=6, seed=2)
+    obs = flatten_robots(world.reset(), world.state.robot_active)  # (R, ...), R = 6 worlds x 4 robots
+    policy = ScriptedPolicy(config)
+    costs = policy.first_action_costs(obs)
+    assert costs.shape == (24, config.n_actions) and np.isfinite(costs).all()
+    np.testing.assert_array_equal(np.argmin(costs, axis=1), policy.compute_actions(obs))
+    # each entry is the best of the n_actions ** (H - 1) plans that start with that action
+    full = policy._plan_costs(obs)  # (R, S)
+    first = policy._sequences[:, 0]
+    for a in range(config.n_actions):
+        np.testing.assert_allclose(costs[:, a], full[:, first == a].min(axis=1))

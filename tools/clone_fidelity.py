@@ -5,7 +5,8 @@ robot observations, with PPO's teacher term or without. This tool asks whether t
 records the controller's own episodes on one task, fits a fresh module of each shape on the same rows
 (``training.imitation.fit``: cross-entropy on the controller's actions, minibatch Adam), and measures the
 greedy agreement on other episodes of the same task, overall and on the avoidance steps (where hiding the
-obstacles would change the controller's action).
+obstacles would change the controller's action), and the regret: the plan cost the module's action gives
+up against the controller's best, which forgives the near-ties that agreement counts as misses.
 
 A shape is ``NAME`` or ``NAME:key=value,key=value`` with ``EncircleModelConfig`` keys; ``paper`` alone is
 the paper's network. The same seed gives every shape the same rows and the same minibatch order.
@@ -44,6 +45,9 @@ class Fidelity:
     """Greedy agreement on the held-out episodes' rows."""
     test_avoidance_agreement: float
     """The same on the held-out avoidance rows only."""
+    test_regret: float
+    """Mean plan cost the module's greedy action gives up on the held-out rows: the controller's best plan
+    cost starting with that action minus its best over all actions (0 where they agree)."""
     seconds: float
     """Time the fit took."""
 
@@ -68,17 +72,20 @@ def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
     return name.strip(), options
 
 
-def agreement(module: Any, data: Demonstrations, chunk: int = 4096) -> tuple[float, float]:
-    """Greedy agreement of ``module`` with ``data``'s labels: on all rows, and on the avoidance rows."""
+def agreement(module: Any, data: Demonstrations, chunk: int = 4096) -> tuple[float, float, float]:
+    """Greedy agreement of ``module`` with ``data``'s labels, on all rows and on the avoidance rows; and
+    the mean regret of its actions in the controller's plan costs (0 = always a best action)."""
     from rllib_encircle.policies.learned import LearnedPolicy
 
     policy = LearnedPolicy(module)
-    hits = np.zeros(len(data), bool)
+    greedy = np.zeros(len(data), np.int64)
     for start in range(0, len(data), chunk):
         obs = {k: v[start : start + chunk] for k, v in data.obs.items()}
-        hits[start : start + chunk] = policy.compute_actions(obs) == data.actions[start : start + chunk]
+        greedy[start : start + chunk] = policy.compute_actions(obs)
+    hits = greedy == data.actions
+    regret = data.costs[np.arange(len(data)), greedy] - data.costs.min(axis=1)  # (R,)
     avoid = data.avoid
-    return float(hits.mean()), float(hits[avoid].mean()) if avoid.any() else float("nan")
+    return float(hits.mean()), float(hits[avoid].mean()) if avoid.any() else float("nan"), float(regret.mean())
 
 
 def measure(
@@ -91,10 +98,12 @@ def measure(
     minibatch_size: int = 1024,
     obstacle_weight: float = 1.0,
     log: Any = None,
+    label_temperature: float = 0.0,
 ) -> list[Fidelity]:
     """Fit every shape on the controller's ``episodes`` episodes of ``task`` and test on ``test_episodes``
     others (seeds ``seed`` and ``seed + 1``), in minibatches of ``minibatch_size`` rows, the avoidance rows
-    weighing ``obstacle_weight`` in the cross-entropy (``ImitationParams.obstacle_weight``)."""
+    weighing ``obstacle_weight`` in the cross-entropy (``ImitationParams.obstacle_weight``), toward the
+    controller's actions or, with ``label_temperature`` > 0, its soft plan-cost targets."""
     import torch
 
     train, _ = collect(None, task, episodes, seed, gamma=0.99, reward_scale=0.1, find_avoidance=True)
@@ -110,16 +119,18 @@ def measure(
             env=task,
             seed=seed,
             obstacle_weight=obstacle_weight,
+            label_temperature=label_temperature,
         )
         optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
         fitted = fit(module, train, params, optimizer, np.random.default_rng(seed))
-        held_out, held_out_avoid = agreement(module, test)
+        held_out, held_out_avoid, regret = agreement(module, test)
         result = Fidelity(
             name=name,
             parameters=sum(p.numel() for p in module.parameters() if p.requires_grad),
             train_agreement=fitted["agreement"],
             test_agreement=held_out,
             test_avoidance_agreement=held_out_avoid,
+            test_regret=regret,
             seconds=time.perf_counter() - t0,
         )
         out.append(result)
@@ -152,6 +163,13 @@ def main(argv: list[str] | None = None) -> int:
         help="weight of the avoidance rows in the fit, as encircle imitate --obstacle-weight (default 1)",
     )
     parser.add_argument(
+        "--label-temperature",
+        type=bounded(float, 0.0, 100.0),
+        default=0.0,
+        metavar="T",
+        help="fit soft plan-cost targets, as encircle imitate --label-temperature (default 0: the actions)",
+    )
+    parser.add_argument(
         "--shape",
         type=parse_shape,
         action="append",
@@ -171,15 +189,18 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed}: {args.episodes} controller episodes "
         f"fitted for {args.epochs} epochs of {args.minibatch}-row minibatches (avoidance rows weighing "
-        f"{args.obstacle_weight:g}), "
+        f"{args.obstacle_weight:g}, label temperature {args.label_temperature:g}), "
         f"{args.test_episodes} held out"
     )
-    print(f"{'shape':<24} {'parameters':>10} {'train agr.':>10} {'test agr.':>10} {'avoid agr.':>10} {'s':>6}")
+    print(
+        f"{'shape':<24} {'parameters':>10} {'train agr.':>10} {'test agr.':>10} {'avoid agr.':>10} "
+        f"{'regret':>7} {'s':>6}"
+    )
 
     def show(r: Fidelity) -> None:
         print(
             f"{r.name:<24} {r.parameters:>10,} {100 * r.train_agreement:>9.1f}% {100 * r.test_agreement:>9.1f}% "
-            f"{100 * r.test_avoidance_agreement:>9.1f}% {r.seconds:>6.0f}",
+            f"{100 * r.test_avoidance_agreement:>9.1f}% {r.test_regret:>7.3f} {r.seconds:>6.0f}",
             flush=True,
         )
 
@@ -193,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         minibatch_size=args.minibatch,
         obstacle_weight=args.obstacle_weight,
         log=show,
+        label_temperature=args.label_temperature,
     )
     return 0
 

@@ -256,6 +256,20 @@ class ScriptedPolicy:
 
     def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(R,) int64 actions for R robot observations (leading axis R on every key)."""
+        cost = self._plan_costs(obs)  # (R, S)
+        return self._sequences[np.argmin(cost, axis=1), 0].astype(np.int64)
+
+    def first_action_costs(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R, A) for each first action, the cost of the best plan that starts with it.
+
+        ``compute_actions`` is the argmin of each row (the first of equal minima). The gaps between the
+        entries say how much the controller prefers one action: near-equal costs are near-ties.
+        """
+        cost = self._plan_costs(obs)  # (R, S); sequences run first action slowest (meshgrid "ij")
+        return cost.reshape(cost.shape[0], self.config.n_actions, -1).min(axis=2)
+
+    def _plan_costs(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R, S) the cost of each of the S action sequences for R robot observations."""
         r = check_observations(obs, self.config)
         rows = np.arange(r)
         own = np.argmax(obs["self_index"], axis=1)  # (R,)
@@ -287,7 +301,7 @@ class ScriptedPolicy:
         # close to an obstacle as its slot is: encircling with a touch beats not encircling.
         slot_gap = np.linalg.norm(slot[:, None, :] - own_obstacles, axis=-1) - self._obstacle_contact  # (R, M)
         allowed = np.minimum(self.params.obstacle_clearance, slot_gap + self.params.obstacle_slack)
-        return self._search(
+        return self._sequence_costs(
             rel[rows, own],
             vel[rows, own],
             offset,
@@ -452,7 +466,7 @@ class ScriptedPolicy:
         share = np.minimum(prm.approach_rate * lead, prm.max_desired_speed * lead / np.maximum(distance, 1e-12))
         return start + target_vel * lead + offset * np.minimum(share, 1.0)
 
-    def _search(
+    def _sequence_costs(
         self,
         own_rel: np.ndarray,
         own_vel: np.ndarray,
@@ -465,7 +479,7 @@ class ScriptedPolicy:
         obstacle_mask: np.ndarray,
         obstacle_allowed: np.ndarray,
     ) -> np.ndarray:
-        """(R,) first action of the action sequence whose predicted path best follows the way to the slot.
+        """(R, S) cost of each action sequence: how well its predicted path follows the way to the slot.
 
         Every sequence of H actions is rolled out with the known MPE dynamics (no contacts). Planning
         positions a few steps ahead matters: with only four fixed pushes of 0.5 m/s, a one-step
@@ -511,5 +525,4 @@ class ScriptedPolicy:
             cost += prm.obstacle_weight * (close**2).sum(-1)
         # Arrive moving with the target: a path that ends fast overshoots after the horizon.
         cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
-        best = np.argmin(cost, axis=1)  # (R,)
-        return self._sequences[best, 0].astype(np.int64)
+        return cost

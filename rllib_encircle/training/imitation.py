@@ -81,6 +81,11 @@ class ImitationParams:
     teacher_params: dict[str, Any] = field(default_factory=dict)
     """Settings of the labelling controller, ``ScriptedParams`` fields (e.g. ``{"approach_rate": 8.0}``, as
     ``ppo.teacher_params``); empty: its defaults."""
+    label_temperature: float = 0.0
+    """0: fit the controller's action (hard labels). Above 0: fit the soft target
+    ``softmax(-(c - min c) / T)`` over the controller's first-action plan costs ``c``
+    (:meth:`ScriptedPolicy.first_action_costs`), so near-ties, where either action costs the plan about the
+    same, are not fitted as if one were wrong. Plan-cost margins are around 0.1-1, so T of 0.1-0.3."""
 
     def __post_init__(self) -> None:
         sizes = self.team_sizes
@@ -105,6 +110,7 @@ class ImitationParams:
         check_range("reward_scale", self.reward_scale, 0.0, 100.0, low_open=True)
         check_range("seed", self.seed, 0, 2**31 - 1, integer=True)
         check_range("obstacle_weight", self.obstacle_weight, 0.0, 1000.0, low_open=True)
+        check_range("label_temperature", self.label_temperature, 0.0, 100.0)
         object.__setattr__(self, "teacher_params", dict(self.teacher_params))
         ScriptedParams.from_dict(self.teacher_params, "teacher_params")  # unknown keys and bad values raise here
         if self.model_config:
@@ -123,12 +129,15 @@ class Demonstrations:
         actions: (R,) int64 scripted actions.
         returns: (R,) float32 discounted, scaled return of the executed episode from that step on.
         avoid: (R,) bool, the obstacles change the controller's action there (all False unless asked).
+        costs: (R, A) float32, the controller's best plan cost for each first action (``actions`` is
+            each row's argmin).
     """
 
     obs: dict[str, np.ndarray]
     actions: np.ndarray
     returns: np.ndarray
     avoid: np.ndarray
+    costs: np.ndarray
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
@@ -141,6 +150,7 @@ class Demonstrations:
             actions=np.concatenate([p.actions for p in parts]),
             returns=np.concatenate([p.returns for p in parts]),
             avoid=np.concatenate([p.avoid for p in parts]),
+            costs=np.concatenate([p.costs for p in parts]),
         )
 
 
@@ -192,11 +202,12 @@ def collect(
     running = np.ones(episodes, bool)
     success = np.zeros(episodes, bool)
     steps_obs: list[dict[str, np.ndarray]] = []
-    steps_labels, steps_avoid, steps_rewards, steps_alive = [], [], [], []
+    steps_labels, steps_costs, steps_avoid, steps_rewards, steps_alive = [], [], [], [], []
     while running.any():
         rows = world.state.robot_active & running[:, None]  # (B, N)
         robot_obs = flatten_robots(obs, rows)  # (R, ...)
-        labels = expert.compute_actions(robot_obs)  # (R,)
+        costs = expert.first_action_costs(robot_obs)  # (R, A)
+        labels = np.argmin(costs, axis=1)  # (R,) the controller's actions
         if find_avoidance:
             steps_avoid.append(avoidance_rows(expert, robot_obs, labels))
         else:
@@ -207,6 +218,7 @@ def collect(
         result = world.step(actions)
         steps_obs.append(robot_obs)
         steps_labels.append(labels)
+        steps_costs.append(costs.astype(np.float32))
         steps_rewards.append(result.reward * reward_scale)  # (B, N)
         steps_alive.append(rows)
         done = running & (result.terminated | result.truncated)
@@ -220,6 +232,7 @@ def collect(
         actions=np.concatenate(steps_labels).astype(np.int64),
         returns=returns[alive].astype(np.float32),  # (T, B, N) -> (R,) in the same (step, world, robot) order
         avoid=np.concatenate(steps_avoid),
+        costs=np.concatenate(steps_costs),
     )
     return demos, float(success.mean())
 
@@ -247,7 +260,8 @@ def fit(
     share on the avoidance rows, ``obstacle_agreement``, and their share of all rows, ``obstacle_rows``).
 
     The action cross-entropy of a minibatch is its rows' mean, weighted by ``obstacle_weight`` on the
-    avoidance rows and 1 elsewhere."""
+    avoidance rows and 1 elsewhere. Its target is the label, or with ``params.label_temperature`` > 0 the
+    soft target :func:`soft_targets` of the plan costs; agreement is always with the label."""
     import torch
     import torch.nn.functional as F  # noqa: N812
 
@@ -257,6 +271,8 @@ def fit(
     returns = torch.from_numpy(data.returns)
     weights = torch.from_numpy(np.where(data.avoid, params.obstacle_weight, 1.0).astype(np.float32))  # (R,)
     avoid = torch.from_numpy(data.avoid)
+    soft = params.label_temperature > 0.0
+    targets = torch.from_numpy(soft_targets(data.costs, params.label_temperature)) if soft else None  # (R, A)
     stats: dict[str, float] = {}
     for _ in range(params.epochs):
         order = torch.from_numpy(rng.permutation(len(data)))
@@ -268,7 +284,11 @@ def fit(
             logits = out["action_dist_inputs"]  # (b, n_actions)
             values = module.compute_values(batch, embeddings=out["embeddings"])  # (b,)
             w = weights[index]  # (b,)
-            action_loss = (F.cross_entropy(logits, actions[index], reduction="none") * w).sum() / w.sum()
+            if targets is None:
+                row_loss = F.cross_entropy(logits, actions[index], reduction="none")  # (b,)
+            else:
+                row_loss = -(targets[index] * F.log_softmax(logits, dim=-1)).sum(-1)  # (b,)
+            action_loss = (row_loss * w).sum() / w.sum()
             value_loss = F.mse_loss(values, returns[index])
             loss = action_loss + params.value_loss_coeff * value_loss
             optimizer.zero_grad()
@@ -288,6 +308,18 @@ def fit(
             stats["obstacle_rows"] = rows / len(data)
     module.eval()
     return stats
+
+
+def soft_targets(costs: np.ndarray, temperature: float) -> np.ndarray:
+    """(R, A) float32 ``softmax(-(costs - row min) / temperature)``: the controller's preference per action.
+
+    Example:
+        >>> soft_targets(np.array([[0.0, 0.1, 2.0, 2.0]]), 0.1).round(3).tolist()
+        [[0.731, 0.269, 0.0, 0.0]]
+    """
+    z = -(costs - costs.min(axis=1, keepdims=True)) / temperature  # (R, A), max 0
+    e = np.exp(z)
+    return (e / e.sum(axis=1, keepdims=True)).astype(np.float32)
 
 
 def starting_policy(env: EnvConfig, path: str | Path) -> Any:

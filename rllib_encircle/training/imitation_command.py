@@ -99,6 +99,15 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "--scripted-param (default: its defaults)",
     )
     parser.add_argument(
+        "--label-temperature",
+        type=bounded(float, 0.0, 100.0),
+        default=0.0,
+        metavar="T",
+        help="0: fit the controller's actions; above 0: fit softmax(-cost / T) over its plan costs for each "
+        "first action, so near-ties are not fitted as one right and one wrong action (0.1-0.3; default "
+        "%(default)s)",
+    )
+    parser.add_argument(
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
@@ -133,6 +142,7 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             env=env,
             obstacle_weight=args.obstacle_weight,
             teacher_params=dict(args.scripted_param),
+            label_temperature=args.label_temperature,
             model_config={
                 **dict(args.model),
                 **({"obstacles_relative": True} if args.obstacles_relative else {}),
