@@ -314,8 +314,8 @@ def soft_targets(costs: np.ndarray, temperature: float) -> np.ndarray:
     """(R, A) float32 ``softmax(-(costs - row min) / temperature)``: the controller's preference per action.
 
     Example:
-        >>> soft_targets(np.array([[0.0, 0.1, 2.0, 2.0]]), 0.1).round(3).tolist()
-        [[0.731, 0.269, 0.0, 0.0]]
+        >>> [round(float(p), 3) for p in soft_targets(np.array([[0.0, 0.1, 2.0, 2.0]]), 0.1)[0]]
+        [0.731, 0.269, 0.0, 0.0]
     """
     z = -(costs - costs.min(axis=1, keepdims=True)) / temperature  # (R, A), max 0
     e = np.exp(z)
