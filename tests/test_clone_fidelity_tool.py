@@ -49,6 +49,7 @@ def test_every_shape_is_fitted_on_the_same_rows_and_learns() -> None:
         assert 0.4 < r.test_agreement <= 1.0, r
         assert 0.0 <= r.test_avoidance_agreement <= 1.0, r
         assert r.test_regret >= 0.0, r
+        assert 0.0 <= r.test_success <= 1.0, r
     again = tool.measure(shapes[:1], TASK, episodes=40, test_episodes=20, epochs=6, seed=0, minibatch_size=256)[0]
     assert again.test_agreement == paper.test_agreement, "seeded: the same rows, order and weights"
 
@@ -63,3 +64,17 @@ def test_cli_prints_a_row_per_shape_and_rejects_a_bad_shape() -> None:
     assert rows == ["paper", "narrow"]
     bad = subprocess.run([*run, "--shape", "x:no_such_size=3"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no_such_size" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_shape_can_set_its_fits_label_temperature() -> None:
+    assert tool.parse_shape("soft:label_temperature=0.2,head_hidden=16") == (
+        "soft",
+        {"label_temperature": 0.2, "head_hidden": 16},
+    )
+    with pytest.raises(Exception, match=r"label_temperature=-1 is out of range \[0.0, 100.0\]"):
+        tool.parse_shape("soft:label_temperature=-1")
+    shapes = [("hard", {}), ("zero", {"label_temperature": 0.0}), ("hot", {"label_temperature": 100.0})]
+    hard, zero, hot = tool.measure(shapes, TASK, episodes=20, test_episodes=10, epochs=4, seed=0, minibatch_size=128)
+    # the same rows, order and start weights: an explicit 0 is the default fit, a hot target another one
+    assert (zero.train_agreement, zero.test_regret) == (hard.train_agreement, hard.test_regret)
+    assert (hot.train_agreement, hot.test_regret) != (hard.train_agreement, hard.test_regret)

@@ -6,7 +6,8 @@ records the controller's own episodes on one task, fits a fresh module of each s
 (``training.imitation.fit``: cross-entropy on the controller's actions, minibatch Adam), and measures the
 greedy agreement on other episodes of the same task, overall and on the avoidance steps (where hiding the
 obstacles would change the controller's action), and the regret: the plan cost the module's action gives
-up against the controller's best, which forgives the near-ties that agreement counts as misses.
+up against the controller's best, which forgives the near-ties that agreement counts as misses; last, the
+success of each fitted module itself on new episodes.
 
 A shape is ``NAME`` or ``NAME:key=value,key=value`` with ``EncircleModelConfig`` keys; ``paper`` alone is
 the paper's network. The same seed gives every shape the same rows and the same minibatch order.
@@ -27,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.argtypes import bounded, setting
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.learned import LearnedPolicy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training.imitation import Demonstrations, ImitationParams, build_module, collect, fit
 
@@ -48,16 +51,25 @@ class Fidelity:
     test_regret: float
     """Mean plan cost the module's greedy action gives up on the held-out rows: the controller's best plan
     cost starting with that action minus its best over all actions (0 where they agree)."""
+    test_success: float
+    """Success rate of the module itself (greedy) on ``test_episodes`` new episodes of the task."""
     seconds: float
     """Time the fit took."""
 
 
+TEMPERATURE_KEY = "label_temperature"
+"""A shape key that is not a model option: this fit's ``ImitationParams.label_temperature``."""
+
+
 def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
-    """``NAME`` or ``NAME:key=value,...`` -> (NAME, model_config). Raises ``argparse.ArgumentTypeError``.
+    """``NAME`` or ``NAME:key=value,...`` -> (NAME, options): ``EncircleModelConfig`` keys, and optionally
+    ``label_temperature`` (this fit's soft-label temperature). Raises ``argparse.ArgumentTypeError``.
 
     Example:
         >>> parse_shape("wide:process_hidden=128,obstacles_relative=true")
         ('wide', {'process_hidden': 128, 'obstacles_relative': True})
+        >>> parse_shape("soft:label_temperature=0.2")
+        ('soft', {'label_temperature': 0.2})
     """
     name, _, rest = text.partition(":")
     if not name.strip():
@@ -65,9 +77,12 @@ def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
     options = dict(setting(part) for part in rest.split(",") if part.strip())
     from rllib_encircle.models.encircle_module import EncircleModelConfig
 
+    model = {k: v for k, v in options.items() if k != TEMPERATURE_KEY}
     try:
-        EncircleModelConfig.from_dict(options)
-    except ValueError as err:
+        EncircleModelConfig.from_dict(model)
+        if TEMPERATURE_KEY in options:
+            ImitationParams(label_temperature=options[TEMPERATURE_KEY])
+    except (ValueError, TypeError) as err:
         raise argparse.ArgumentTypeError(f"shape {name.strip()!r}: {err}") from None
     return name.strip(), options
 
@@ -75,7 +90,6 @@ def parse_shape(text: str) -> tuple[str, dict[str, Any]]:
 def agreement(module: Any, data: Demonstrations, chunk: int = 4096) -> tuple[float, float, float]:
     """Greedy agreement of ``module`` with ``data``'s labels, on all rows and on the avoidance rows; and
     the mean regret of its actions in the controller's plan costs (0 = always a best action)."""
-    from rllib_encircle.policies.learned import LearnedPolicy
 
     policy = LearnedPolicy(module)
     greedy = np.zeros(len(data), np.int64)
@@ -111,6 +125,8 @@ def measure(
     out = []
     for name, options in shapes:
         t0 = time.perf_counter()
+        options = dict(options)
+        temperature = options.pop(TEMPERATURE_KEY, label_temperature)
         module = build_module(task, options, seed=seed)
         params = ImitationParams(
             team_sizes=(task.n_robots,),
@@ -119,11 +135,12 @@ def measure(
             env=task,
             seed=seed,
             obstacle_weight=obstacle_weight,
-            label_temperature=label_temperature,
+            label_temperature=temperature,
         )
         optimizer = torch.optim.Adam(module.parameters(), lr=params.lr)
         fitted = fit(module, train, params, optimizer, np.random.default_rng(seed))
         held_out, held_out_avoid, regret = agreement(module, test)
+        success = evaluate(LearnedPolicy(module), task, episodes=test_episodes, seed=seed + 2).success_rate
         result = Fidelity(
             name=name,
             parameters=sum(p.numel() for p in module.parameters() if p.requires_grad),
@@ -131,6 +148,7 @@ def measure(
             test_agreement=held_out,
             test_avoidance_agreement=held_out_avoid,
             test_regret=regret,
+            test_success=float(success),
             seconds=time.perf_counter() - t0,
         )
         out.append(result)
@@ -174,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         type=parse_shape,
         action="append",
         metavar="NAME[:key=value,...]",
-        help="a module shape: EncircleModelConfig keys over the paper's sizes (repeatable; default: paper)",
+        help="a module shape: EncircleModelConfig keys over the paper's sizes, and optionally "
+        "label_temperature=T for this fit (repeatable; default: paper)",
     )
     args = parser.parse_args(argv)
     task = EnvConfig(
@@ -194,13 +213,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"{'shape':<24} {'parameters':>10} {'train agr.':>10} {'test agr.':>10} {'avoid agr.':>10} "
-        f"{'regret':>7} {'s':>6}"
+        f"{'regret':>7} {'S%':>6} {'s':>6}"
     )
 
     def show(r: Fidelity) -> None:
         print(
             f"{r.name:<24} {r.parameters:>10,} {100 * r.train_agreement:>9.1f}% {100 * r.test_agreement:>9.1f}% "
-            f"{100 * r.test_avoidance_agreement:>9.1f}% {r.test_regret:>7.3f} {r.seconds:>6.0f}",
+            f"{100 * r.test_avoidance_agreement:>9.1f}% {r.test_regret:>7.3f} {100 * r.test_success:>5.1f}% "
+            f"{r.seconds:>6.0f}",
             flush=True,
         )
 
