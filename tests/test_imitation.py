@@ -258,7 +258,7 @@ def test_cli_scripted_param_reaches_the_summary_and_bad_ones_name_the_option(tmp
 
 
 def test_soft_targets_follow_the_plan_costs() -> None:
-    from rllib_encircle.training.imitation import soft_targets
+    from rllib_encircle.policies.scripted import soft_targets
 
     demos, _ = collect(None, ENV, episodes=6, seed=5, gamma=0.99, reward_scale=0.1)
     assert demos.costs.shape == (len(demos), ENV.n_actions)

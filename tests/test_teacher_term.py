@@ -16,16 +16,18 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.evaluation.postprocessing import Postprocessing
 
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, soft_targets
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
 from rllib_encircle.training.learner import (
     TEACHER_ACTIONS,
+    TEACHER_TARGETS,
     TEACHER_WEIGHTS,
     EncirclePPOLearner,
     obstacle_rows,
     teacher_actions,
+    teacher_costs,
 )
 
 
@@ -154,9 +156,10 @@ def _agreement(module: object, obs: dict[str, np.ndarray], labels: np.ndarray) -
     return float((out[Columns.ACTION_DIST_INPUTS].argmax(-1).numpy() == labels).mean())
 
 
-@pytest.fixture(scope="module")
-def teacher_run() -> dict:
-    """Three tiny PPO updates with a dominant teacher term, on Ray (2 CPUs); Ray is shut down after.
+@pytest.fixture(scope="module", params=[0.0, 0.1], ids=["hard", "soft"])
+def teacher_run(request: pytest.FixtureRequest) -> dict:
+    """Three tiny PPO updates with a dominant teacher term (hard, and soft at temperature 0.1), on Ray
+    (2 CPUs); Ray is shut down after.
 
     Returns the learner results of each update and the module's greedy agreement with the controller
     on 300 fixed robot observations before and after.
@@ -169,6 +172,7 @@ def teacher_run() -> dict:
             "env": {"n_robots": 3, "frame": "target"},
             "ppo": {
                 "teacher_coeff": 20.0,
+                "teacher_temperature": request.param,
                 "lr": 3e-3,
                 "train_batch_size_per_learner": 300,
                 "minibatch_size": 128,
@@ -239,3 +243,34 @@ def test_obstacle_weights_weigh_the_cross_entropy() -> None:
 def test_bad_obstacle_weight_names_the_field() -> None:
     with pytest.raises(ValueError, match=r"ppo\.teacher_obstacle_weight"):
         TrainConfig.from_dict({"ppo": {"teacher_obstacle_weight": 0.0}})
+
+
+def test_teacher_costs_rank_the_teachers_actions_in_any_chunking() -> None:
+    obs = _robot_obs(4)
+    teacher = ScriptedPolicy(EnvConfig(n_robots=4, frame="target"))
+    whole = teacher_costs(teacher, obs)
+    assert whole.shape == (80, teacher.config.n_actions)
+    np.testing.assert_array_equal(np.argmin(whole, axis=1), teacher_actions(teacher, obs))
+    np.testing.assert_allclose(teacher_costs(teacher, {k: torch.as_tensor(v) for k, v in obs.items()}, chunk=9), whole)
+
+
+def test_soft_teacher_term_is_the_cross_entropy_toward_the_plan_cost_targets() -> None:
+    obs = _robot_obs(3)
+    learner = _learner(0.7, teacher_temperature=0.2)
+    assert learner.teacher_temperature == 0.2
+    batch, fwd_out = _ppo_batch(learner, obs)
+    targets = torch.as_tensor(soft_targets(teacher_costs(learner.teacher, obs), 0.2))  # (R, A)
+    assert (targets.max(-1).values < 0.99).any(), "some rows are near-ties: a soft target, not one-hot"
+    # A fresh module is near uniform, where every target costs log 4: lean each row toward its label.
+    lean = F.one_hot(batch[TEACHER_ACTIONS], targets.shape[1]).float() * 3.0
+    fwd_out = {**fwd_out, Columns.ACTION_DIST_INPUTS: fwd_out[Columns.ACTION_DIST_INPUTS] + lean}
+    config = learner.config.get_config_for_module(MODULE_ID)
+    soft = {**batch, TEACHER_TARGETS: targets}
+    loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=soft, fwd_out=fwd_out)
+    log_p = torch.log_softmax(fwd_out[Columns.ACTION_DIST_INPUTS], -1)
+    expected = -(targets * log_p).sum(-1).mean()
+    assert loss.item() == pytest.approx(0.7 * expected.item(), rel=1e-5, abs=1e-7)
+    hard = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS])
+    assert expected.item() != pytest.approx(hard.item(), rel=1e-3), "the soft target is not the label"
+    with pytest.raises(ValueError, match=r"ppo\.teacher_temperature=-0.5 is out of range \[0.0, 100.0\]"):
+        TrainConfig.from_dict({"ppo": {"teacher_temperature": -0.5}})

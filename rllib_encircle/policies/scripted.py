@@ -526,3 +526,17 @@ class ScriptedPolicy:
         # Arrive moving with the target: a path that ends fast overshoots after the horizon.
         cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
         return cost
+
+
+def soft_targets(costs: np.ndarray, temperature: float) -> np.ndarray:
+    """(R, A) float32 ``softmax(-(costs - row min) / temperature)``: the controller's preference per action,
+    from its (R, A) :meth:`ScriptedPolicy.first_action_costs` (the soft labels of imitation and of PPO's
+    teacher term).
+
+    Example:
+        >>> [round(float(p), 3) for p in soft_targets(np.array([[0.0, 0.1, 2.0, 2.0]]), 0.1)[0]]
+        [0.731, 0.269, 0.0, 0.0]
+    """
+    z = -(costs - costs.min(axis=1, keepdims=True)) / temperature  # (R, A), max 0
+    e = np.exp(z)
+    return (e / e.sum(axis=1, keepdims=True)).astype(np.float32)

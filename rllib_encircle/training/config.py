@@ -89,6 +89,10 @@ class PPOParams:
     """With the teacher term: overrides of the controller's settings
     (:class:`~rllib_encircle.policies.scripted.ScriptedParams`), e.g. ``{approach_rate: 8.0}``; empty: its
     defaults, the baseline's."""
+    teacher_temperature: float = 0.0
+    """With the teacher term: 0, its target is the controller's action; above 0, the soft target
+    ``softmax(-(c - min c) / T)`` over the controller's plan cost ``c`` of each first action, so near-ties
+    are not pulled toward one action (as ``encircle imitate --label-temperature``; 0.1-0.3)."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -109,6 +113,7 @@ class PPOParams:
         _check("ppo.teacher_coeff", self.teacher_coeff, 0.0, 100.0)
         _check("ppo.teacher_obstacle_weight", self.teacher_obstacle_weight, 0.0, 1000.0, low_open=True)
         ScriptedParams.from_dict(self.teacher_params, "ppo.teacher_params")
+        _check("ppo.teacher_temperature", self.teacher_temperature, 0.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -561,6 +566,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 "teacher_env": first_task.to_dict(),
                 "teacher_obstacle_weight": ppo.teacher_obstacle_weight,
                 "teacher_params": dict(ppo.teacher_params),
+                "teacher_temperature": ppo.teacher_temperature,
             },
         )
         .resources(num_cpus_for_main_process=1)

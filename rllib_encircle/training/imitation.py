@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.evaluation import flatten_robots
-from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, avoidance_rows
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, avoidance_rows, soft_targets
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.observe import OBS_KEYS
 from rllib_encircle.sim.world import EncircleWorld
@@ -308,18 +308,6 @@ def fit(
             stats["obstacle_rows"] = rows / len(data)
     module.eval()
     return stats
-
-
-def soft_targets(costs: np.ndarray, temperature: float) -> np.ndarray:
-    """(R, A) float32 ``softmax(-(costs - row min) / temperature)``: the controller's preference per action.
-
-    Example:
-        >>> [round(float(p), 3) for p in soft_targets(np.array([[0.0, 0.1, 2.0, 2.0]]), 0.1)[0]]
-        [0.731, 0.269, 0.0, 0.0]
-    """
-    z = -(costs - costs.min(axis=1, keepdims=True)) / temperature  # (R, A), max 0
-    e = np.exp(z)
-    return (e / e.sum(axis=1, keepdims=True)).astype(np.float32)
 
 
 def starting_policy(env: EnvConfig, path: str | Path) -> Any:

@@ -19,6 +19,11 @@ it (``docs/RESULTS.md``: PPO alone lowered such clones when the target moves).
 The rows where the obstacles change the controller's action (hide them and it would act otherwise) are
 5-7 % of a batch, and a module trained with uniform weights agreed with the controller on them no more
 than chance. ``ppo.teacher_obstacle_weight`` weighs those rows that much more in the term.
+
+With ``ppo.teacher_temperature > 0`` the term's target is soft: ``softmax(-(c - min c) / T)`` over the
+controller's best plan cost ``c`` for each first action. About half of a clone's disagreements with the
+controller are near-ties, where either action costs the plan about the same; a soft target does not pull
+those toward one action.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_encircle.models.encircle_module import team_view_groups
 from rllib_encircle.policies.base import hide_obstacles
-from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
+from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, soft_targets
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
 
@@ -43,11 +48,20 @@ TEACHER_ACTIONS = "teacher_actions"
 TEACHER_WEIGHTS = "teacher_weights"
 """Train-batch column: each row's weight in the teacher term (float32; present when the obstacle weight
 is not 1)."""
-TEACHER_SETTINGS = ("teacher_coeff", "teacher_env", "teacher_obstacle_weight", "teacher_params")
+TEACHER_TARGETS = "teacher_targets"
+"""Train-batch column: each row's soft target over the actions, (B, A) float32 (present when the
+temperature is above 0)."""
+TEACHER_SETTINGS = (
+    "teacher_coeff",
+    "teacher_env",
+    "teacher_obstacle_weight",
+    "teacher_params",
+    "teacher_temperature",
+)
 """Keys of ``learner_config_dict``: the term's weight, the env config dict the controller reads
 observations for (padding sizes, frame, radii; the stage's team size and speed do not matter to it), the
-weight of the rows where the obstacles change the controller's action, and the controller's settings
-(``ScriptedParams`` overrides)."""
+weight of the rows where the obstacles change the controller's action, the controller's settings
+(``ScriptedParams`` overrides), and the soft target's temperature (0: the action)."""
 TEACHER_CHUNK = 4096
 """Robot observations labelled per call of the controller (bounds its (R, S, H) planning arrays)."""
 
@@ -118,6 +132,23 @@ class TeamStepBatch(SampleBatch):
         return self
 
 
+def teacher_costs(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEACHER_CHUNK) -> np.ndarray:
+    """The scripted controller's best plan cost for each first action, for every robot observation.
+
+    Args:
+        teacher: the controller.
+        obs: observation dict with a leading batch axis B (torch tensors or numpy arrays).
+        chunk: rows per call of the controller.
+
+    Returns:
+        (B, A) float64; each row's argmin is :func:`teacher_actions`.
+    """
+    arrays = _numpy_obs(obs)
+    b = arrays["robots"].shape[0]
+    parts = [teacher.first_action_costs({k: v[i : i + chunk] for k, v in arrays.items()}) for i in range(0, b, chunk)]
+    return np.concatenate(parts) if parts else np.zeros((0, teacher.config.n_actions))
+
+
 def teacher_actions(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEACHER_CHUNK) -> np.ndarray:
     """The scripted controller's action for every robot observation of a batch.
 
@@ -178,6 +209,8 @@ class EncirclePPOLearner(PPOTorchLearner):
     """The controller that labels the batches, when ``teacher_coeff > 0``."""
     teacher_obstacle_weight: float = 1.0
     """Weight of the rows where the obstacles change the controller's action (1: all rows alike)."""
+    teacher_temperature: float = 0.0
+    """Temperature of the soft target over the controller's plan costs; 0: its action."""
 
     def build(self) -> None:
         """RLlib's build, then the teacher from ``learner_config_dict``."""
@@ -185,6 +218,7 @@ class EncirclePPOLearner(PPOTorchLearner):
         settings = self.config.learner_config_dict or {}
         self.teacher_coeff = float(settings.get("teacher_coeff", 0.0))
         self.teacher_obstacle_weight = float(settings.get("teacher_obstacle_weight", 1.0))
+        self.teacher_temperature = float(settings.get("teacher_temperature", 0.0))
         if self.teacher_coeff > 0:
             params = ScriptedParams.from_dict(settings.get("teacher_params") or {}, "ppo.teacher_params")
             self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]), params)
@@ -195,7 +229,12 @@ class EncirclePPOLearner(PPOTorchLearner):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
                 if self.teacher is not None:
-                    labels = teacher_actions(self.teacher, obs)
+                    if self.teacher_temperature > 0:
+                        costs = teacher_costs(self.teacher, obs)  # (B, A)
+                        labels = np.argmin(costs, axis=1).astype(np.int64)
+                        module_batch[TEACHER_TARGETS] = torch.as_tensor(soft_targets(costs, self.teacher_temperature))
+                    else:
+                        labels = teacher_actions(self.teacher, obs)
                     module_batch[TEACHER_ACTIONS] = torch.as_tensor(labels)
                     if self.teacher_obstacle_weight != 1.0:
                         rows = obstacle_rows(self.teacher, obs, labels)
@@ -207,8 +246,9 @@ class EncirclePPOLearner(PPOTorchLearner):
     def compute_loss_for_module(
         self, *, module_id: str, config: Any, batch: dict[str, Any], fwd_out: dict[str, Any]
     ) -> torch.Tensor:
-        """PPO's loss, plus ``teacher_coeff`` x the mean cross-entropy toward the controller's actions
-        (weighted by the ``teacher_weights`` column where there is one).
+        """PPO's loss, plus ``teacher_coeff`` x the mean cross-entropy toward the controller's actions, or
+        toward the ``teacher_targets`` column where there is one (weighted by the ``teacher_weights`` column
+        where there is one).
 
         Logs ``teacher_loss`` (that cross-entropy, nats) and ``teacher_agreement`` (share of rows whose
         greedy action is the controller's) beside PPO's learner metrics; with obstacle weights also
@@ -225,7 +265,11 @@ class EncirclePPOLearner(PPOTorchLearner):
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
         weights = batch.get(TEACHER_WEIGHTS)  # (B,) or None
-        per_row = torch.nn.functional.cross_entropy(logits, labels, reduction="none")  # (B,)
+        targets = batch.get(TEACHER_TARGETS)  # (B, A) or None
+        if targets is None:
+            per_row = torch.nn.functional.cross_entropy(logits, labels, reduction="none")  # (B,)
+        else:
+            per_row = -(targets.to(logits.device) * torch.log_softmax(logits, dim=-1)).sum(-1)  # (B,)
         cross_entropy = masked_mean(per_row, mask, weights)
         agree = (logits.argmax(-1) == labels).float()  # (B,)
         logged = {"teacher_loss": cross_entropy, "teacher_agreement": masked_mean(agree, mask)}
