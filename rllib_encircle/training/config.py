@@ -92,7 +92,7 @@ class PPOParams:
     teacher_temperature: float = 0.0
     """With the teacher term: 0, its target is the controller's action; above 0, the soft target
     ``softmax(-(c - min c) / T)`` over the controller's plan cost ``c`` of each first action, so near-ties
-    are not pulled toward one action (as ``encircle imitate --label-temperature``; 0.1-0.3)."""
+    are not pulled toward one action (as ``encircle imitate --label-temperature``; 0.3-1)."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
