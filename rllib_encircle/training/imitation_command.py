@@ -104,7 +104,8 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.0,
         metavar="T",
         help="0: fit the controller's actions; above 0: fit softmax(-cost / T) over its plan costs for each "
-        "first action, so near-ties are not fitted as one right and one wrong action (0.3-1 did best in tools/clone_fidelity.py; default "
+        "first action, so near-ties are not fitted as one right and one wrong action (0.3-1 did best in "
+        "tools/clone_fidelity.py; default "
         "%(default)s)",
     )
     parser.add_argument(
