@@ -85,7 +85,8 @@ class ImitationParams:
     """0: fit the controller's action (hard labels). Above 0: fit the soft target
     ``softmax(-(c - min c) / T)`` over the controller's first-action plan costs ``c``
     (:meth:`ScriptedPolicy.first_action_costs`), so near-ties, where either action costs the plan about the
-    same, are not fitted as if one were wrong. Plan-cost margins are around 0.1-1; T of 0.3-1 did best (docs/RESULTS.md, "Soft labels")."""
+    same, are not fitted as if one were wrong. Plan-cost margins are around 0.1-1; T of 0.3-1 did best
+    (docs/RESULTS.md, "Soft labels")."""
 
     def __post_init__(self) -> None:
         sizes = self.team_sizes
