@@ -1,9 +1,10 @@
 # Paper Table II, improved: moving_teacher_fast.yaml with a soft teacher term. The term's target is
-# softmax(-(c - min c) / 1.0) over the controller's plan cost c of each first action, not its action: about
+# softmax(-(c - min c) / 0.3) over the controller's plan cost c of each first action, not its action: about
 # half of a clone's disagreements with the controller are near-ties, where either action costs the plan
 # about the same (docs/RESULTS.md, "How closely can the module copy the controller?"). On the same
 # controller episodes, clones fitted to these soft labels succeed more often than clones fitted to the
-# actions (tools/clone_fidelity.py --shape soft1:label_temperature=1.0). Used from stage 17:
+# actions (tools/clone_fidelity.py --shape soft0.3:label_temperature=0.3). At T = 1 the sampled policy
+# spread so much that its training episodes fell from 59 to 8-13 % success within 2 updates. Used from stage 17:
 #   encircle train --config tune_configs/moving_teacher_soft.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher/stage16_n4_m2_v0.6 --start-stage 17
 env:
@@ -14,7 +15,7 @@ ppo:
   teacher_coeff: 0.5   # weight of the cross-entropy toward the scripted controller's action
   teacher_params:
     approach_rate: 8.0 # the teacher closes on its slot faster (ScriptedParams; the baseline's is 5)
-  teacher_temperature: 1.0  # soft target over the controller's plan costs (0: its action)
+  teacher_temperature: 0.3  # soft target over the controller's plan costs (0: its action)
 curriculum:
   threshold: 0.9
   consecutive: 2       # two evaluations in a row at >= 90 %: no lucky pass

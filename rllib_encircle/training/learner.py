@@ -141,7 +141,7 @@ def teacher_costs(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEA
         chunk: rows per call of the controller.
 
     Returns:
-        (B, A) float64; each row's argmin is :func:`teacher_actions`.
+        (B, A) float64; each row's argmin is the controller's action (:func:`teacher_actions`).
     """
     arrays = _numpy_obs(obs)
     b = arrays["robots"].shape[0]
@@ -150,20 +150,13 @@ def teacher_costs(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEA
 
 
 def teacher_actions(teacher: ScriptedPolicy, obs: dict[str, Any], chunk: int = TEACHER_CHUNK) -> np.ndarray:
-    """The scripted controller's action for every robot observation of a batch.
-
-    Args:
-        teacher: the controller.
-        obs: observation dict with a leading batch axis B (torch tensors or numpy arrays).
-        chunk: rows per call of the controller.
+    """The scripted controller's action for every robot observation of a batch: each row's argmin of
+    :func:`teacher_costs` (its ``compute_actions``).
 
     Returns:
         (B,) int64 actions.
     """
-    arrays = _numpy_obs(obs)
-    b = arrays["robots"].shape[0]
-    parts = [teacher.compute_actions({k: v[i : i + chunk] for k, v in arrays.items()}) for i in range(0, b, chunk)]
-    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+    return np.argmin(teacher_costs(teacher, obs, chunk), axis=1).astype(np.int64)
 
 
 def obstacle_rows(teacher: ScriptedPolicy, obs: dict[str, Any], actions: np.ndarray) -> np.ndarray:
@@ -229,13 +222,11 @@ class EncirclePPOLearner(PPOTorchLearner):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
                 if self.teacher is not None:
-                    if self.teacher_temperature > 0:
-                        costs = teacher_costs(self.teacher, obs)  # (B, A)
-                        labels = np.argmin(costs, axis=1).astype(np.int64)
-                        module_batch[TEACHER_TARGETS] = torch.as_tensor(soft_targets(costs, self.teacher_temperature))
-                    else:
-                        labels = teacher_actions(self.teacher, obs)
+                    costs = teacher_costs(self.teacher, obs)  # (B, A)
+                    labels = np.argmin(costs, axis=1).astype(np.int64)  # (B,) the controller's actions
                     module_batch[TEACHER_ACTIONS] = torch.as_tensor(labels)
+                    if self.teacher_temperature > 0:
+                        module_batch[TEACHER_TARGETS] = torch.as_tensor(soft_targets(costs, self.teacher_temperature))
                     if self.teacher_obstacle_weight != 1.0:
                         rows = obstacle_rows(self.teacher, obs, labels)
                         weights = np.where(rows, self.teacher_obstacle_weight, 1.0).astype(np.float32)
