@@ -4,7 +4,9 @@
 # about the same (docs/RESULTS.md, "How closely can the module copy the controller?"). On the same
 # controller episodes, clones fitted to these soft labels succeed more often than clones fitted to the
 # actions (tools/clone_fidelity.py --shape soft0.3:label_temperature=0.3). At T = 1 the sampled policy
-# spread so much that its training episodes fell from 59 to 8-13 % success within 2 updates. Used from stage 17:
+# spread so much that its training episodes fell from 59 to 8-13 % success within 2 updates. Result (run k,
+# docs/RESULTS.md): at T = 0.3 no gain over moving_teacher_fast.yaml at stage 17 (evaluations mean 85.6 %
+# against 85.5 %, final test 83.6 %). Kept to reproduce that. Used from stage 17:
 #   encircle train --config tune_configs/moving_teacher_soft.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher/stage16_n4_m2_v0.6 --start-stage 17
 env:
