@@ -105,8 +105,7 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="T",
         help="0: fit the controller's actions; above 0: fit softmax(-cost / T) over its plan costs for each "
         "first action, so near-ties are not fitted as one right and one wrong action (0.3-1 did best in "
-        "tools/clone_fidelity.py; default "
-        "%(default)s)",
+        "tools/clone_fidelity.py; default %(default)s)",
     )
     parser.add_argument(
         "--init",

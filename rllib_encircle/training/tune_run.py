@@ -10,12 +10,12 @@ Layout of a run, ``RUN_DIR = STORAGE/NAME``::
     trial_<id>/final_test.json  {"test": {...}}: final test of the last checkpoint on its stage's task
     trial_<id>/episodes/        recorded greedy episodes (MCAP)
     trial_<id>/stages/          the module of every passed stage
+    trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
 
 The trainable writes ``episodes/`` and ``stages/`` into its working dir and copies each finished file or
 folder to the trial dir at once (:mod:`rllib_encircle.training.persist`). Tune's own periodic sync of the
 working dir is off: it would copy the same files again, in place, every 300 s, and a kill during that copy
 could truncate one.
-    trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
 
 The run stops when the curriculum's last stage passes, or at a ``stop`` limit, whichever is first. Tune
 saves a checkpoint every ``checkpoint_interval`` updates and at the end; a run killed at any point resumes
