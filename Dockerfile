@@ -23,8 +23,10 @@ LABEL org.opencontainers.image.title="rllib-encircle" \
 # The image's own non-root user `ray` (uid 1000, group users = gid 100), by number so that Kubernetes
 # can check runAsNonRoot. It owns the image's Python environment, so pip installs into it.
 USER 1000:100
-ENV PYTHONUNBUFFERED=1 \
-    OMP_WAIT_POLICY=PASSIVE
+# No OMP_WAIT_POLICY here: `import rllib_encircle` makes every process wait passively, and `encircle
+# train` gives its job's workers GOMP_SPINCOUNT so that the learner spins (rllib_encircle/cpu_waiting.py).
+# Setting either variable here would count as the user's choice and switch that off.
+ENV PYTHONUNBUFFERED=1
 WORKDIR /home/ray/rllib-encircle
 
 # torch first, in its own layer: the ray image has no torch, and `pip install .` below must find

@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from rllib_encircle import cpu_waiting
 from rllib_encircle.argtypes import bounded, setting
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
 from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
@@ -32,6 +33,8 @@ from rllib_encircle.training.imitation_command import add_imitate_arguments, run
 MAX_TEAM = 64  # EnvConfig's bound on max_robots
 MAX_EPISODES = 10_000_000
 MAX_SEED = 2**63 - 1
+TRAINING_COMMANDS = ("train", "imitate")
+"""Commands whose own process (imitate) or Ray workers (train) learn: their torch threads spin (cpu_waiting)."""
 
 # EnvConfig field -> the option that sets it, so that a config error names what the user typed.
 FIELD_OPTIONS = {
@@ -473,6 +476,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in TRAINING_COMMANDS:
+        cpu_waiting.spin_in_this_process()  # before torch loads: this process does the heavy work
     return args.run(args, args.subparser)
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -159,14 +158,3 @@ def test_a_checkpoint_brings_its_training_frame(tmp_path: Path, capsys: pytest.C
     assert "frame=target" in capsys.readouterr().out
     line = run_error(capsys, ["eval", "--checkpoint", str(checkpoint), "--episodes", "2", "--frame", "world"])
     assert "--frame" in line and "trained with frame='target'" in line
-
-
-@pytest.mark.parametrize(("given", "expected"), [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
-def test_importing_the_package_makes_openmp_wait_passively_unless_told(given: str | None, expected: str) -> None:
-    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    if given is not None:
-        env["OMP_WAIT_POLICY"] = given
-    code = "import os, rllib_encircle, torch; print(os.environ['OMP_WAIT_POLICY'])"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == expected

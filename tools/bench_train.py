@@ -29,6 +29,7 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from rllib_encircle import cpu_waiting
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
 
 N_ROBOTS, N_OBSTACLES, NUM_ENV_RUNNERS = 8, 2, 2
@@ -210,7 +211,15 @@ def format_table(rows: list[Measurement]) -> str:
     return "\n".join(lines)
 
 
-def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argparse.Namespace) -> None:
+def waiting_label(spinning: bool) -> str:
+    """How this process's OpenMP threads wait, for the table and the JSON."""
+    if spinning:
+        return f"spinning (GOMP_SPINCOUNT={cpu_waiting.TRAINING_SPIN_COUNT})"
+    chosen = {name: os.environ[name] for name in cpu_waiting.WAIT_VARIABLES if name in os.environ}
+    return "as set: " + ", ".join(f"{k}={v}" for k, v in chosen.items()) if chosen else "libgomp default"
+
+
+def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argparse.Namespace, waiting: str) -> None:
     """The figures and the conditions they were measured under, as JSON."""
     import ray
     import torch
@@ -227,6 +236,7 @@ def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argpa
         "a_over_c": {"ratio": ratio_a_over_c(rows), "goal": GOAL_RATIO},
         **{"python": platform.python_version(), "ray": ray.__version__, "torch": torch.__version__},
         "cpu_count": os.cpu_count(),
+        "openmp_waiting": waiting,
     }
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w") as handle:
@@ -258,6 +268,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    # Every setup's learner runs in this process (num_learners=0): let its threads spin, as a training's
+    # do (rllib_encircle.cpu_waiting); the same for all setups. Before torch is imported.
+    spinning = cpu_waiting.spin_in_this_process()
     cfg = train_config(args)
     import ray
 
@@ -268,8 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         ray.shutdown()
     print(format_table(rows))
+    print(f"learner threads' waiting: {waiting_label(spinning)}")
     if args.json:
-        write_json(args.json, rows, cfg, args)
+        write_json(args.json, rows, cfg, args, waiting_label(spinning))
     return 0
 
 

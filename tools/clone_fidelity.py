@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from rllib_encircle import cpu_waiting
 from rllib_encircle.argtypes import bounded, setting
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.learned import LearnedPolicy
@@ -159,6 +160,7 @@ def measure(
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the options, fit every shape, print one table row per shape as it finishes."""
+    cpu_waiting.spin_in_this_process()  # the fits run in this process; before torch is imported
     parser = argparse.ArgumentParser(
         description="Fit fresh modules of several shapes on the same scripted-controller episodes and "
         "print how closely each copies the controller on held-out episodes.",

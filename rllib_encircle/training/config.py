@@ -358,7 +358,8 @@ class TrainConfig:
     """torch intra-op threads in every env runner (small batches: 1 is fastest)."""
     learner_threads: int = 2
     """torch intra-op threads of the learner (the algorithm's process). PPO samples and learns in turn, so
-    the runners' cores are free while it learns: 2 threads made an n = 8 minibatch 1.5x faster here."""
+    the runners' cores are free while it learns. With the spinning waits a training gets
+    (``rllib_encircle.cpu_waiting``) an n = 8 minibatch took 39 ms on 2 threads and 57 ms on 1 here."""
 
     def __post_init__(self) -> None:
         for name, cls in (

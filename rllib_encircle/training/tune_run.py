@@ -33,6 +33,7 @@ from typing import Any
 
 from ray import tune
 
+from rllib_encircle import cpu_waiting
 from rllib_encircle.training.config import StopParams, TrainConfig
 from rllib_encircle.training.curriculum import CURRICULUM_KEY
 from rllib_encircle.training.trainer import FINAL_TEST_ROUND, format_row, summarize
@@ -130,15 +131,20 @@ def prepare_wandb() -> str:
 
 
 def _init_ray(address: str | None) -> bool:
-    """Start or join Ray; True if this call started it (and the caller shuts it down)."""
+    """Start or join Ray; True if this call started it (and the caller shuts it down).
+
+    The job's workers get :func:`~rllib_encircle.cpu_waiting.training_worker_env`: the trial that learns
+    lets its torch threads spin between ops, which halved a minibatch's time here.
+    """
     import ray
 
     if ray.is_initialized():
         return False
-    if address is None:
-        ray.init(address="local", include_dashboard=False, log_to_driver=False)  # never a stray cluster
+    runtime_env = {"env_vars": cpu_waiting.training_worker_env()}
+    if address is None:  # never a stray cluster
+        ray.init(address="local", include_dashboard=False, log_to_driver=False, runtime_env=runtime_env)
     else:
-        ray.init(address=address, log_to_driver=False)
+        ray.init(address=address, log_to_driver=False, runtime_env=runtime_env)
     return True
 
 

@@ -1,0 +1,145 @@
+"""Milliseconds per PPO-sized minibatch of our module under each way torch's CPU threads can wait.
+
+One minibatch is what the learner does 192 times per n = 8 update: ``forward_train`` and the value head
+on 1,024 robot observations (a batch of simulator worlds after some random steps), a policy-gradient
+plus value loss, backward, and an Adam step. Each row runs in fresh Python processes, because libgomp
+reads its waiting settings once, when torch is imported (``rllib_encircle.cpu_waiting``):
+
+    passive, 2 threads   the package default for every process (OMP_WAIT_POLICY=PASSIVE)
+    passive, 1 thread    one thread never waits for another
+    spinning, 2 threads  what a training process gets (GOMP_SPINCOUNT=300000)
+
+"alone" runs one process; "beside" runs two processes of the same kind at once (a side job beside a
+training), and "spinning beside passive" pairs one of each. Both of a pair start together and time the
+same number of minibatches, so their timed stretches overlap nearly whole.
+
+Usage:
+    .venv/bin/python tools/bench_cpu_waiting.py                 # all rows, 40 minibatches each (~2 min)
+    .venv/bin/python tools/bench_cpu_waiting.py --minibatches 20 --json out/waiting.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+from rllib_encircle.argtypes import bounded
+
+MODES = {
+    "passive2": ("passive, 2 threads", {"OMP_WAIT_POLICY": "PASSIVE"}, 2),
+    "passive1": ("passive, 1 thread", {"OMP_WAIT_POLICY": "PASSIVE"}, 1),
+    "spin2": ("spinning, 2 threads", {"OMP_WAIT_POLICY": "PASSIVE", "GOMP_SPINCOUNT": "300000"}, 2),
+}
+"""Label, environment and torch threads of each way of waiting."""
+ROWS = [
+    ("alone", ["passive2"]),
+    ("alone", ["passive1"]),
+    ("alone", ["spin2"]),
+    ("beside", ["passive2", "passive2"]),
+    ("beside", ["spin2", "spin2"]),
+    ("beside", ["spin2", "passive2"]),
+]
+"""Each row: how it runs and the mode of each process in it."""
+WORLDS, ROBOTS = 128, 8
+"""128 worlds of 8 robots: 1,024 robot observations, the default PPO minibatch."""
+
+
+def worker(threads: int, minibatches: int, warmup: int) -> float:
+    """Time ``minibatches`` minibatches in this process after ``warmup``; milliseconds per minibatch."""
+    import numpy as np
+    import torch
+
+    from rllib_encircle.envs.common import action_space, observation_space
+    from rllib_encircle.models.encircle_module import EncircleRLModule
+    from rllib_encircle.sim.config import EnvConfig
+    from rllib_encircle.sim.world import EncircleWorld
+
+    torch.set_num_threads(threads)
+    config = EnvConfig(n_robots=ROBOTS, n_obstacles=2)
+    world = EncircleWorld(config, num_worlds=WORLDS, seed=0)
+    rng = np.random.default_rng(0)
+    obs = world.reset(seed=0)
+    for _ in range(20):  # spread the robots so the team views differ, as early in training
+        obs = world.step(rng.integers(0, config.n_actions, size=(WORLDS, config.max_robots))).obs
+    rows = WORLDS * config.max_robots
+    batch = {
+        k: torch.as_tensor(np.asarray(v).reshape(rows, *np.shape(v)[2:]), dtype=torch.float32) for k, v in obs.items()
+    }
+    module = EncircleRLModule(
+        observation_space=observation_space(config), action_space=action_space(config), model_config={}
+    )
+    optimizer = torch.optim.Adam(module.parameters(), lr=1e-4)
+    actions = torch.as_tensor(rng.integers(0, config.n_actions, size=rows))
+
+    def minibatch() -> None:
+        out = module.forward_train({"obs": batch})
+        values = module.compute_values({"obs": batch}, out["embeddings"])  # (B,)
+        log_p = torch.log_softmax(out["action_dist_inputs"], dim=-1).gather(1, actions[:, None])  # (B, 1)
+        loss = -log_p.mean() + values.square().mean()
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(warmup):
+        minibatch()
+    start = time.perf_counter()
+    for _ in range(minibatches):
+        minibatch()
+    return 1e3 * (time.perf_counter() - start) / minibatches
+
+
+def run_row(modes: list[str], minibatches: int, warmup: int) -> list[float]:
+    """Start one worker process per mode at once; their milliseconds per minibatch, in order."""
+    procs = []
+    for mode in modes:
+        _, env_vars, threads = MODES[mode]
+        env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+        env.update(env_vars)
+        cmd = [sys.executable, __file__, "--worker", str(threads), "--minibatches", str(minibatches)]
+        cmd += ["--warmup", str(warmup)]
+        procs.append(subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True))
+    out = []
+    for proc in procs:
+        stdout, _ = proc.communicate()
+        if proc.returncode != 0:
+            raise RuntimeError(f"worker failed with exit status {proc.returncode}")
+        out.append(json.loads(stdout.strip().splitlines()[-1])["ms_per_minibatch"])
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description="Milliseconds per n = 8 PPO minibatch of EncircleRLModule with torch's threads waiting "
+        "passively or spinning, alone and two processes at once (see rllib_encircle/cpu_waiting.py).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--minibatches", type=bounded(int, 1, 100_000), default=40, help="timed per process")
+    parser.add_argument("--warmup", type=bounded(int, 0, 1000), default=3, help="untimed minibatches first")
+    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
+    parser.add_argument("--worker", type=bounded(int, 1, 256), metavar="THREADS", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker is not None:
+        print(json.dumps({"ms_per_minibatch": worker(args.worker, args.minibatches, args.warmup)}))
+        return 0
+    header = f"{'run':<7} {'processes':<42} {'ms per minibatch':>20}"
+    print(header + "\n" + "-" * len(header), flush=True)
+    results = []
+    for how, modes in ROWS:
+        ms = run_row(modes, args.minibatches, args.warmup)
+        label = " beside ".join(MODES[m][0] for m in modes)
+        print(f"{how:<7} {label:<42} {' / '.join(f'{x:.1f}' for x in ms):>20}", flush=True)
+        results.append({"run": how, "modes": modes, "ms_per_minibatch": ms})
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "w") as handle:
+            json.dump({"minibatches": args.minibatches, "cpu_count": os.cpu_count(), "rows": results}, handle, indent=2)
+            handle.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
