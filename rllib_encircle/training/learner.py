@@ -217,7 +217,10 @@ class EncirclePPOLearner(PPOTorchLearner):
             self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]), params)
 
     def _make_batch_if_necessary(self, training_data: Any) -> MultiAgentBatch:
-        batch = super()._make_batch_if_necessary(training_data)
+        # The learner connector's value pass (GAE) over the whole batch needs no gradients, and RLlib runs
+        # it with autograd on: a graph over every row, thrown away. Without it the values are the same.
+        with torch.no_grad():
+            batch = super()._make_batch_if_necessary(training_data)
         for module_id, module_batch in list(batch.policy_batches.items()):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
