@@ -17,10 +17,11 @@ it later in the process. Each process therefore gets the waiting that suits its 
   benchmark tools call :func:`spin_in_this_process` before they import torch.
 
 Measured on the 2-core machine (``tools/bench_cpu_waiting.py``, docs/RESULTS.md "Training throughput"):
-one n = 8 PPO minibatch (1,024 agent steps, forward, backward and Adam) took 78 ms with 2 passive
-threads, 58 ms with 1 thread and 38 ms with 2 spinning threads. Two such jobs at once took 82 ms each
-when both waited passively and 410 ms each when both spun: spinning is only for the process that owns
-the machine. A value the user set for either variable always wins, and nothing here changes it.
+one n = 8 PPO minibatch (1,024 agent steps, forward, backward and Adam) took 69 ms with 2 passive
+threads, 57 ms with 1 thread and 39 ms with 2 spinning threads. Two such jobs at once took 76 ms each
+when both waited passively and 755 ms each when both spun, while a passive job beside a spinning one
+took 75 ms: spinning is only for the process that owns the machine. A value the user set for either
+variable always wins, and nothing here changes it.
 """
 
 from __future__ import annotations

@@ -92,8 +92,9 @@ def worker(threads: int, minibatches: int, warmup: int) -> float:
     return 1e3 * (time.perf_counter() - start) / minibatches
 
 
-def run_row(modes: list[str], minibatches: int, warmup: int) -> list[float]:
-    """Start one worker process per mode at once; their milliseconds per minibatch, in order."""
+def run_row(modes: list[str], minibatches: int, warmup: int) -> list[dict]:
+    """Start one worker process per mode at once; what each reports, in order: ``ms_per_minibatch``, the
+    waiting settings it ran under (``waiting``) and its torch ``threads``."""
     procs = []
     for mode in modes:
         _, env_vars, threads = MODES[mode]
@@ -107,7 +108,7 @@ def run_row(modes: list[str], minibatches: int, warmup: int) -> list[float]:
         stdout, _ = proc.communicate()
         if proc.returncode != 0:
             raise RuntimeError(f"worker failed with exit status {proc.returncode}")
-        out.append(json.loads(stdout.strip().splitlines()[-1])["ms_per_minibatch"])
+        out.append(json.loads(stdout.strip().splitlines()[-1]))
     return out
 
 
@@ -123,13 +124,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", type=bounded(int, 1, 256), metavar="THREADS", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker is not None:
-        print(json.dumps({"ms_per_minibatch": worker(args.worker, args.minibatches, args.warmup)}))
+        ms = worker(args.worker, args.minibatches, args.warmup)
+        import torch  # loaded by the worker already
+
+        waiting = {name: os.environ.get(name) for name in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+        print(json.dumps({"ms_per_minibatch": ms, "waiting": waiting, "threads": torch.get_num_threads()}))
         return 0
     header = f"{'run':<7} {'processes':<42} {'ms per minibatch':>20}"
     print(header + "\n" + "-" * len(header), flush=True)
     results = []
     for how, modes in ROWS:
-        ms = run_row(modes, args.minibatches, args.warmup)
+        ms = [worker_out["ms_per_minibatch"] for worker_out in run_row(modes, args.minibatches, args.warmup)]
         label = " beside ".join(MODES[m][0] for m in modes)
         print(f"{how:<7} {label:<42} {' / '.join(f'{x:.1f}' for x in ms):>20}", flush=True)
         results.append({"run": how, "modes": modes, "ms_per_minibatch": ms})

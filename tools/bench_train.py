@@ -211,12 +211,10 @@ def format_table(rows: list[Measurement]) -> str:
     return "\n".join(lines)
 
 
-def waiting_label(spinning: bool) -> str:
-    """How this process's OpenMP threads wait, for the table and the JSON."""
-    if spinning:
-        return f"spinning (GOMP_SPINCOUNT={cpu_waiting.TRAINING_SPIN_COUNT})"
-    chosen = {name: os.environ[name] for name in cpu_waiting.WAIT_VARIABLES if name in os.environ}
-    return "as set: " + ", ".join(f"{k}={v}" for k, v in chosen.items()) if chosen else "libgomp default"
+def waiting_label() -> str:
+    """This process's OpenMP waiting settings (read by torch at import), for the table and the JSON."""
+    chosen = [f"{name}={os.environ[name]}" for name in cpu_waiting.WAIT_VARIABLES if name in os.environ]
+    return ", ".join(chosen) or "libgomp default"
 
 
 def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argparse.Namespace, waiting: str) -> None:
@@ -270,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     # Every setup's learner runs in this process (num_learners=0): let its threads spin, as a training's
     # do (rllib_encircle.cpu_waiting); the same for all setups. Before torch is imported.
-    spinning = cpu_waiting.spin_in_this_process()
+    cpu_waiting.spin_in_this_process()
     cfg = train_config(args)
     import ray
 
@@ -281,9 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         ray.shutdown()
     print(format_table(rows))
-    print(f"learner threads' waiting: {waiting_label(spinning)}")
+    print(f"learner threads' waiting: {waiting_label()}")
     if args.json:
-        write_json(args.json, rows, cfg, args, waiting_label(spinning))
+        write_json(args.json, rows, cfg, args, waiting_label())
     return 0
 
 
