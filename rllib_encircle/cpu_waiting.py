@@ -35,27 +35,17 @@ TRAINING_SPIN_COUNT = "300000"
 """``GOMP_SPINCOUNT`` of a training process: libgomp's count when no policy is set (a few milliseconds of
 spinning before a thread sleeps), long enough to span the gaps between a minibatch's ops."""
 
-_user_set: bool | None = None
-"""Whether the user set one of :data:`WAIT_VARIABLES` before ``rllib_encircle`` was first imported."""
+USER_CHOSE_WAITING = any(name in os.environ for name in WAIT_VARIABLES)
+"""Whether the user set one of :data:`WAIT_VARIABLES`: read when this module is first imported, which
+``import rllib_encircle`` does before it sets anything."""
 
 
 def wait_passively() -> None:
     """Make this process and its children wait passively, unless the user chose (run at package import).
 
-    Records whether the user set either variable, so that :func:`spin_in_this_process` and
-    :func:`training_worker_env` leave a user's choice alone. Ray's local workers inherit the setting.
+    Ray's local workers inherit the setting.
     """
-    global _user_set
-    if _user_set is None:
-        _user_set = any(name in os.environ for name in WAIT_VARIABLES)
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-
-def user_chose_waiting() -> bool:
-    """True if the user set ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` before the package was imported."""
-    if _user_set is None:
-        wait_passively()
-    return bool(_user_set)
 
 
 def training_worker_env() -> dict[str, str]:
@@ -68,7 +58,7 @@ def training_worker_env() -> dict[str, str]:
         >>> sorted(training_worker_env()) in ([], ["GOMP_SPINCOUNT"])
         True
     """
-    return {} if user_chose_waiting() else {"GOMP_SPINCOUNT": TRAINING_SPIN_COUNT}
+    return {} if USER_CHOSE_WAITING else {"GOMP_SPINCOUNT": TRAINING_SPIN_COUNT}
 
 
 def spin_in_this_process() -> bool:
@@ -81,7 +71,7 @@ def spin_in_this_process() -> bool:
         True if ``GOMP_SPINCOUNT`` was set here. False if the user chose a waiting policy, or if torch is
         already imported (libgomp has read its settings; a later change would only mislead).
     """
-    if user_chose_waiting() or "torch" in sys.modules:
+    if USER_CHOSE_WAITING or "torch" in sys.modules:
         return False
     os.environ.update(training_worker_env())
     return True

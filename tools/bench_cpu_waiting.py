@@ -48,8 +48,9 @@ WORLDS, ROBOTS = 128, 8
 """128 worlds of 8 robots: 1,024 robot observations, the default PPO minibatch."""
 
 
-def worker(threads: int, minibatches: int, warmup: int) -> float:
-    """Time ``minibatches`` minibatches in this process after ``warmup``; milliseconds per minibatch."""
+def worker(threads: int, minibatches: int, warmup: int) -> dict:
+    """Time ``minibatches`` minibatches in this process after ``warmup``: milliseconds per minibatch
+    (``ms_per_minibatch``), the waiting settings it ran under (``waiting``) and its torch ``threads``."""
     import numpy as np
     import torch
 
@@ -89,12 +90,13 @@ def worker(threads: int, minibatches: int, warmup: int) -> float:
     start = time.perf_counter()
     for _ in range(minibatches):
         minibatch()
-    return 1e3 * (time.perf_counter() - start) / minibatches
+    ms = 1e3 * (time.perf_counter() - start) / minibatches
+    waiting = {name: os.environ.get(name) for name in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+    return {"ms_per_minibatch": ms, "waiting": waiting, "threads": torch.get_num_threads()}
 
 
 def run_row(modes: list[str], minibatches: int, warmup: int) -> list[dict]:
-    """Start one worker process per mode at once; what each reports, in order: ``ms_per_minibatch``, the
-    waiting settings it ran under (``waiting``) and its torch ``threads``."""
+    """Start one worker process per mode at once; what each :func:`worker` reports, in order."""
     procs = []
     for mode in modes:
         _, env_vars, threads = MODES[mode]
@@ -124,11 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", type=bounded(int, 1, 256), metavar="THREADS", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker is not None:
-        ms = worker(args.worker, args.minibatches, args.warmup)
-        import torch  # loaded by the worker already
-
-        waiting = {name: os.environ.get(name) for name in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
-        print(json.dumps({"ms_per_minibatch": ms, "waiting": waiting, "threads": torch.get_num_threads()}))
+        print(json.dumps(worker(args.worker, args.minibatches, args.warmup)))
         return 0
     header = f"{'run':<7} {'processes':<42} {'ms per minibatch':>20}"
     print(header + "\n" + "-" * len(header), flush=True)

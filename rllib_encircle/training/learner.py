@@ -259,11 +259,9 @@ class EncirclePPOLearner(PPOTorchLearner):
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
         weights = batch.get(TEACHER_WEIGHTS)  # (B,) or None
-        targets = batch.get(TEACHER_TARGETS)  # (B, A) or None
-        if targets is None:
-            per_row = torch.nn.functional.cross_entropy(logits, labels, reduction="none")  # (B,)
-        else:
-            per_row = -(targets.to(logits.device) * torch.log_softmax(logits, dim=-1)).sum(-1)  # (B,)
+        targets = batch.get(TEACHER_TARGETS)  # (B, A) soft targets, or None: the actions
+        target = labels if targets is None else targets.to(logits.device)
+        per_row = torch.nn.functional.cross_entropy(logits, target, reduction="none")  # (B,)
         cross_entropy = masked_mean(per_row, mask, weights)
         agree = (logits.argmax(-1) == labels).float()  # (B,)
         logged = {"teacher_loss": cross_entropy, "teacher_agreement": masked_mean(agree, mask)}
