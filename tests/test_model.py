@@ -395,6 +395,45 @@ def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
         assert_close(a, b, f"{what}: shared team views vs one pass per observation")
 
 
+def test_packing_real_rows_is_exact_for_logits_values_and_gradients():
+    # 6 robots at 12 rows, the padding rows spread among the real ones, so trimming cannot drop them:
+    # with packing only the real rows are encoded and updated, and nothing else may change.
+    obs = env_batch(n_robots=6, n_obstacles=3, episodes=3, steps=6)
+    obs = permute(pad(obs, 12, 4), torch.randperm(12, generator=torch.Generator().manual_seed(2)))
+    results, encoded = {}, {}
+    for pack in (True, False):
+        module = make_module(max_robots=12, pack_robot_rows=pack)
+        sizes: list[int] = []
+        module.encoder.register_forward_hook(lambda _m, inputs, _out, sizes=sizes: sizes.append(inputs[1].shape[0]))
+        out = module.forward_train({Columns.OBS: obs})
+        values = module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS])
+        (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
+        grads = torch.cat([p.grad.flatten() for p in module.parameters()])
+        results[pack] = (out[Columns.ACTION_DIST_INPUTS].detach(), values.detach(), grads)
+        encoded[pack] = sizes[0]
+    # Packed: the real rows of the distinct views; unpacked: all their rows (trimmed to the last real one).
+    view = torch.cat([obs[k].reshape(len(obs["target"]), -1) for k in OBS_KEYS if k != "self_index"], dim=1)
+    first, _ = team_view_groups(view)
+    assert encoded[True] == int(obs["robot_mask"][first].sum()) < encoded[False] / 2, encoded
+    for what, a, b in zip(("logits", "values", "gradients"), results[True], results[False], strict=True):
+        assert_close(a, b, f"{what}: real rows only vs every row")
+
+
+def test_gacm_on_the_real_rows_alone_equals_the_dense_pass():
+    torch.manual_seed(0)
+    gacm = GACM(hidden_size=16, rounds=3)
+    h = torch.randn(3, 5, 16)
+    adjacency = (torch.rand(3, 5, 5) > 0.4).float()
+    robot_mask = torch.tensor([[1, 1, 0, 1, 0], [1, 1, 1, 1, 1], [0, 1, 0, 0, 1]]).float()
+    full = gacm(h, adjacency, robot_mask).reshape(15, 16)
+    rows = robot_mask.flatten().nonzero().squeeze(1)  # (R = 10,) real rows only
+    packed = gacm.forward_rows(h.reshape(15, 16)[rows], rows, adjacency, robot_mask)
+    assert packed.shape == (10, 16)
+    assert_close(packed, full[rows], "every real row")
+    read = torch.tensor([1, 6, 9, 14])  # a subset: the last round updates only these
+    assert_close(gacm.forward_rows(h.reshape(15, 16)[rows], rows, adjacency, robot_mask, read), full[read], "read rows")
+
+
 def test_sharing_respects_partial_views():
     # Robots 0 and 5 of one chain world see different parts of it: their views differ and are not merged.
     a, b = chain_obs(), chain_obs()

@@ -64,6 +64,9 @@ class EncircleModelConfig:
     """Encode and run GACM once per distinct team view in the batch, then read every robot's row from it.
     The n robots of one world step usually hear the whole team, so their views are identical up to
     ``self_index``; exact (see :func:`team_view_groups`) and up to n times cheaper."""
+    pack_robot_rows: bool = True
+    """Encode and update (GACM's W and F) only the real robot rows of each team view, not its padding.
+    A robot that hears 3 teammates has 4 real rows of N_max; exact (padding has no influence)."""
     activation: str = "tanh"
     """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
     obstacles_relative: bool = False
@@ -80,7 +83,8 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        for name in ("gacm_shared_weights", "trim_padding", "share_team_views", "obstacles_relative"):
+        flags = ("gacm_shared_weights", "trim_padding", "share_team_views", "pack_robot_rows", "obstacles_relative")
+        for name in flags:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         slope = self.attention_slope
@@ -116,10 +120,10 @@ class EncircleModelConfig:
         return dataclasses.asdict(self)
 
     def behaviour_differences(self, other: EncircleModelConfig) -> dict[str, tuple[Any, Any]]:
-        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``) that differ:
-        ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
+        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``, ``pack_robot_rows``)
+        that differ: ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
         """
-        exact = {"trim_padding", "share_team_views"}
+        exact = {"trim_padding", "share_team_views", "pack_robot_rows"}
         return {
             f.name: (getattr(self, f.name), getattr(other, f.name))
             for f in dataclasses.fields(self)
@@ -157,9 +161,9 @@ def _count_to_last(used: torch.Tensor) -> torch.Tensor:
     return torch.cat([ranks.new_zeros(1), ranks]).amax()
 
 
-SHARE_MAX_FRACTION = 0.75
-"""Share team views only when the distinct views are at most this fraction of the batch: otherwise the
-full last GACM round (every row instead of the readout row) costs more than sharing saves."""
+PACK_MAX_SHARE = 0.9
+"""Pack the computed rows only when they are at most this share of all rows: above it, the gathers and
+scatters of packing cost more than the padding rows they skip."""
 
 
 def team_view_groups(view: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -309,22 +313,40 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
         obstacles = torch.where(seen[..., None], obstacles, 0.0)  # (B, N, M, 4)
         target = obs["target"]  # (B, 4)
-        rows = torch.arange(b, device=me.device)
+        n = robots.shape[1]
         if self.encircle_config.share_team_views and b > 1:
             view = torch.cat(
                 [t.reshape(b, -1).float() for t in (target, robots, obstacles, seen, real, adjacency > 0.5)], dim=1
             )  # (B, D)
-            first, inverse = team_view_groups(view)
-            if first.numel() <= SHARE_MAX_FRACTION * b:
-                # One pass per distinct view (G of them), every round over all rows, then each
-                # observation reads its own row: exact, since identical views give identical rows.
-                s_jn, h = self.encoder(target[first], robots[first], obstacles[first], seen[first])  # (G, N, ·)
-                h_all = self.gacm(h, adjacency[first], real[first])  # (G, N, 128) h̃(K) of every row
-                return torch.cat([s_jn[inverse, me], h_all[inverse, me]], dim=-1)  # (B, 32 + 128)
-        s_jn, h = self.encoder(target, robots, obstacles, seen)  # (B, N, 32), (B, N, 128)
-        h_me = self.gacm(h, adjacency, real, query=me)  # (B, 128) h̃^i(K)
-        s_me = s_jn[rows, me]  # (B, 32) s̃_i^jn
-        return torch.cat([s_me, h_me], dim=-1)  # (B, 32 + 128)
+            first, inverse = team_view_groups(view)  # (G,), (B,)
+        else:
+            first = inverse = torch.arange(b, device=me.device)  # every observation its own view
+        # The one row each observation reads out: (its view, its own robot). Observations that share a
+        # view and a robot (identical observations) read the same row once.
+        read, read_of = torch.unique(inverse * n + me, return_inverse=True)  # (U,), (B,) flat into (G, N)
+        computed = real[first].flatten().index_fill(0, read, True)  # (G*N,) real rows and read-out rows
+        rows = computed.nonzero().squeeze(1)  # (R,) only these rows are encoded and updated
+        if not self.encircle_config.pack_robot_rows or rows.numel() > PACK_MAX_SHARE * computed.numel():
+            rows = torch.arange(computed.numel(), device=me.device)  # (G*N,) every row of every view
+        source = first[rows // n] * n + rows % n  # (R,) the same rows, flat into the batch's (B, N)
+        # Each computed row is encoded as a team of one: the encoder works row by row, and the target's
+        # encoding (4 -> 20) is cheap enough to repeat per row.
+        s_jn, h = self.encoder(
+            target[source // n],
+            robots.reshape(b * n, -1)[source, None],
+            obstacles.flatten(0, 1)[source, None],
+            seen.flatten(0, 1)[source, None],
+        )  # (R, 1, 32), (R, 1, 128)
+        position = torch.searchsorted(rows, read)  # (U,) where the read rows are among the computed
+        adjacency, real = adjacency[first], real[first]  # (G, N, N), (G, N)
+        if read.numel() < rows.numel():  # the last round updates only the rows read out
+            h_read = self.gacm.forward_rows(h[:, 0], rows, adjacency, real, read)  # (U, 128) h̃(K)
+            s_read = s_jn[:, 0].index_select(0, position)  # (U, 32) s̃^jn
+            return torch.cat([s_read, h_read], dim=-1).index_select(0, read_of)  # (B, 32 + 128)
+        # As many rows read as computed (a gathered team: every robot reads its own row of a shared
+        # view): the last round updates every row, and each observation picks its own.
+        h_all = self.gacm.forward_rows(h[:, 0], rows, adjacency, real)  # (R, 128) h̃(K)
+        return torch.cat([s_jn[:, 0], h_all], dim=-1).index_select(0, position[read_of])  # (B, 32 + 128)
 
     @override(TorchRLModule)
     def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:

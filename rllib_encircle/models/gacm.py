@@ -76,40 +76,49 @@ class GACMLayer(nn.Module):
             raise ValueError(f"sigma={sigma!r} is not one of {SIGMAS} (sigma(0) must be 0)")
         self.sigma = make_activation(sigma)
 
-    def forward(self, h: torch.Tensor, adjacency: torch.Tensor, query: torch.Tensor | None = None) -> torch.Tensor:
-        """One communication round, for every robot or only for one row per observation.
+    def forward(
+        self, h: torch.Tensor, rows: torch.Tensor, edges: torch.Tensor, out: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """One communication round over the robot rows that are computed (all of them, or only the real ones).
 
         Args:
-            h: (B, N, H) encodings h^i.
-            adjacency: (B, N, N) bool, True where robot i hears robot j (A_ij = 1). Must have no self
-                edges and no edge touching a padding row; :class:`GACM` takes care of both.
-            query: optional (B,) row index i per observation; then only h̃^i is computed (the last
-                round needs no other row), which skips the update of the N - 1 rows nobody reads.
+            h: (R, H) encodings h^i of the computed rows.
+            rows: (R,) long, each computed row's flat index ``b * N + i`` into the (B, N) team views.
+                Rows left out are treated as zero encodings; no edge may touch them.
+            edges: (B, N, N) bool, True where robot i hears robot j (A_ij = 1). Must have no self edges
+                and no edge touching a padding row; :class:`GACM` takes care of both.
+            out: optional (Q,) long positions in ``0 .. R-1`` of the rows whose h̃^i is wanted (the last
+                round needs only the rows that are read out); default all R.
 
         Returns:
-            (B, N, H) updated encodings h̃, or (B, H) h̃^i of the ``query`` rows.
+            (R, H) updated encodings h̃ of the computed rows, or (Q, H) of the ``out`` rows.
         """
+        b, n, _ = edges.shape
         hid = self.hidden_size
-        e = self.transform(h)  # (B, N, H)
-        # aᵀ[E^i ‖ E^j] = a[:H]·E^i + a[H:]·E^j: both halves for every robot in one product, then
-        # broadcast to pairs, which avoids building the (B, N, N, 2H) concatenation.
-        scores = e @ self.attention.view(2, hid).T  # (B, N, 2)
-        if query is None:
-            h_q, s_q, edges = h, scores[..., 0], adjacency  # (B, Q = N, ...)
+        e = self.transform(h)  # (R, H)
+        # aᵀ[E^i ‖ E^j] = a[:H]·E^i + a[H:]·E^j: both halves for every row in one product, then broadcast
+        # to pairs, which avoids building the (B, N, N, 2H) concatenation.
+        scores = e @ self.attention.view(2, hid).T  # (R, 2)
+        # Back to the dense (B, N) layout for the attention, which is cheap beside W and F: rows left
+        # out hold zeros and have no edges, so they get weight 0 exactly.
+        if rows.numel() == b * n:  # every row computed (rows is then 0 .. B*N - 1): already dense
+            e_views, s_views = e.view(b, n, hid), scores.view(b, n, 2)
         else:
-            rows = torch.arange(h.shape[0], device=h.device)
-            h_q, s_q, edges = h[rows, query, None], scores[rows, query, None, 0], adjacency[rows, query, None]
-        logits = s_q[:, :, None] + scores[:, None, :, 1]  # (B, Q, N_j)
+            e_views = e.new_zeros(b * n, hid).index_copy(0, rows, e).view(b, n, hid)  # (B, N, H)
+            s_views = scores.new_zeros(b * n, 2).index_copy(0, rows, scores).view(b, n, 2)  # (B, N, 2)
+        logits = s_views[:, :, None, 0] + s_views[:, None, :, 1]  # (B, N_i, N_j)
         alpha = masked_softmax(F.leaky_relu(logits, self.negative_slope), edges)  # eq. (4)
         # A row without neighbours has alpha = 0 exactly, so the sum is 0 and sigma(0) = 0 gives E_com = 0.
-        e_com = self.sigma(alpha @ e)  # (B, Q, N_j) @ (B, N_j, H) -> (B, Q, H)
+        wanted = rows if out is None else rows[out]  # (Q,) flat indices
+        h_q = h if out is None else h.index_select(0, out)  # (Q, H)
+        e_com = (alpha @ e_views).view(b * n, hid)  # (B*N, H) message sums
+        e_com = self.sigma(e_com if out is None and rows.numel() == b * n else e_com.index_select(0, wanted))
         # F([h ‖ E_com]) with the two column blocks of one Linear(2H, H): the same map without the
-        # (B, Q, 2H) concatenation; the second product accumulates in place into the first.
+        # (Q, 2H) concatenation; the second product accumulates in place into the first.
         w = self.update.weight  # (H, 2H)
-        out = F.linear(h_q, w[:, :hid], self.update.bias)  # (B, Q, H)
-        out.view(-1, hid).addmm_(e_com.reshape(-1, hid), w[:, hid:].T)
-        out = self.activation(out)
-        return out if query is None else out[:, 0]
+        updated = F.linear(h_q, w[:, :hid], self.update.bias)  # (Q, H)
+        updated.addmm_(e_com, w[:, hid:].T)
+        return self.activation(updated)
 
 
 class GACM(nn.Module):
@@ -160,7 +169,7 @@ class GACM(nn.Module):
     def forward(
         self, h: torch.Tensor, adjacency: torch.Tensor, robot_mask: torch.Tensor, query: torch.Tensor | None = None
     ) -> torch.Tensor:
-        """K masked communication rounds.
+        """K masked communication rounds over every row of dense (B, N) team views.
 
         Args:
             h: (B, N, H) encodings of every robot row.
@@ -171,16 +180,48 @@ class GACM(nn.Module):
         Returns:
             (B, N, H) h̃(K), rows with ``robot_mask`` 0 holding unused values; or (B, H) with ``query``.
         """
-        b, n, _ = h.shape
-        if adjacency.shape != (b, n, n) or robot_mask.shape != (b, n):
+        b, n, hid = h.shape
+        rows = torch.arange(b * n, device=h.device)  # (B*N,) every row is computed
+        read = None if query is None else torch.arange(b, device=h.device) * n + query  # (B,) flat
+        out = self.forward_rows(h.reshape(b * n, hid), rows, adjacency, robot_mask, read)
+        return out.view(b, n, hid) if query is None else out
+
+    def forward_rows(
+        self,
+        h: torch.Tensor,
+        rows: torch.Tensor,
+        adjacency: torch.Tensor,
+        robot_mask: torch.Tensor,
+        read: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """K masked communication rounds computed on chosen rows only (the real ones, say).
+
+        Every round's W and F, the bulk of the work, run on the R computed rows; the attention runs
+        in the dense (B, N) layout, where the rows left out are zeros without edges. That is exact when
+        the rows left out are padding (``robot_mask`` 0): no edge touches them, so they influence nothing.
+
+        Args:
+            h: (R, H) encodings of the computed rows.
+            rows: (R,) long, increasing flat indices ``b * N + i`` of the computed rows.
+            adjacency: (B, N, N) communication graph (1 = edge); self edges are ignored.
+            robot_mask: (B, N) 1 for real robot rows; edges to or from other rows are ignored. Every real
+                row must be in ``rows``.
+            read: optional (Q,) flat indices, each one of ``rows``, whose h̃(K) is wanted; default all R.
+
+        Returns:
+            (R, H) h̃(K) of the computed rows, or (Q, H) of the ``read`` rows.
+        """
+        b, n = robot_mask.shape
+        if adjacency.shape != (b, n, n) or rows.ndim != 1 or h.shape[0] != rows.numel():
             raise ValueError(
-                f"expected adjacency (B, N, N) = {(b, n, n)} and robot_mask (B, N) = {(b, n)}, "
-                f"got {tuple(adjacency.shape)} and {tuple(robot_mask.shape)}"
+                f"expected adjacency (B, N, N) = {(b, n, n)} and h (R, H) with R = {rows.numel()} rows, "
+                f"got {tuple(adjacency.shape)} and {tuple(h.shape)}"
             )
         real = robot_mask > 0.5  # (B, N)
         not_self = ~torch.eye(n, dtype=torch.bool, device=h.device)  # (N, N)
         edges = (adjacency > 0.5) & real[:, :, None] & real[:, None, :] & not_self  # (B, N_i, N_j)
+        out = None if read is None else torch.searchsorted(rows, read)  # (Q,) positions of read among rows
         for k in range(self.rounds):
             last = k == self.rounds - 1
-            h = self.layers[0 if self.shared else k](h, edges, query if last else None)
+            h = self.layers[0 if self.shared else k](h, rows, edges, out if last else None)
         return h
