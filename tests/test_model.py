@@ -419,6 +419,21 @@ def test_packing_real_rows_is_exact_for_logits_values_and_gradients():
         assert_close(a, b, f"{what}: real rows only vs every row")
 
 
+def test_large_batches_without_autograd_are_computed_in_exact_chunks(monkeypatch):
+    from rllib_encircle.models import encircle_module
+
+    obs = env_batch(n_robots=5, n_obstacles=2, episodes=2, steps=4)
+    module = make_module()
+    whole = module.compute_values({Columns.OBS: obs}).detach()  # autograd on: one piece
+    calls: list[int] = []
+    module.encoder.register_forward_hook(lambda _m, inputs, _out: calls.append(inputs[0].shape[0]))
+    monkeypatch.setattr(encircle_module, "NO_GRAD_CHUNK", 7)
+    with torch.no_grad():
+        chunked = module.compute_values({Columns.OBS: obs})
+    assert len(calls) == -(-len(obs["target"]) // 7) > 1  # one encoder pass per chunk of 7 observations
+    assert_close(chunked, whole, "values in chunks of 7 vs one pass")
+
+
 def test_gacm_on_the_real_rows_alone_equals_the_dense_pass():
     torch.manual_seed(0)
     gacm = GACM(hidden_size=16, rounds=3)

@@ -161,6 +161,10 @@ def _count_to_last(used: torch.Tensor) -> torch.Tensor:
     return torch.cat([ranks.new_zeros(1), ranks]).amax()
 
 
+NO_GRAD_CHUNK = 4096
+"""Without autograd, batches of more observations are computed this many at a time (outputs are per
+observation, so this is exact). RLlib's GAE value pass runs once over the whole train batch (33k
+observations at n = 8), and in one piece its temporaries (about 0.5 GB) made it 4-10x slower here."""
 PACK_MAX_SHARE = 0.9
 """Pack the computed rows only when they are at most this share of all rows: above it, the gathers and
 scatters of packing cost more than the padding rows they skip."""
@@ -296,6 +300,9 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             raise ValueError(f"observation dict lacks keys {missing}; expected {list(OBS_KEYS)}")
         robots = obs["robots"]  # (B, N, 5)
         b, n, _ = robots.shape
+        if b > NO_GRAD_CHUNK and not torch.is_grad_enabled():  # e.g. GAE's value pass over a whole train batch
+            chunks = [{k: v[i : i + NO_GRAD_CHUNK] for k, v in obs.items()} for i in range(0, b, NO_GRAD_CHUNK)]
+            return torch.cat([self._embeddings({Columns.OBS: chunk}) for chunk in chunks])
         if obs["obstacles"].shape[:2] != (b, n) or obs["adjacency"].shape != (b, n, n):
             raise ValueError(
                 f"expected obstacles (B, N, M, F) and adjacency (B, N, N) with (B, N) = {(b, n)}, got "
