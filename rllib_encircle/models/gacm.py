@@ -181,6 +181,8 @@ class GACM(nn.Module):
             (B, N, H) h̃(K), rows with ``robot_mask`` 0 holding unused values; or (B, H) with ``query``.
         """
         b, n, hid = h.shape
+        if robot_mask.shape != (b, n):
+            raise ValueError(f"expected robot_mask (B, N) = {(b, n)}, got {tuple(robot_mask.shape)}")
         rows = torch.arange(b * n, device=h.device)  # (B*N,) every row is computed
         read = None if query is None else torch.arange(b, device=h.device) * n + query  # (B,) flat
         out = self.forward_rows(h.reshape(b * n, hid), rows, adjacency, robot_mask, read)
