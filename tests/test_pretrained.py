@@ -30,6 +30,7 @@ DOCUMENTED_SUCCESS = {
     "imitation/stage04_n6_m2_v0.0": 0.970,
     "imitation/stage05_n7_m2_v0.0": 0.964,
     "imitation/stage06_n8_m2_v0.0": 0.922,
+    "stationary_teacher/stage06_n8_m2_v0.0": 0.956,
     "moving_imitation/stage00_n2_m2_v0.2": 1.000,
     "moving_imitation/stage01_n3_m2_v0.2": 0.994,
     "moving_imitation/stage02_n4_m2_v0.2": 0.992,
