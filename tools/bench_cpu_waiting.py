@@ -56,6 +56,7 @@ def worker(threads: int, minibatches: int, warmup: int) -> dict:
 
     from rllib_encircle.envs.common import action_space, observation_space
     from rllib_encircle.models.encircle_module import EncircleRLModule
+    from rllib_encircle.models.minibatch import timing_step
     from rllib_encircle.sim.config import EnvConfig
     from rllib_encircle.sim.world import EncircleWorld
 
@@ -77,13 +78,7 @@ def worker(threads: int, minibatches: int, warmup: int) -> dict:
     actions = torch.as_tensor(rng.integers(0, config.n_actions, size=rows))
 
     def minibatch() -> None:
-        out = module.forward_train({"obs": batch})
-        values = module.compute_values({"obs": batch}, out["embeddings"])  # (B,)
-        log_p = torch.log_softmax(out["action_dist_inputs"], dim=-1).gather(1, actions[:, None])  # (B, 1)
-        loss = -log_p.mean() + values.square().mean()
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+        timing_step(module, optimizer, batch, actions)
 
     for _ in range(warmup):
         minibatch()

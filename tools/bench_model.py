@@ -91,6 +91,7 @@ def time_variants(batch: dict[str, Any], variants: list[str], minibatches: int, 
 
     from rllib_encircle.envs.common import action_space, observation_space
     from rllib_encircle.models.encircle_module import EncircleRLModule
+    from rllib_encircle.models.minibatch import timing_step
     from rllib_encircle.sim.config import EnvConfig
 
     config = EnvConfig(n_robots=ROBOTS, n_obstacles=OBSTACLES)
@@ -104,14 +105,7 @@ def time_variants(batch: dict[str, Any], variants: list[str], minibatches: int, 
     actions = torch.as_tensor(np.random.default_rng(0).integers(0, config.n_actions, size=len(batch["robots"])))
 
     def minibatch(variant: str) -> None:
-        module, optimizer = modules[variant], optimizers[variant]
-        out = module.forward_train({"obs": batch})
-        values = module.compute_values({"obs": batch}, out["embeddings"])  # (B,)
-        log_p = torch.log_softmax(out["action_dist_inputs"], dim=-1).gather(1, actions[:, None])  # (B, 1)
-        loss = -log_p.mean() + values.square().mean()
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+        timing_step(modules[variant], optimizers[variant], batch, actions)
 
     for variant in variants:  # warm-up: first calls allocate
         for _ in range(3):
