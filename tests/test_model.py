@@ -445,8 +445,10 @@ def test_gacm_on_the_real_rows_alone_equals_the_dense_pass():
     packed = gacm.forward_rows(h.reshape(15, 16)[rows], rows, adjacency, robot_mask)
     assert packed.shape == (10, 16)
     assert_close(packed, full[rows], "every real row")
-    read = torch.tensor([1, 6, 9, 14])  # a subset: the last round updates only these
-    assert_close(gacm.forward_rows(h.reshape(15, 16)[rows], rows, adjacency, robot_mask, read), full[read], "read rows")
+    read = torch.tensor([1, 6, 9, 14])  # a subset (flat indices): the last round updates only these
+    position = torch.searchsorted(rows, read)  # where they are among the computed rows
+    got = gacm.forward_rows(h.reshape(15, 16)[rows], rows, adjacency, robot_mask, position)
+    assert_close(got, full[read], "read rows")
 
 
 def test_sharing_respects_partial_views():

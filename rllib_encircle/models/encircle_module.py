@@ -331,7 +331,8 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         # The one row each observation reads out: (its view, its own robot). Observations that share a
         # view and a robot (identical observations) read the same row once.
         read, read_of = torch.unique(inverse * n + me, return_inverse=True)  # (U,), (B,) flat into (G, N)
-        computed = real[first].flatten().index_fill(0, read, True)  # (G*N,) real rows and read-out rows
+        adjacency, real = adjacency[first], real[first]  # (G, N, N), (G, N): the distinct views
+        computed = real.flatten().index_fill(0, read, True)  # (G*N,) real rows and read-out rows
         rows = computed.nonzero().squeeze(1)  # (R,) only these rows are encoded and updated
         if not self.encircle_config.pack_robot_rows or rows.numel() > PACK_MAX_SHARE * computed.numel():
             rows = torch.arange(computed.numel(), device=me.device)  # (G*N,) every row of every view
@@ -345,9 +346,8 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             seen.flatten(0, 1)[source, None],
         )  # (R, 1, 32), (R, 1, 128)
         position = torch.searchsorted(rows, read)  # (U,) where the read rows are among the computed
-        adjacency, real = adjacency[first], real[first]  # (G, N, N), (G, N)
         if read.numel() < rows.numel():  # the last round updates only the rows read out
-            h_read = self.gacm.forward_rows(h[:, 0], rows, adjacency, real, read)  # (U, 128) h̃(K)
+            h_read = self.gacm.forward_rows(h[:, 0], rows, adjacency, real, position)  # (U, 128) h̃(K)
             s_read = s_jn[:, 0].index_select(0, position)  # (U, 32) s̃^jn
             return torch.cat([s_read, h_read], dim=-1).index_select(0, read_of)  # (B, 32 + 128)
         # As many rows read as computed (a gathered team: every robot reads its own row of a shared

@@ -184,7 +184,8 @@ class GACM(nn.Module):
         if robot_mask.shape != (b, n):
             raise ValueError(f"expected robot_mask (B, N) = {(b, n)}, got {tuple(robot_mask.shape)}")
         rows = torch.arange(b * n, device=h.device)  # (B*N,) every row is computed
-        read = None if query is None else torch.arange(b, device=h.device) * n + query  # (B,) flat
+        # Every row is computed, so a row's flat index b * N + i is also its position among them.
+        read = None if query is None else torch.arange(b, device=h.device) * n + query  # (B,)
         out = self.forward_rows(h.reshape(b * n, hid), rows, adjacency, robot_mask, read)
         return out.view(b, n, hid) if query is None else out
 
@@ -208,7 +209,8 @@ class GACM(nn.Module):
             adjacency: (B, N, N) communication graph (1 = edge); self edges are ignored.
             robot_mask: (B, N) 1 for real robot rows; edges to or from other rows are ignored. Every real
                 row must be in ``rows``.
-            read: optional (Q,) flat indices, each one of ``rows``, whose h̃(K) is wanted; default all R.
+            read: optional (Q,) long positions in ``0 .. R-1`` (into ``rows``) of the rows whose h̃(K) is
+                wanted; default all R.
 
         Returns:
             (R, H) h̃(K) of the computed rows, or (Q, H) of the ``read`` rows.
@@ -222,8 +224,7 @@ class GACM(nn.Module):
         real = robot_mask > 0.5  # (B, N)
         not_self = ~torch.eye(n, dtype=torch.bool, device=h.device)  # (N, N)
         edges = (adjacency > 0.5) & real[:, :, None] & real[:, None, :] & not_self  # (B, N_i, N_j)
-        out = None if read is None else torch.searchsorted(rows, read)  # (Q,) positions of read among rows
         for k in range(self.rounds):
             last = k == self.rounds - 1
-            h = self.layers[0 if self.shared else k](h, rows, edges, out if last else None)
+            h = self.layers[0 if self.shared else k](h, rows, edges, read if last else None)
         return h
