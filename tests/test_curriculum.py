@@ -141,6 +141,11 @@ def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str,
             ["curriculum.start_stage=3", "[0, 1]", "2 stages"],
         ),
         ({"curriculum": {"start_stage": 1}}, ["curriculum.start_stage=1", "[0, 0]"]),
+        ({"curriculum": {"max_updates": -1}}, ["curriculum.max_updates=-1", "[0, 1000000000]"]),
+        (
+            {"curriculum": {"max_updates": 5, "min_updates": 10}},
+            ["curriculum.max_updates", "curriculum.min_updates (10)", "got 5"],
+        ),
         ({"trainer": {}}, ["trainer"]),
     ],
 )
@@ -459,6 +464,46 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
         [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
     )
     assert table.returncode == 0 and "| 2 | 4 |" in table.stdout, table.stdout + table.stderr
+
+
+def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> None:
+    """Threshold 1.0 on 4 episodes of an untrained policy: no stage passes, each ends on its budget of 3.
+
+    Evaluations come every 2 updates, so stage 0's budget runs out on update 3, which has no evaluation
+    (its figure is update 2's); stage 1's on update 6, which has one.
+    """
+    data = {
+        **TINY,
+        "curriculum": {"threshold": 1.0, "max_updates": 3, "stages": [{"n_robots": 2}, {"n_robots": 3}]},
+        "stop": {**TINY["stop"], "iterations": 50},
+    }
+    config = _write_yaml(tmp_path / "budget.yaml", data)
+    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", "budget"])
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    run_dir = tmp_path / "runs" / "budget"
+    trial = _trial_dir(run_dir)
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the last stage's spent budget ends the run"
+    cur = [rows[i]["curriculum"] for i in range(1, 7)]
+    assert [c["stage"] for c in cur] == [0, 0, 0, 1, 1, 1]
+    assert [c["updates_in_stage"] for c in cur] == [1, 2, 3, 1, 2, 3]
+    assert [c["budget_spent"] for c in cur] == [False, False, True, False, False, True]
+    assert not any(c["passed"] for c in cur) and [c["done"] for c in cur] == [False] * 5 + [True]
+    assert [i for i in rows if "eval" in rows[i]] == [2, 4, 6]
+    final = json.loads((trial / "final_test.json").read_text())["test"]
+    assert (final["n_robots"], final["stage"]) == (3, 1)
+    stages = sorted(p.name for p in (trial / "stages").iterdir())
+    assert stages == ["stage00_n2_m2_v0.0", "stage01_n3_m2_v0.0"], stages
+    assert json.loads((trial / "stages" / stages[0] / "config.json").read_text())["passed"] is False
+    lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
+    assert "BUDGET SPENT" in lines[2] and "PASSED" not in done.stdout and "curriculum done" in lines[5]
+    table = subprocess.run(
+        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
+    )
+    assert table.returncode == 0, table.stderr
+    assert table.stdout.count("budget of 3 updates spent, not passed") == 2, table.stdout
+    # stage 0's figure is that of its last evaluation (update 2), not missing
+    assert "last eval @ 2 (budget" in table.stdout and "last eval @ 6 (budget" in table.stdout, table.stdout
 
 
 def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:

@@ -93,7 +93,8 @@ class StageRow:
     collision_free_success: float | None
     """Collision-free success of that same evaluation."""
     success_source: str
-    """Which evaluation ``success`` is: ``"pass"``, ``"last eval"`` (not passed) or ``"no eval"``."""
+    """Which evaluation ``success`` is: ``"pass"``, ``"last eval"`` (not passed; see ``budget_spent``) or
+    ``"no eval"``."""
     success_iteration: int | None
     """``training_iteration`` of that evaluation."""
     updates: int
@@ -121,6 +122,8 @@ class StageRow:
     """Evaluations in a row at the threshold that pass the stage (``curriculum.consecutive``)."""
     rehearsal: float = 0.0
     """Probability that a training episode of the stage replayed an earlier stage (``curriculum.rehearsal``)."""
+    budget_spent: bool = False
+    """The stage ended unpassed on its update budget (``curriculum.max_updates``) and the run moved on."""
 
 
 def warn(message: str) -> None:
@@ -291,8 +294,9 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
     for group in groups:
         evals = [r for r in group if (r.get("eval") or {}).get("success") is not None]
         passing = [r for r in evals if r["curriculum"].get("passed")]
+        spent = [r for r in group if r["curriculum"].get("budget_spent")]
         # A passed stage ends at its passing update (the paper's UN); only the last stage can log more after it.
-        end = group.index(passing[0]) + 1 if passing else len(group)
+        end = group.index(passing[0]) + 1 if passing else group.index(spent[0]) + 1 if spent else len(group)
         first, last = group[0], group[end - 1]
         cur = last["curriculum"]
         if passing:
@@ -331,6 +335,7 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
                 start_env_steps=start_steps,
                 end_env_steps=end_steps,
                 after_pass=len(group) - end,
+                budget_spent=bool(spent) and not passing,
             )
         )
         start_steps, start_s = end_steps, end_s

@@ -139,6 +139,8 @@ def stage_table(stages: list[StageRow], paper: str = "none") -> str:
             source = f"last eval @ {s.success_iteration} (not passed)"
         else:
             source = "no eval (not passed)"
+        if s.budget_spent:
+            source = source.replace("(not passed)", f"(budget of {s.updates} updates spent, not passed)")
         cells = [
             str(s.stage),
             str(s.n_robots),

@@ -228,6 +228,11 @@ class CurriculumParams:
     the run."""
     min_updates: int = 1
     """Updates (training iterations) a stage needs before it may pass."""
+    max_updates: int = 0
+    """Update budget of a stage: a stage that has not passed after this many updates ends anyway, its module
+    is saved as a stage that ran out of budget (not a pass), and the run goes on to the next stage; after
+    the last stage the run ends with its final test. 0: no budget, a stage trains until it passes (the
+    paper's rule). With a budget, a whole curriculum finishes in bounded time and every stage gets a figure."""
     metric: str = "success"
     """The evaluation figure the threshold applies to: ``success`` (the paper's rule) or
     ``collision_free_success`` (success with no collision at any step of the episode, so a stage cannot
@@ -262,6 +267,12 @@ class CurriculumParams:
         object.__setattr__(self, "stages", tuple(dict(stage) for stage in stages))
         _check("curriculum.threshold", self.threshold, 0.0, 1.0)
         _check("curriculum.min_updates", self.min_updates, 1, 10**9, integer=True)
+        _check("curriculum.max_updates", self.max_updates, 0, 10**9, integer=True)
+        if 0 < self.max_updates < self.min_updates:
+            raise ValueError(
+                f"curriculum.max_updates must be 0 (no budget) or at least curriculum.min_updates "
+                f"({self.min_updates}), got {self.max_updates}"
+            )
         if self.metric not in PASS_METRICS:
             raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
@@ -445,6 +456,7 @@ class TrainConfig:
                 "stages": [dict(stage) for stage in self.curriculum.stages],
                 "threshold": self.curriculum.threshold,
                 "min_updates": self.curriculum.min_updates,
+                "max_updates": self.curriculum.max_updates,
                 "metric": self.curriculum.metric,
                 "consecutive": self.curriculum.consecutive,
                 "rehearsal": self.curriculum.rehearsal,
@@ -507,6 +519,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             rehearsal=cfg.curriculum.rehearsal,
             threshold=cfg.curriculum.threshold,
             min_updates=cfg.curriculum.min_updates,
+            max_updates=cfg.curriculum.max_updates,
             metric=cfg.curriculum.metric,
             consecutive=cfg.curriculum.consecutive,
             eval_interval=ev.interval if ev.backend == "sim" else 0,

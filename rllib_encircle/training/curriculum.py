@@ -6,21 +6,23 @@ batched simulator (``evaluation.episodes`` episodes of the stage's task, a new s
 the success rate (or ``curriculum.metric``) reaches ``curriculum.threshold`` in ``curriculum.consecutive``
 evaluations in a row (the paper: one) the run moves to the next stage: every env runner of
 the training (and evaluation) group gets the new task, which its sub-envs start at their next reset.
-When the last stage passes, the curriculum is done and the run stops. With ``curriculum.rehearsal`` some
+With ``curriculum.max_updates`` a stage that has not passed within that many updates ends anyway (its
+budget is spent, which is not a pass) and the run moves on. When the last stage passes or spends its
+budget, the curriculum is done and the run stops. With ``curriculum.rehearsal`` some
 training episodes replay earlier stages (:mod:`rllib_encircle.training.rehearsal`); a run may start at
 ``curriculum.start_stage``.
 
 Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
     result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
-                            "updates_in_stage", "passed", "done", "threshold", "metric",
-                            "consecutive", "evals_in_row", "rehearsal"}
+                            "updates_in_stage", "passed", "budget_spent", "max_updates", "done",
+                            "threshold", "metric", "consecutive", "evals_in_row", "rehearsal"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
                       "episode_length", "obstacle_on_circle_success", "episodes",
                       "time_s"}                                        # evaluation iterations only
 
 ``stage`` is the stage this iteration trained and was evaluated in; ``passed`` says the next iteration
-starts the next stage. The state (stage, updates in it, when each stage passed) lives on the algorithm
+starts the next stage, and so does ``budget_spent`` (the stage ended on its update budget, unpassed). The state (stage, updates in it, when each stage passed) lives on the algorithm
 (:class:`~rllib_encircle.training.algorithm.EncirclePPO`) and is part of its checkpoints, so a resumed
 run continues at the stage it reached.
 """
@@ -55,6 +57,8 @@ class CurriculumState:
         passed: one record per passed stage: stage, updates, iteration, env steps, success,
             collision_free_success, time_s, module_dir.
         evals_in_row: evaluations in a row, in this stage, at or above the threshold.
+        budget_spent: one record, as in ``passed``, per stage that ended unpassed on its update budget
+            (``success`` is its last evaluation's, None if it had none).
     """
 
     stage: int = 0
@@ -62,6 +66,7 @@ class CurriculumState:
     done: bool = False
     passed: list[dict[str, Any]] = field(default_factory=list)
     evals_in_row: int = 0
+    budget_spent: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (goes into checkpoints)."""
@@ -76,6 +81,7 @@ class CurriculumState:
             done=bool(data["done"]),
             passed=[dict(p) for p in data.get("passed", [])],
             evals_in_row=int(data.get("evals_in_row", 0)),  # absent in checkpoints of earlier versions
+            budget_spent=[dict(p) for p in data.get("budget_spent", [])],
         )
 
 
@@ -173,6 +179,7 @@ class CurriculumCallback(RLlibCallback):
         stages: the env config of each stage (:func:`stage_envs`).
         threshold: evaluation figure (``metric``) that passes a stage.
         min_updates: updates a stage needs before it may pass.
+        max_updates: updates after which an unpassed stage ends anyway (0: no budget).
         metric: the evaluation figure the threshold applies to (``success`` or ``collision_free_success``).
         consecutive: evaluations in a row at or above the threshold that pass a stage.
         eval_interval: evaluate every this many iterations (0: never, so no stage ever passes).
@@ -198,6 +205,7 @@ class CurriculumCallback(RLlibCallback):
         consecutive: int = 1,
         start_stage: int = 0,
         rehearsal: float = 0.0,
+        max_updates: int = 0,
     ) -> None:
         super().__init__()
         if not stages:
@@ -205,6 +213,7 @@ class CurriculumCallback(RLlibCallback):
         self.stages = stages
         self.threshold = threshold
         self.min_updates = min_updates
+        self.max_updates = max_updates
         self.eval_interval = eval_interval
         self.eval_episodes = eval_episodes
         self.seed = seed
@@ -214,6 +223,8 @@ class CurriculumCallback(RLlibCallback):
         self.consecutive = consecutive
         self.start_stage = start_stage
         self.rehearsal = rehearsal
+        self.last_figures: dict[int, dict[str, Any]] = {}
+        """The latest evaluation of each stage (a budget can run out on an update without one)."""
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
@@ -242,6 +253,10 @@ class CurriculumCallback(RLlibCallback):
             )
             result[EVAL_KEY] = figures
             passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
+        budget_spent = (
+            not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
+        )
+        last_stage = stage == len(self.stages) - 1
         result[CURRICULUM_KEY] = {
             "stage": stage,
             "stages": len(self.stages),
@@ -250,35 +265,39 @@ class CurriculumCallback(RLlibCallback):
             "target_speed": env.target_speed,
             "updates_in_stage": state.updates_in_stage,
             "passed": passed,
-            "done": state.done or (passed and stage == len(self.stages) - 1),
+            "budget_spent": budget_spent,
+            "max_updates": self.max_updates,
+            "done": state.done or ((passed or budget_spent) and last_stage),
             "threshold": self.threshold,
             "metric": self.metric,
             "consecutive": self.consecutive,
             "evals_in_row": state.evals_in_row,
             "rehearsal": self.rehearsal if stage > 0 else 0.0,
         }
-        if passed:
+        if passed or budget_spent:
             runners = result.get("env_runners", {})
-            state.passed.append(
-                {
-                    "stage": stage,
-                    "updates": state.updates_in_stage,
-                    "iteration": iteration,
-                    "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
-                    "success": result[EVAL_KEY]["success"],
-                    "collision_free_success": result[EVAL_KEY]["collision_free_success"],
-                    "time_s": float(result.get("time_total_s", 0.0) or 0.0),
-                }
+            figures = result.get(EVAL_KEY) or self.last_figures.get(stage) or {}
+            record = {
+                "stage": stage,
+                "updates": state.updates_in_stage,
+                "iteration": iteration,
+                "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
+                "success": figures.get("success"),
+                "collision_free_success": figures.get("collision_free_success"),
+                "time_s": float(result.get("time_total_s", 0.0) or 0.0),
+            }
+            record["module_dir"] = save_stage_module(
+                algorithm, self.module_id, stage, env, explore=self.explore, passed=passed
             )
-            state.passed[-1]["module_dir"] = save_stage_module(
-                algorithm, self.module_id, stage, env, explore=self.explore
-            )
+            (state.passed if passed else state.budget_spent).append(record)
             state.evals_in_row = 0
-            if stage == len(self.stages) - 1:
+            if last_stage:
                 state.done = True
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
                 push_stage(algorithm)
+        elif EVAL_KEY in result:
+            self.last_figures[stage] = result[EVAL_KEY]
 
 
 STAGES_DIR = "stages"
@@ -292,11 +311,13 @@ def stage_module_name(stage: int, env: EnvConfig) -> str:
     return f"stage{stage:02d}_n{env.n_robots}_m{env.n_obstacles}_v{env.target_speed:.1f}"
 
 
-def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig, explore: bool = False) -> str:
-    """Save the module that passed ``stage`` to ``<trial dir>/stages/<stage_module_name>``.
+def save_stage_module(
+    algorithm: Any, module_id: str, stage: int, env: EnvConfig, explore: bool = False, passed: bool = True
+) -> str:
+    """Save the module that passed ``stage`` (or spent its budget) to ``<trial dir>/stages/<stage_module_name>``.
 
     Beside the weights, ``config.json`` holds ``{"env": the stage's task, "stage": stage, "explore": whether
-    the evaluation that passed it sampled actions}``.
+    the evaluation that passed it sampled actions, "passed": False when the stage ended on its budget}``.
 
     These folders are what ``encircle eval --checkpoint`` and ``load_policy`` read (a module dir), and what
     the repository ships. The folder is written whole under a temporary name, then renamed. Under Tune it is
@@ -312,7 +333,7 @@ def save_stage_module(algorithm: Any, module_id: str, stage: int, env: EnvConfig
     shutil.rmtree(tmp, ignore_errors=True)
     algorithm.get_module(module_id).save_to_path(str(tmp))
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
-    stage_config = {"env": env.to_dict(), "stage": stage, "explore": explore}
+    stage_config = {"env": env.to_dict(), "stage": stage, "explore": explore, "passed": passed}
     (tmp / STAGE_CONFIG).write_text(json.dumps(stage_config, indent=2) + "\n")
     shutil.rmtree(target, ignore_errors=True)
     tmp.rename(target)

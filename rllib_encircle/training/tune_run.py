@@ -99,7 +99,11 @@ class ConsoleProgress(tune.Callback):
             if int(c.get("consecutive", 1)) > 1 and result.get("eval"):
                 extra += f"  in a row {c['evals_in_row']}/{c['consecutive']}"
             if curriculum.get("passed"):
-                extra += "  PASSED" + ("  (curriculum done)" if curriculum.get("done") else "")
+                extra += "  PASSED"
+            elif curriculum.get("budget_spent"):
+                extra += "  BUDGET SPENT (not passed)"
+            if curriculum.get("done"):
+                extra += "  (curriculum done)"
         print(format_row(row) + extra, flush=True)
 
 
