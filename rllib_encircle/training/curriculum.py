@@ -22,7 +22,8 @@ Per iteration the result gets (tools read these from Tune's ``result.json``)::
                       "time_s"}                                        # evaluation iterations only
 
 ``stage`` is the stage this iteration trained and was evaluated in; ``passed`` says the next iteration
-starts the next stage, and so does ``budget_spent`` (the stage ended on its update budget, unpassed). The state (stage, updates in it, when each stage passed) lives on the algorithm
+starts the next stage, and so does ``budget_spent`` (the stage ended on its update budget, unpassed).
+The state (stage, updates in it, when each stage passed or spent its budget) lives on the algorithm
 (:class:`~rllib_encircle.training.algorithm.EncirclePPO`) and is part of its checkpoints, so a resumed
 run continues at the stage it reached.
 """
@@ -253,9 +254,7 @@ class CurriculumCallback(RLlibCallback):
             )
             result[EVAL_KEY] = figures
             passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
-        budget_spent = (
-            not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
-        )
+        budget_spent = not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
         last_stage = stage == len(self.stages) - 1
         result[CURRICULUM_KEY] = {
             "stage": stage,
