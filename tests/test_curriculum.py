@@ -502,6 +502,7 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
     )
     assert table.returncode == 0, table.stderr
     assert table.stdout.count("budget of 3 updates spent, not passed") == 2, table.stdout
+    assert "2 of 2 stages run (done; 2 of them ended unpassed on their update budget" in table.stdout, table.stdout
     # stage 0's figure is that of its last evaluation (update 2), not missing
     assert "last eval @ 2 (budget" in table.stdout and "last eval @ 6 (budget" in table.stdout, table.stdout
 

@@ -91,6 +91,28 @@ def test_only_a_fast_target_or_one_held_by_a_wall_is_herded() -> None:
     assert np.isfinite(always._herd(target, ring)[0]).all(), "herd_min_speed=0 herds every moving target"
 
 
+def test_herd_gap_fixes_the_facing_gap_whatever_the_team_size() -> None:
+    """Far from its corner a herded target's facing gap is 2 pi / n plus the widening ``_herd`` returns."""
+    target = np.array([[0.6, 0.0, 0.1, 0.1]])  # fast, in the open, 0.85 m from its corner
+    widths = {}
+    for n in (5, 8):
+        config = EnvConfig(n_robots=n)
+        angles = np.arange(n) * 2 * np.pi / n
+        rel = np.zeros((1, config.max_robots, 2))
+        rel[0, :n] = config.encircle_radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        known = np.zeros((1, config.max_robots), bool)
+        known[0, :n] = True
+        ring = bearing_ring(rel, known)
+        for gap in (0.0, 0.3):
+            _, extra = ScriptedPolicy(config, ScriptedParams(herd_gap=gap))._herd(target, ring)
+            widths[n, gap] = (2 * np.pi / n + extra[0]) / (2 * np.pi)
+    # chase_spacing 0.9: the facing gap is 1 - 0.9 (n - 1) / n of the turn
+    assert widths[5, 0.0] == pytest.approx(1 - 0.9 * 4 / 5) and widths[8, 0.0] == pytest.approx(1 - 0.9 * 7 / 8)
+    assert widths[5, 0.3] == pytest.approx(0.3) and widths[8, 0.3] == pytest.approx(0.3)
+    with pytest.raises(ValueError, match=r"scripted.herd_gap=1.0.*\[0.0, 1.0\)"):
+        ScriptedParams(herd_gap=1.0)
+
+
 def test_a_slow_target_is_encircled_better_unherded() -> None:
     config = EnvConfig(n_robots=5, n_obstacles=2, target_speed=0.2)
     unherded = evaluate(ScriptedPolicy(config), config, episodes=200, seed=4).success_rate

@@ -251,6 +251,9 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
     done = bool(rows and any(r.get("curriculum", {}).get("done") for r in rows))
     total = next((r["curriculum"].get("stages") for r in reversed(rows) if "curriculum" in r), None)
     status = "done" if done else "not done"
+    spent = sum(s.budget_spent for s in stages)
+    if spent:
+        status += f"; {spent} of them ended unpassed on their update budget, `curriculum.max_updates`"
     extra = sum(s.after_pass for s in stages)
     if extra:
         status += f"; {extra} more iteration{'s' if extra > 1 else ''} logged after the last pass, not counted"

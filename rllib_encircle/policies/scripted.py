@@ -165,6 +165,11 @@ class ScriptedParams:
     encircled where it runs: at v_T = 0.2, herding it cost 10 points of success at n = 5 and 8."""
     chase_spacing: float = 0.9
     """While herding, the other gaps shrink to this share of 2 pi / n (the horseshoe)."""
+    herd_gap: float = 0.0
+    """While herding, the gap facing the corner is this share of the full turn, whatever n (the other gaps
+    share the rest); 0: from ``chase_spacing``, whose gap narrows as n grows (0.28 of the turn at n = 5,
+    0.21 at n = 8). At v_T = 0.6 a wider gap at n = 8 (chase_spacing 0.75: 0.34) succeeded 83 % instead of
+    75 %, while at n = 5 and 6 a narrower one did best."""
     corner_radius: float = 0.3
     """Within this distance of its corner the herded target is encircled, not chased (m)."""
     close_rate: float = 0.15
@@ -193,8 +198,9 @@ class ScriptedParams:
 
     @staticmethod
     def check_field(spec: dataclasses.Field[Any], value: Any, name: str) -> None:
-        """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences), and
-        ``phase_candidates`` one in [1, 1000]; every other gain or margin a finite number >= 0
+        """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences),
+        ``phase_candidates`` one in [1, 1000] and ``herd_gap`` a share in [0, 1); every other gain or
+        margin a finite number >= 0
         (``approach_rate`` and ``max_desired_speed`` > 0)."""
         if spec.type in ("bool", bool):
             if not isinstance(value, bool):
@@ -203,6 +209,8 @@ class ScriptedParams:
             check_range(name, value, 1, 5, integer=True)
         elif spec.name == "phase_candidates":
             check_range(name, value, 1, 1000, integer=True)
+        elif spec.name == "herd_gap":
+            check_range(name, value, 0.0, 1.0, high_open=True)
         else:
             check_range(name, value, 0.0, low_open=spec.name in ("approach_rate", "max_desired_speed"))
 
@@ -399,7 +407,10 @@ class ScriptedPolicy:
         direction = np.arctan2(toward[:, 1], toward[:, 0])
 
         even = TWO_PI / count
-        chase = (count - 1) * (1.0 - prm.chase_spacing) * even  # others shrink to chase_spacing * even
+        if prm.herd_gap > 0.0:  # the facing gap is a fixed share of the turn: widen it by the rest
+            chase = np.maximum(prm.herd_gap * TWO_PI - even, 0.0)
+        else:
+            chase = (count - 1) * (1.0 - prm.chase_spacing) * even  # others shrink to chase_spacing * even
         chord_slope = cfg.encircle_radius * np.cos(np.pi / count)  # d(chord)/d(gap angle)
         capture = np.minimum(prm.herd_max_angle, prm.herd_spacing / np.maximum(chord_slope, 1e-9))
         # The gap the robots leave now around the herd direction: the rank just clockwise of it.

@@ -299,7 +299,7 @@ def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> Tun
 def _test_figures(figures: dict[str, Any]) -> str:
     return (
         f"S%={100 * figures['success']:.1f} CF%={100 * figures['collision_free_success']:.1f} "
-        f"MPR={figures['mpr']:.3f} MEL={figures['mel']}"
+        f"MPR={figures['mpr']:.3f} MEL={'–' if figures['mel'] is None else format(figures['mel'], '.2f')}"
     )
 
 
