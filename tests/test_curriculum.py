@@ -426,13 +426,28 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
 # ----------------------------------------------------------------------------------------- Tune runs
 
 
-def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> None:
-    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "stop": {**TINY["stop"], "iterations": 50}})
-    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", "tiny"])
+def _tune_run(tmp_path: Path, data: dict, name: str) -> tuple[subprocess.CompletedProcess, Path, Path, dict[int, dict]]:
+    """``encircle train`` on ``data`` under ``tmp_path/runs/name``: the process, run dir, trial dir and rows."""
+    config = _write_yaml(tmp_path / f"{name}.yaml", data)
+    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", name])
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    run_dir = tmp_path / "runs" / "tiny"
+    run_dir = tmp_path / "runs" / name
     trial = _trial_dir(run_dir)
-    rows = _results(trial)
+    return done, run_dir, trial, _results(trial)
+
+
+def _results_table(run_dir: Path) -> str:
+    """``tools/results_table.py RUN_DIR``'s output (it must succeed)."""
+    table = subprocess.run(
+        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
+    )
+    assert table.returncode == 0, table.stdout + table.stderr
+    return table.stdout
+
+
+def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> None:
+    done, run_dir, trial, rows = _tune_run(tmp_path, {**TINY, "stop": {**TINY["stop"], "iterations": 50}}, "tiny")
+    config = tmp_path / "tiny.yaml"
     assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the finished curriculum stops the run, not the iteration limit"
     assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES
     assert [rows[i]["curriculum"]["n_robots"] for i in range(1, 7)] == [2, 2, 3, 3, 4, 4]
@@ -460,10 +475,8 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
     assert len(lines) == 6 and "PASSED" in lines[1] and "curriculum done" in lines[5], done.stdout
     # the tools read the run
-    table = subprocess.run(
-        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
-    )
-    assert table.returncode == 0 and "| 2 | 4 |" in table.stdout, table.stdout + table.stderr
+    table = _results_table(run_dir)
+    assert "| 2 | 4 |" in table, table
 
 
 def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> None:
@@ -477,12 +490,7 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
         "curriculum": {"threshold": 1.0, "max_updates": 3, "stages": [{"n_robots": 2}, {"n_robots": 3}]},
         "stop": {**TINY["stop"], "iterations": 50},
     }
-    config = _write_yaml(tmp_path / "budget.yaml", data)
-    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", "budget"])
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    run_dir = tmp_path / "runs" / "budget"
-    trial = _trial_dir(run_dir)
-    rows = _results(trial)
+    done, run_dir, trial, rows = _tune_run(tmp_path, data, "budget")
     assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the last stage's spent budget ends the run"
     cur = [rows[i]["curriculum"] for i in range(1, 7)]
     assert [c["stage"] for c in cur] == [0, 0, 0, 1, 1, 1]
@@ -497,14 +505,11 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
     assert json.loads((trial / "stages" / stages[0] / "config.json").read_text())["passed"] is False
     lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
     assert "BUDGET SPENT" in lines[2] and "PASSED" not in done.stdout and "curriculum done" in lines[5]
-    table = subprocess.run(
-        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
-    )
-    assert table.returncode == 0, table.stderr
-    assert table.stdout.count("budget of 3 updates spent, not passed") == 2, table.stdout
-    assert "2 of 2 stages run (done; 2 of them ended unpassed on their update budget" in table.stdout, table.stdout
+    table = _results_table(run_dir)
+    assert table.count("budget of 3 updates spent, not passed") == 2, table
+    assert "2 of 2 stages run (done; 2 of them ended unpassed on their update budget" in table, table
     # stage 0's figure is that of its last evaluation (update 2), not missing
-    assert "last eval @ 2 (budget" in table.stdout and "last eval @ 6 (budget" in table.stdout, table.stdout
+    assert "last eval @ 2 (budget" in table and "last eval @ 6 (budget" in table, table
 
 
 def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:
