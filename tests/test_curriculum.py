@@ -210,6 +210,11 @@ def test_pass_rule_counts_evaluations_in_a_row_on_the_chosen_metric() -> None:
     assert CurriculumState.from_dict(state.to_dict()).evals_in_row == 3
     old = {"stage": 1, "updates_in_stage": 7, "done": False, "passed": []}
     assert CurriculumState.from_dict(old).evals_in_row == 0
+    # So are the stage budget's records and the current stage's latest figures (a resumed run whose
+    # budget runs out before its next evaluation still records them); older checkpoints read as empty.
+    spent = CurriculumState(stage=2, budget_spent=[{"stage": 1, "success": 0.7}], last_eval={"success": 0.8})
+    assert CurriculumState.from_dict(spent.to_dict()) == spent
+    assert (CurriculumState.from_dict(old).budget_spent, CurriculumState.from_dict(old).last_eval) == ([], None)
 
 
 def test_the_pass_rule_reaches_the_callback() -> None:
@@ -503,6 +508,19 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
     stages = sorted(p.name for p in (trial / "stages").iterdir())
     assert stages == ["stage00_n2_m2_v0.0", "stage01_n3_m2_v0.0"], stages
     assert json.loads((trial / "stages" / stages[0] / "config.json").read_text())["passed"] is False
+    # The last checkpoint's curriculum state (what a resume reads) records both budgets, with the figures of
+    # the evaluation each stage ended after: update 2's for stage 0, update 6's for stage 1.
+    import pickle
+
+    from rllib_encircle.training.algorithm import STATE_KEY
+    from rllib_encircle.training.curriculum import CurriculumState
+
+    with open(sorted(trial.glob("checkpoint_*"))[-1] / "algorithm_state.pkl", "rb") as f:
+        saved = CurriculumState.from_dict(pickle.load(f)[STATE_KEY])
+    records = saved.budget_spent
+    assert [(r["stage"], r["updates"], r["iteration"]) for r in records] == [(0, 3, 3), (1, 3, 6)]
+    assert records[0]["success"] == rows[2]["eval"]["success"] and records[1]["success"] == rows[6]["eval"]["success"]
+    assert saved.passed == [] and saved.done and records[1]["module_dir"] == "stages/stage01_n3_m2_v0.0"
     lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
     assert "BUDGET SPENT" in lines[2] and "PASSED" not in done.stdout and "curriculum done" in lines[5]
     table = _results_table(run_dir)

@@ -1,6 +1,7 @@
 # Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target, with the
 # no-op action (as stationary_noop.yaml). The README's main job: 150-215 updates, 616-884k env steps and
-# 12-21 minutes on a 2-core machine in the last two runs (165 updates, 24 minutes before the threads spun).
+# 12-21 minutes on a 2-core machine when it passes (165 updates, 24 minutes before the threads spun); two of
+# the last six runs stalled at n = 3 near 60 % instead (stopped after 293 and 260 updates).
 #   encircle train --config tune_configs/quickstart.yaml
 # Every key is a TrainConfig field (rllib_encircle/training/config.py); unknown keys are errors.
 env:

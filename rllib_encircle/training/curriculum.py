@@ -60,6 +60,8 @@ class CurriculumState:
         evals_in_row: evaluations in a row, in this stage, at or above the threshold.
         budget_spent: one record, as in ``passed``, per stage that ended unpassed on its update budget
             (``success`` is its last evaluation's, None if it had none).
+        last_eval: the current stage's latest evaluation figures (success, collision_free_success);
+            None before its first.
     """
 
     stage: int = 0
@@ -68,6 +70,7 @@ class CurriculumState:
     passed: list[dict[str, Any]] = field(default_factory=list)
     evals_in_row: int = 0
     budget_spent: list[dict[str, Any]] = field(default_factory=list)
+    last_eval: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (goes into checkpoints)."""
@@ -83,6 +86,7 @@ class CurriculumState:
             passed=[dict(p) for p in data.get("passed", [])],
             evals_in_row=int(data.get("evals_in_row", 0)),  # absent in checkpoints of earlier versions
             budget_spent=[dict(p) for p in data.get("budget_spent", [])],
+            last_eval=None if data.get("last_eval") is None else dict(data["last_eval"]),
         )
 
 
@@ -224,8 +228,6 @@ class CurriculumCallback(RLlibCallback):
         self.consecutive = consecutive
         self.start_stage = start_stage
         self.rehearsal = rehearsal
-        self.last_figures: dict[int, dict[str, Any]] = {}
-        """The latest evaluation of each stage (a budget can run out on an update without one)."""
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
@@ -254,6 +256,8 @@ class CurriculumCallback(RLlibCallback):
             )
             result[EVAL_KEY] = figures
             passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
+            # A budget can run out on an update without an evaluation: keep the stage's latest figures.
+            state.last_eval = {k: figures[k] for k in ("success", "collision_free_success")}
         budget_spent = not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
         last_stage = stage == len(self.stages) - 1
         result[CURRICULUM_KEY] = {
@@ -275,7 +279,7 @@ class CurriculumCallback(RLlibCallback):
         }
         if passed or budget_spent:
             runners = result.get("env_runners", {})
-            figures = result.get(EVAL_KEY) or self.last_figures.get(stage) or {}
+            figures = state.last_eval or {}
             record = {
                 "stage": stage,
                 "updates": state.updates_in_stage,
@@ -289,14 +293,12 @@ class CurriculumCallback(RLlibCallback):
                 algorithm, self.module_id, stage, env, explore=self.explore, passed=passed
             )
             (state.passed if passed else state.budget_spent).append(record)
-            state.evals_in_row = 0
+            state.evals_in_row, state.last_eval = 0, None
             if last_stage:
                 state.done = True
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
                 push_stage(algorithm)
-        elif EVAL_KEY in result:
-            self.last_figures[stage] = result[EVAL_KEY]
 
 
 STAGES_DIR = "stages"
