@@ -296,7 +296,8 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
         passing = [r for r in evals if r["curriculum"].get("passed")]
         spent = [r for r in group if r["curriculum"].get("budget_spent")]
         # A passed stage ends at its passing update (the paper's UN); only the last stage can log more after it.
-        end = group.index(passing[0]) + 1 if passing else group.index(spent[0]) + 1 if spent else len(group)
+        ending = passing or spent  # a stage ends on a pass or on its budget, never both
+        end = group.index(ending[0]) + 1 if ending else len(group)
         first, last = group[0], group[end - 1]
         cur = last["curriculum"]
         if passing:
@@ -335,7 +336,7 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
                 start_env_steps=start_steps,
                 end_env_steps=end_steps,
                 after_pass=len(group) - end,
-                budget_spent=bool(spent) and not passing,
+                budget_spent=bool(spent),
             )
         )
         start_steps, start_s = end_steps, end_s

@@ -133,14 +133,13 @@ def stage_table(stages: list[StageRow], paper: str = "none") -> str:
         head += ["paper S%", "paper UN", "paper env steps"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for s in stages:
+        unpassed = f"budget of {s.updates} updates spent, not passed" if s.budget_spent else "not passed"
         if s.success_source == "pass":
             source = f"pass @ {s.success_iteration}"
         elif s.success_source == "last eval":
-            source = f"last eval @ {s.success_iteration} (not passed)"
+            source = f"last eval @ {s.success_iteration} ({unpassed})"
         else:
-            source = "no eval (not passed)"
-        if s.budget_spent:
-            source = source.replace("(not passed)", f"(budget of {s.updates} updates spent, not passed)")
+            source = f"no eval ({unpassed})"
         cells = [
             str(s.stage),
             str(s.n_robots),

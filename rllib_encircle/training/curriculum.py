@@ -279,14 +279,14 @@ class CurriculumCallback(RLlibCallback):
         }
         if passed or budget_spent:
             runners = result.get("env_runners", {})
-            figures = state.last_eval or {}
+            latest = state.last_eval or {}  # this update's evaluation, or the stage's latest before it
             record = {
                 "stage": stage,
                 "updates": state.updates_in_stage,
                 "iteration": iteration,
                 "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0) or 0),
-                "success": figures.get("success"),
-                "collision_free_success": figures.get("collision_free_success"),
+                "success": latest.get("success"),
+                "collision_free_success": latest.get("collision_free_success"),
                 "time_s": float(result.get("time_total_s", 0.0) or 0.0),
             }
             record["module_dir"] = save_stage_module(
