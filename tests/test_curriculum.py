@@ -228,6 +228,39 @@ def test_the_pass_rule_reaches_the_callback() -> None:
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
 
 
+def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callback() -> None:
+    """A run's config travels as ``to_dict`` (config.json, Tune's params): no field may be left behind."""
+    import dataclasses
+
+    from rllib_encircle.training.config import CurriculumParams, build_ppo_config
+    from rllib_encircle.training.curriculum import CurriculumCallback
+
+    changed = {
+        "stages": [{"n_robots": 2}, {"n_robots": 3}],
+        "threshold": 0.8,
+        "min_updates": 3,
+        "max_updates": 40,
+        "metric": "collision_free_success",
+        "consecutive": 2,
+        "rehearsal": 0.3,
+        "start_stage": 1,
+        "plateau_patience": 4,
+        "plateau_lr_factor": 0.5,
+        "plateau_min_lr": 2e-5,
+        "train_obstacle_on_circle": 0.4,
+    }
+    assert sorted(changed) == sorted(f.name for f in dataclasses.fields(CurriculumParams)), "a field is untested"
+    defaults = CurriculumParams()
+    assert all(getattr(defaults, k) != v for k, v in changed.items() if k != "stages"), "each off its default"
+    cfg = TrainConfig.from_dict({"ppo": {"lr": 3e-4}, "curriculum": changed})
+    again = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert again == cfg
+    built = [c() for c in build_ppo_config(again).callbacks_class if getattr(c, "func", None) is CurriculumCallback]
+    plateau = built[0].plateau
+    assert (plateau.patience, plateau.factor, plateau.min_lr, plateau.base_lr) == (4, 0.5, 2e-5, 3e-4)
+    assert (built[0].max_updates, built[0].min_updates, built[0].start_stage) == (40, 3, 1)
+
+
 def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> None:
     from rllib_encircle.training.config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
@@ -528,6 +561,89 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
     assert "2 of 2 stages run (done; 2 of them ended unpassed on their update budget" in table, table
     # stage 0's figure is that of its last evaluation (update 2), not missing
     assert "last eval @ 2 (budget" in table and "last eval @ 6 (budget" in table, table
+
+
+def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp_path: Path) -> None:
+    """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1.
+
+    Every evaluation that does not beat the stage's best halves the rate (floor 1e-4); stage 1 starts
+    again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
+    back from what the learner logged it trained with; an algorithm restored from the last checkpoint
+    trains its next update at the rate the run had reached.
+    """
+    from rllib_encircle.training.plateau import PlateauRule
+
+    base, floor = 5e-4, 1e-4
+    data = {
+        **TINY,
+        "ppo": {**TINY["ppo"], "lr": base},
+        "evaluation": {**TINY["evaluation"], "interval": 1},
+        "curriculum": {
+            "threshold": 1.0,
+            "max_updates": 4,
+            "plateau_patience": 1,
+            "plateau_lr_factor": 0.5,
+            "plateau_min_lr": floor,
+            "stages": [{"n_robots": 2}, {"n_robots": 3}],
+        },
+        "stop": {**TINY["stop"], "iterations": 50},
+    }
+    done, run_dir, trial, rows = _tune_run(tmp_path, data, "plateau")
+    assert sorted(rows) == list(range(1, 9))
+    cur = [rows[i]["curriculum"] for i in range(1, 9)]
+    assert [c["stage"] for c in cur] == [0] * 4 + [1] * 4
+    # Replay: per stage, from ppo.lr and no best, each evaluation's success through the rule.
+    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base), [], base, None, 0
+    for i in range(1, 9):
+        if rows[i]["curriculum"]["updates_in_stage"] == 1:
+            lr, best, since = base, None, 0
+        figure = rows[i]["eval"]["success"]
+        best, since = (figure, 0) if best is None or figure > best else (best, since + 1)
+        lowered = rule.next_lr(lr, since)
+        if lowered is not None:
+            lr, since = lowered, 0
+        expected.append(lr)
+    assert [c["lr"] for c in cur] == pytest.approx(expected)
+    before = [base if c["updates_in_stage"] == 1 else expected[k - 1] for k, c in enumerate(cur)]
+    assert [c["lr_lowered"] for c in cur] == [a < b for a, b in zip(expected, before, strict=True)]
+    assert min(expected) < base, f"no evaluation lowered the rate: {[rows[i]['eval']['success'] for i in rows]}"
+    # What the learner trained each update with: the rate in force after the update before it (ppo.lr when
+    # a stage starts).
+    trained = [rows[i]["learners"][MODULE_ID]["default_optimizer_learning_rate"] for i in range(1, 9)]
+    assert trained == pytest.approx(before), (trained, before)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
+    for c, line in zip(cur, lines, strict=True):
+        assert ("lr -> " in line) == c["lr_lowered"], line
+    # The checkpoint keeps the rate: a restored algorithm trains its next update at it, not at ppo.lr.
+    import pickle
+
+    import ray
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    from rllib_encircle.training.algorithm import STATE_KEY
+    from rllib_encircle.training.curriculum import CurriculumState
+    from rllib_encircle.training.plateau import learning_rates
+
+    last = sorted(trial.glob("checkpoint_*"))[-1]
+    with open(last / "algorithm_state.pkl", "rb") as f:
+        saved = CurriculumState.from_dict(pickle.load(f)[STATE_KEY])
+    assert saved.lr == pytest.approx(expected[-1]) and len(saved.lr_drops) == sum(c["lr_lowered"] for c in cur)
+    if expected[-1] == base:
+        return  # stage 1 never lowered its rate: nothing to restore (checked above for stage 0 or 1)
+    from rllib_encircle.training import rehearsal
+
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        rehearsal.register()  # the training env's name, in this Ray session (build_ppo_config does it in a run)
+        restored = Algorithm.from_checkpoint(str(last))
+        try:
+            assert learning_rates(restored) == pytest.approx([expected[-1]])
+            after = restored.train()
+            assert after["learners"][MODULE_ID]["default_optimizer_learning_rate"] == pytest.approx(expected[-1])
+        finally:
+            restored.stop()
+    finally:
+        ray.shutdown()
 
 
 def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> None:

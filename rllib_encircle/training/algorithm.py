@@ -17,6 +17,7 @@ from ray.rllib.algorithms.ppo import PPO
 
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training.curriculum import CurriculumState, push_stage
+from rllib_encircle.training.plateau import set_learning_rate
 
 STATE_KEY = "encircle_curriculum"
 """Key of the curriculum state in the algorithm's state dict."""
@@ -43,11 +44,15 @@ class EncirclePPO(PPO):
         return state
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore RLlib's state, then the curriculum's, and push the restored stage's task to all runners."""
+        """Restore RLlib's state, then the curriculum's: push the restored stage's task to all runners, and
+        give the learners the stage's lowered learning rate if it had one (RLlib would reset it to
+        ``ppo.lr`` at the next update)."""
         super().set_state(state)
         if STATE_KEY in state:
             self.curriculum_state = CurriculumState.from_dict(state[STATE_KEY])
             push_stage(self)
+            if self.curriculum_state.lr is not None:
+                set_learning_rate(self, self.curriculum_state.lr)
 
 
 class WarmStartPPO(EncirclePPO):

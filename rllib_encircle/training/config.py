@@ -248,6 +248,15 @@ class CurriculumParams:
     start_stage: int = 0
     """The stage a new run starts in (with ``encircle train --restore`` to continue from a module that
     passed the stages before it). Those earlier stages are not evaluated; ``rehearsal`` still draws them."""
+    plateau_patience: int = 0
+    """Evaluations of a stage in a row without a new best ``metric`` (the stage's best so far) after which its
+    learning rate is multiplied by ``plateau_lr_factor``, as PyTorch's ``ReduceLROnPlateau``; each new stage
+    starts again at ``ppo.lr`` (:mod:`rllib_encircle.training.plateau`). 0: the rate stays ``ppo.lr`` (the
+    paper's rule)."""
+    plateau_lr_factor: float = 0.2
+    """With ``plateau_patience``: the factor, in (0, 1), that each plateau multiplies the rate by."""
+    plateau_min_lr: float = 1e-5
+    """With ``plateau_patience``: the rate never falls below this."""
     train_obstacle_on_circle: float | None = None
     """``env.obstacle_on_circle`` for training episodes only: the share of them whose first obstacle
     blocks a slot of the rho circle, the layouts trained policies fail most. Evaluations and the final
@@ -277,6 +286,9 @@ class CurriculumParams:
             raise ValueError(f"curriculum.metric must be one of {list(PASS_METRICS)}, got {self.metric!r}")
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
         _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0, high_open=True)  # 1: the stage never trains
+        _check("curriculum.plateau_patience", self.plateau_patience, 0, 10**6, integer=True)
+        _check("curriculum.plateau_lr_factor", self.plateau_lr_factor, 0.0, 1.0, low_open=True, high_open=True)
+        _check("curriculum.plateau_min_lr", self.plateau_min_lr, 0.0, 1.0, low_open=True)
         if self.train_obstacle_on_circle is not None:
             _check("curriculum.train_obstacle_on_circle", self.train_obstacle_on_circle, 0.0, 1.0)
         last = max(len(self.stages), 1) - 1
@@ -398,6 +410,11 @@ class TrainConfig:
         _check("metrics_window", self.metrics_window, 1, 10**6, integer=True)
         _check("torch_threads", self.torch_threads, 1, 256, integer=True)
         _check("learner_threads", self.learner_threads, 1, 256, integer=True)
+        if self.curriculum.plateau_patience > 0 and self.curriculum.plateau_min_lr >= self.ppo.lr:
+            raise ValueError(
+                f"curriculum.plateau_min_lr={self.curriculum.plateau_min_lr:g} must be below ppo.lr={self.ppo.lr:g} "
+                "when curriculum.plateau_patience is set (the rate could never fall)"
+            )
         if self.model["gacm_rounds"] != self.env.comm_hops:
             raise ValueError(
                 f"model.gacm_rounds={self.model['gacm_rounds']} must equal env.comm_hops={self.env.comm_hops} "
@@ -452,16 +469,10 @@ class TrainConfig:
             "ppo": dataclasses.asdict(self.ppo),
             "env_runners": dataclasses.asdict(self.env_runners),
             "evaluation": dataclasses.asdict(self.evaluation),
+            # every field, so a new one cannot be dropped on the way to the trial (config.json, Tune's params)
             "curriculum": {
+                **dataclasses.asdict(self.curriculum),
                 "stages": [dict(stage) for stage in self.curriculum.stages],
-                "threshold": self.curriculum.threshold,
-                "min_updates": self.curriculum.min_updates,
-                "max_updates": self.curriculum.max_updates,
-                "metric": self.curriculum.metric,
-                "consecutive": self.curriculum.consecutive,
-                "rehearsal": self.curriculum.rehearsal,
-                "start_stage": self.curriculum.start_stage,
-                "train_obstacle_on_circle": self.curriculum.train_obstacle_on_circle,
             },
             "stop": dataclasses.asdict(self.stop),
             "record": dataclasses.asdict(self.record),
@@ -504,6 +515,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
     from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
     from rllib_encircle.training.curriculum import CurriculumCallback
     from rllib_encircle.training.learner import EncirclePPOLearner
+    from rllib_encircle.training.plateau import PlateauRule
 
     # Again on every build: Tune's registry lives in the Ray session, so a registration made at import is
     # gone after ray.shutdown() + ray.init() in the same process (e.g. two test modules).
@@ -520,6 +532,12 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             threshold=cfg.curriculum.threshold,
             min_updates=cfg.curriculum.min_updates,
             max_updates=cfg.curriculum.max_updates,
+            plateau=PlateauRule(
+                patience=cfg.curriculum.plateau_patience,
+                factor=cfg.curriculum.plateau_lr_factor,
+                min_lr=cfg.curriculum.plateau_min_lr,
+                base_lr=ppo.lr,
+            ),
             metric=cfg.curriculum.metric,
             consecutive=cfg.curriculum.consecutive,
             eval_interval=ev.interval if ev.backend == "sim" else 0,

@@ -8,7 +8,10 @@ evaluations in a row (the paper: one) the run moves to the next stage: every env
 the training (and evaluation) group gets the new task, which its sub-envs start at their next reset.
 With ``curriculum.max_updates`` a stage that has not passed within that many updates ends anyway (its
 budget is spent, which is not a pass) and the run moves on. When the last stage passes or spends its
-budget, the curriculum is done and the run stops. With ``curriculum.rehearsal`` some
+budget, the curriculum is done and the run stops. With ``curriculum.plateau_patience`` a stage whose
+evaluations stop improving trains on at a lower learning rate (:mod:`rllib_encircle.training.plateau`);
+``lr`` is the rate of the next update and ``lr_lowered`` says this evaluation lowered it. With
+``curriculum.rehearsal`` some
 training episodes replay earlier stages (:mod:`rllib_encircle.training.rehearsal`); a run may start at
 ``curriculum.start_stage``.
 
@@ -16,7 +19,8 @@ Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
     result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
                             "updates_in_stage", "passed", "budget_spent", "max_updates", "done",
-                            "threshold", "metric", "consecutive", "evals_in_row", "rehearsal"}
+                            "threshold", "metric", "consecutive", "evals_in_row", "rehearsal",
+                            "lr", "lr_lowered", "plateau_patience", "evals_since_best"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
                       "episode_length", "obstacle_on_circle_success", "episodes",
                       "time_s"}                                        # evaluation iterations only
@@ -42,6 +46,7 @@ from typing import Any
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.training.plateau import PlateauRule, set_learning_rate
 
 CURRICULUM_KEY = "curriculum"
 EVAL_KEY = "eval"
@@ -62,6 +67,11 @@ class CurriculumState:
             (``success`` is its last evaluation's, None if it had none).
         last_eval: the current stage's latest evaluation figures (success, collision_free_success);
             None before its first.
+        lr: the current stage's learning rate once lowered on a plateau (``training/plateau.py``); None:
+            ``ppo.lr``.
+        best_eval: the stage's best evaluation figure (``curriculum.metric``) so far; None before its first.
+        evals_since_best: the stage's evaluations since that best (or since the rate was last lowered).
+        lr_drops: one record per lowering of the rate: stage, updates, iteration, lr, best.
     """
 
     stage: int = 0
@@ -71,6 +81,10 @@ class CurriculumState:
     evals_in_row: int = 0
     budget_spent: list[dict[str, Any]] = field(default_factory=list)
     last_eval: dict[str, Any] | None = None
+    lr: float | None = None
+    best_eval: float | None = None
+    evals_since_best: int = 0
+    lr_drops: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (goes into checkpoints)."""
@@ -87,7 +101,24 @@ class CurriculumState:
             evals_in_row=int(data.get("evals_in_row", 0)),  # absent in checkpoints of earlier versions
             budget_spent=[dict(p) for p in data.get("budget_spent", [])],
             last_eval=None if data.get("last_eval") is None else dict(data["last_eval"]),
+            lr=None if data.get("lr") is None else float(data["lr"]),
+            best_eval=None if data.get("best_eval") is None else float(data["best_eval"]),
+            evals_since_best=int(data.get("evals_since_best", 0)),
+            lr_drops=[dict(d) for d in data.get("lr_drops", [])],
         )
+
+    def count_plateau(self, figure: float) -> None:
+        """Count one evaluation of the stage toward a plateau: a new best resets the count.
+
+        >>> state = CurriculumState()
+        >>> for figure in (0.5, 0.7, 0.6, 0.7): state.count_plateau(figure)
+        >>> state.best_eval, state.evals_since_best
+        (0.7, 2)
+        """
+        if self.best_eval is None or figure > self.best_eval:
+            self.best_eval, self.evals_since_best = figure, 0
+        else:
+            self.evals_since_best += 1
 
 
 def judge_evaluation(
@@ -194,6 +225,8 @@ class CurriculumCallback(RLlibCallback):
         explore: evaluate with actions sampled from the policy (False: greedy, the paper's rule).
         start_stage: the stage a fresh run starts in (a restored run keeps its own).
         rehearsal: probability that a training episode takes an earlier stage's task.
+        plateau: when a stage's learning rate falls (:class:`~rllib_encircle.training.plateau.PlateauRule`);
+            None: it never does.
     """
 
     def __init__(
@@ -211,6 +244,7 @@ class CurriculumCallback(RLlibCallback):
         start_stage: int = 0,
         rehearsal: float = 0.0,
         max_updates: int = 0,
+        plateau: PlateauRule | None = None,
     ) -> None:
         super().__init__()
         if not stages:
@@ -228,6 +262,7 @@ class CurriculumCallback(RLlibCallback):
         self.consecutive = consecutive
         self.start_stage = start_stage
         self.rehearsal = rehearsal
+        self.plateau = plateau or PlateauRule()
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
         """Attach the stages and a fresh state to the algorithm (a restore replaces the state later)."""
@@ -249,7 +284,7 @@ class CurriculumCallback(RLlibCallback):
         env = self.stages[stage]
         state.updates_in_stage += 1
         iteration = int(result.get("training_iteration", 0))
-        passed = False
+        passed = lowered = False
         if not state.done and self.eval_interval > 0 and iteration % self.eval_interval == 0:
             figures = evaluate_module(
                 algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration, explore=self.explore
@@ -258,6 +293,8 @@ class CurriculumCallback(RLlibCallback):
             passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
             # A budget can run out on an update without an evaluation: keep the stage's latest figures.
             state.last_eval = {k: figures[k] for k in ("success", "collision_free_success")}
+            if not passed:
+                lowered = self._count_plateau(algorithm, state, float(figures[self.metric]), iteration)
         budget_spent = not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
         last_stage = stage == len(self.stages) - 1
         result[CURRICULUM_KEY] = {
@@ -276,6 +313,10 @@ class CurriculumCallback(RLlibCallback):
             "consecutive": self.consecutive,
             "evals_in_row": state.evals_in_row,
             "rehearsal": self.rehearsal if stage > 0 else 0.0,
+            "lr": state.lr if state.lr is not None else self.plateau.base_lr,
+            "lr_lowered": lowered,
+            "plateau_patience": self.plateau.patience,
+            "evals_since_best": state.evals_since_best,
         }
         if passed or budget_spent:
             runners = result.get("env_runners", {})
@@ -299,6 +340,29 @@ class CurriculumCallback(RLlibCallback):
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
                 push_stage(algorithm)
+                state.best_eval, state.evals_since_best = None, 0
+                if state.lr is not None:  # a new stage is a new task: back to ppo.lr
+                    state.lr = None
+                    set_learning_rate(algorithm, self.plateau.base_lr)
+
+    def _count_plateau(self, algorithm: Any, state: CurriculumState, figure: float, iteration: int) -> bool:
+        """Count an unpassed evaluation toward a plateau; lower the learners' rate when it is one (True)."""
+        state.count_plateau(figure)
+        lr = self.plateau.next_lr(state.lr if state.lr is not None else self.plateau.base_lr, state.evals_since_best)
+        if lr is None:
+            return False
+        state.lr, state.evals_since_best = lr, 0
+        state.lr_drops.append(
+            {
+                "stage": state.stage,
+                "updates": state.updates_in_stage,
+                "iteration": iteration,
+                "lr": lr,
+                "best": state.best_eval,
+            }
+        )
+        set_learning_rate(algorithm, lr)
+        return True
 
 
 STAGES_DIR = "stages"

@@ -36,6 +36,7 @@ import tree
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 from ray.rllib.core.columns import Columns
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils.schedules.scheduler import Scheduler
 
 from rllib_encircle.models.encircle_module import team_view_groups
 from rllib_encircle.policies.base import hide_obstacles
@@ -215,6 +216,22 @@ class EncirclePPOLearner(PPOTorchLearner):
         if self.teacher_coeff > 0:
             params = ScriptedParams.from_dict(settings.get("teacher_params") or {}, "ppo.teacher_params")
             self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]), params)
+
+    def set_learning_rate(self, lr: float) -> None:
+        """Use ``lr`` in every optimizer from the next update on (``training/plateau.py``).
+
+        RLlib sets each optimizer's rate from its scheduler after every update, so setting the optimizer
+        alone would last one update: the scheduler is replaced by a fixed one at ``lr``.
+        """
+        for optimizer in self._named_optimizers.values():
+            self._optimizer_lr_schedules[optimizer] = Scheduler(
+                fixed_value_or_schedule=lr, framework=self.framework, device=self._device
+            )
+            self._set_optimizer_lr(optimizer, lr)
+
+    def learning_rate(self) -> float:
+        """The rate of the first optimizer (all share one: the config's ``lr``)."""
+        return float(self._get_optimizer_lr(next(iter(self._named_optimizers.values()))))
 
     def _make_batch_if_necessary(self, training_data: Any) -> MultiAgentBatch:
         # The learner connector's value pass (GAE) over the whole batch needs no gradients, and RLlib runs

@@ -98,6 +98,8 @@ class ConsoleProgress(tune.Callback):
             extra = f"  n={c['n_robots']} v={c['target_speed']:g} upd {c['updates_in_stage']}"
             if int(c.get("consecutive", 1)) > 1 and result.get("eval"):
                 extra += f"  in a row {c['evals_in_row']}/{c['consecutive']}"
+            if c.get("lr_lowered"):
+                extra += f"  lr -> {c['lr']:.1e} (no new best in {c['plateau_patience']} evaluations)"
             if curriculum.get("passed"):
                 extra += "  PASSED"
             elif curriculum.get("budget_spent"):

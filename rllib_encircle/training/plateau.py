@@ -1,0 +1,77 @@
+"""A stage's learning rate, lowered when its evaluations stop improving (``curriculum.plateau_patience``).
+
+PPO at the default learning rate can plateau inside a stage: in two of six runs of the quick start its
+n = 3 stage sat near 60 % greedy success for 230-260 updates, while the same policies' sampled actions
+succeeded about 92 %. Restored at that point with a fifth of the learning rate, one such policy rose to
+82-88 % within 65 updates (``docs/RESULTS.md``). This is PyTorch's ``ReduceLROnPlateau`` rule, counted in
+evaluations of the curriculum's own figure and kept per stage:
+
+- every evaluation of the stage that does not beat the stage's best so far counts one; a new best resets
+  the count;
+- after ``patience`` such evaluations the learning rate is multiplied by ``factor`` (never below
+  ``min_lr``) and the count starts again;
+- each new stage starts again at ``ppo.lr`` with no best: a new team size is a new task.
+
+The rate and the count live in :class:`~rllib_encircle.training.curriculum.CurriculumState`, so they are
+part of the checkpoints, and a resumed run sets its learners to the rate it had reached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class PlateauRule:
+    """When and how far a stage's learning rate falls.
+
+    Attributes:
+        patience: evaluations without a new best that lower the rate (0: never, the rate stays ``base_lr``).
+        factor: the rate is multiplied by this, in (0, 1).
+        min_lr: the rate never falls below this.
+        base_lr: the rate each stage starts at (``ppo.lr``).
+    """
+
+    patience: int = 0
+    factor: float = 0.2
+    min_lr: float = 1e-5
+    base_lr: float = 5e-4
+
+    def next_lr(self, lr: float, evals_since_best: int) -> float | None:
+        """The lowered rate once ``evals_since_best`` reaches the patience; None while it keeps ``lr``.
+
+        >>> rule = PlateauRule(patience=3, factor=0.2, min_lr=1e-5, base_lr=5e-4)
+        >>> rule.next_lr(5e-4, 2) is None, round(rule.next_lr(5e-4, 3), 12), rule.next_lr(2e-5, 3)
+        (True, 0.0001, 1e-05)
+        >>> rule.next_lr(1e-5, 3) is None  # at the floor already
+        True
+        """
+        if self.patience <= 0 or evals_since_best < self.patience or lr <= self.min_lr:
+            return None
+        return max(lr * self.factor, self.min_lr)
+
+
+def set_learning_rate(algorithm: Any, lr: float) -> None:
+    """Give every learner of ``algorithm`` (local or remote) the learning rate ``lr`` from its next update."""
+
+    def apply(learner: Any) -> float:
+        learner.set_learning_rate(lr)
+        return float(learner.learning_rate())
+
+    _each_learner(algorithm, apply)
+
+
+def learning_rates(algorithm: Any) -> list[float]:
+    """The learning rate each learner of ``algorithm`` uses in its next update."""
+    return _each_learner(algorithm, lambda learner: float(learner.learning_rate()))
+
+
+def _each_learner(algorithm: Any, func: Any) -> list[Any]:
+    """``func(learner)`` on every learner of ``algorithm``; a learner's error is raised here."""
+    values = []
+    for call in algorithm.learner_group.foreach_learner(func):
+        if not call.ok:
+            raise call.get()
+        values.append(call.get())
+    return values
