@@ -614,6 +614,18 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     lines = [line for line in done.stdout.splitlines() if line.startswith("stage")]
     for c, line in zip(cur, lines, strict=True):
         assert ("lr -> " in line) == c["lr_lowered"], line
+    table = _results_table(run_dir)
+    for stage in (0, 1):
+        drops = [f"{c['updates_in_stage']} (to {c['lr']:.1e})" for c in cur if c["lr_lowered"] and c["stage"] == stage]
+        words = f"stage {stage} (n = {stage + 2}) at update{'s' if len(drops) > 1 else ''} {', '.join(drops)}"
+        assert (words in table) == bool(drops), table
+    plot = subprocess.run(
+        [sys.executable, "tools/plot_curriculum.py", str(run_dir), "--out", str(tmp_path / "curve.png")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert plot.returncode == 0 and (tmp_path / "curve.png").stat().st_size > 10_000, plot.stderr
     # The checkpoint keeps the rate: a restored algorithm trains its next update at it, not at ppo.lr.
     import pickle
 

@@ -124,6 +124,9 @@ class StageRow:
     """Probability that a training episode of the stage replayed an earlier stage (``curriculum.rehearsal``)."""
     budget_spent: bool = False
     """The stage ended unpassed on its update budget (``curriculum.max_updates``) and the run moved on."""
+    lr_drops: tuple[tuple[int, float], ...] = ()
+    """(update in the stage, new rate) of each time a plateau lowered the learning rate
+    (``curriculum.plateau_patience``); empty: the stage trained at ``ppo.lr`` throughout."""
 
 
 def warn(message: str) -> None:
@@ -337,6 +340,11 @@ def stage_summary(rows: Iterable[dict[str, Any]]) -> list[StageRow]:
                 end_env_steps=end_steps,
                 after_pass=len(group) - end,
                 budget_spent=bool(spent),
+                lr_drops=tuple(
+                    (int(r["curriculum"]["updates_in_stage"]), float(r["curriculum"]["lr"]))
+                    for r in group[:end]
+                    if r["curriculum"].get("lr_lowered")
+                ),
             )
         )
         start_steps, start_s = end_steps, end_s

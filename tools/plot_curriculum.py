@@ -29,6 +29,7 @@ if str(Path(__file__).resolve().parent) not in sys.path:  # tools/ is not a pack
 from curriculum_results import (  # noqa: E402
     ResultsError,
     StageRow,
+    env_steps_of,
     eval_points,
     find_trials,
     load_trial,
@@ -90,6 +91,16 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
     passes = [(xv, 100 * p.success) for xv, p in zip(xs, points, strict=True) if p.passed]
     if passes:
         ax.plot(*zip(*passes, strict=True), "*", ms=10, color="tab:orange", label="stage passed")
+
+    drops = [r for r in rows if (r.get("curriculum") or {}).get("lr_lowered")]
+    for i, r in enumerate(drops):
+        ax.axvline(
+            pos(int(r["training_iteration"]), env_steps_of(r)),
+            color="tab:purple",
+            ls=":",
+            lw=1.2,
+            label=None if i else "learning rate lowered (plateau)",
+        )
 
     show_speed = any(s.target_speed != 0 for s in stages)
     show_obstacles = len({s.n_obstacles for s in stages}) > 1

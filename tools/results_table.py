@@ -271,6 +271,14 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
             f" A training episode replayed an earlier stage's task with probability {_pct(rehearsal)} %"
             " (`curriculum.rehearsal`); evaluations ran the current stage."
         )
+    lowered = [
+        f"stage {s.stage} (n = {s.n_robots}) at update{'s' if len(s.lr_drops) > 1 else ''} "
+        + ", ".join(f"{u} (to {lr:.1e})" for u, lr in s.lr_drops)
+        for s in stages
+        if s.lr_drops
+    ]
+    if lowered:
+        rule += f" A plateau lowered the learning rate (`curriculum.plateau_patience`) in {'; '.join(lowered)}."
     parts = [
         f"## {trial_dir.name}",
         "",

@@ -11,6 +11,7 @@ env:
   noop_action: true    # a fifth, no-op action: greedy robots can hold their slot (docs/RESULTS.md)
 curriculum:
   threshold: 0.9       # greedy success over 100 episodes that passes a stage (the paper's 90%)
+  plateau_patience: 4  # 4 evaluations (20 updates) without a new best: a fifth of the learning rate
   stages:
     - {n_robots: 2}
     - {n_robots: 3}
