@@ -245,6 +245,7 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
         "rehearsal": 0.3,
         "start_stage": 1,
         "plateau_patience": 4,
+        "plateau_warmup": 30,
         "plateau_lr_factor": 0.5,
         "plateau_min_lr": 2e-5,
         "train_obstacle_on_circle": 0.4,
@@ -257,7 +258,13 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
     assert again == cfg
     built = [c() for c in build_ppo_config(again).callbacks_class if getattr(c, "func", None) is CurriculumCallback]
     plateau = built[0].plateau
-    assert (plateau.patience, plateau.factor, plateau.min_lr, plateau.base_lr) == (4, 0.5, 2e-5, 3e-4)
+    assert (plateau.patience, plateau.factor, plateau.min_lr, plateau.base_lr, plateau.warmup) == (
+        4,
+        0.5,
+        2e-5,
+        3e-4,
+        30,
+    )
     assert (built[0].max_updates, built[0].min_updates, built[0].start_stage) == (40, 3, 1)
 
 
@@ -564,9 +571,10 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
 
 
 def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp_path: Path) -> None:
-    """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1.
+    """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1, warm-up 1.
 
-    Every evaluation that does not beat the stage's best halves the rate (floor 1e-4); stage 1 starts
+    After a stage's first update, every evaluation that does not beat the stage's best halves the rate
+    (floor 1e-4); stage 1 starts
     again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
     back from what the learner logged it trained with; an algorithm restored from the last checkpoint
     trains its next update at the rate the run had reached.
@@ -582,6 +590,7 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
             "threshold": 1.0,
             "max_updates": 4,
             "plateau_patience": 1,
+            "plateau_warmup": 1,
             "plateau_lr_factor": 0.5,
             "plateau_min_lr": floor,
             "stages": [{"n_robots": 2}, {"n_robots": 3}],
@@ -593,10 +602,12 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     cur = [rows[i]["curriculum"] for i in range(1, 9)]
     assert [c["stage"] for c in cur] == [0] * 4 + [1] * 4
     # Replay: per stage, from ppo.lr and no best, each evaluation's success through the rule.
-    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base), [], base, None, 0
+    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base, warmup=1), [], base, None, 0
     for i in range(1, 9):
-        if rows[i]["curriculum"]["updates_in_stage"] == 1:
+        if rows[i]["curriculum"]["updates_in_stage"] == 1:  # a stage's first update: the warm-up
             lr, best, since = base, None, 0
+            expected.append(lr)
+            continue
         figure = rows[i]["eval"]["success"]
         best, since = (figure, 0) if best is None or figure > best else (best, since + 1)
         lowered = rule.next_lr(lr, since)

@@ -347,6 +347,8 @@ class CurriculumCallback(RLlibCallback):
 
     def _count_plateau(self, algorithm: Any, state: CurriculumState, figure: float, iteration: int) -> bool:
         """Count an unpassed evaluation toward a plateau; lower the learners' rate when it is one (True)."""
+        if state.updates_in_stage <= self.plateau.warmup:
+            return False
         state.count_plateau(figure)
         lr = self.plateau.next_lr(state.lr if state.lr is not None else self.plateau.base_lr, state.evals_since_best)
         if lr is None:
