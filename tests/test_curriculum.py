@@ -574,8 +574,7 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1, warm-up 1.
 
     After a stage's first update, every evaluation that does not beat the stage's best halves the rate
-    (floor 1e-4); stage 1 starts
-    again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
+    (floor 1e-4); stage 1 starts again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
     back from what the learner logged it trained with; an algorithm restored from the last checkpoint
     trains its next update at the rate the run had reached.
     """
