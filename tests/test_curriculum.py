@@ -217,6 +217,40 @@ def test_pass_rule_counts_evaluations_in_a_row_on_the_chosen_metric() -> None:
     assert (CurriculumState.from_dict(old).budget_spent, CurriculumState.from_dict(old).last_eval) == ([], None)
 
 
+# Greedy success (%) of the n = 3 stage of a quick-start run that stalled (evaluations every 5 updates,
+# stage updates 5 ... 230; README), read from its result.json.
+STALLED_N3 = [0, 0, 0, 1, 1, 1, 1, 6, 7, 7, 9, 8, 26, 35, 34, 34, 38, 27, 41, 35, 53, 44, 50, 55, 53, 45, 67]
+STALLED_N3 += [57, 47, 50, 54, 48, 56, 60, 61, 66, 54, 59, 47, 57, 73, 72, 61, 65, 65, 55]
+
+
+def _plateau_drops(figures: list[int], **rule) -> list[tuple[int, float]]:
+    """(stage update, new rate) of each drop when ``figures`` (%, every 5 updates) meet the plateau rule."""
+    from rllib_encircle.training.curriculum import CurriculumState, judge_plateau
+    from rllib_encircle.training.plateau import PlateauRule
+
+    state, drops = CurriculumState(), []
+    for k, figure in enumerate(figures, start=1):
+        lr = judge_plateau(state, figure / 100, PlateauRule(**rule))
+        if lr is not None:
+            drops.append((5 * k, lr))
+    return drops
+
+
+def test_the_plateau_rule_on_a_stalled_stage_and_on_stages_that_start_at_zero() -> None:
+    quick = {"patience": 4, "factor": 0.2, "min_lr": 1e-5, "base_lr": 5e-4, "floor": 0.5}  # quickstart.yaml's
+    lowered = [(165, 1e-4), (185, 2e-5), (225, 1e-5)]
+    assert _plateau_drops(STALLED_N3, **quick) == [(u, pytest.approx(lr)) for u, lr in lowered]
+    # The n = 3 stages of the first two quick starts with a plateau rule (the first had no floor, and took
+    # its 1-2 % for a plateau at update 25); with the floor none of it counts.
+    first, second = [2, 1, 1, 2, 2, 1, 2, 3], [2, 1, 1, 1, 1, 0, 2, 0, 0, 2, 2, 2, 3, 2, 4, 4]
+    assert _plateau_drops(first, **{**quick, "floor": 0.0}) == [(25, pytest.approx(1e-4))]
+    assert _plateau_drops(first, **quick) == [] and _plateau_drops(second, **quick) == []
+    assert _plateau_drops([60, 70, 80, 85, 89, 90], **quick) == [], "a stage that keeps improving keeps its rate"
+    assert _plateau_drops(STALLED_N3, **{**quick, "patience": 0}) == [], "patience 0: the paper's fixed rate"
+    flat = _plateau_drops([60] * 40, **quick)
+    assert [lr for _, lr in flat] == pytest.approx([1e-4, 2e-5, 1e-5]), "never below min_lr, then no more drops"
+
+
 def test_the_pass_rule_reaches_the_callback() -> None:
     from rllib_encircle.training.config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
@@ -245,7 +279,7 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
         "rehearsal": 0.3,
         "start_stage": 1,
         "plateau_patience": 4,
-        "plateau_warmup": 30,
+        "plateau_floor": 0.5,
         "plateau_lr_factor": 0.5,
         "plateau_min_lr": 2e-5,
         "train_obstacle_on_circle": 0.4,
@@ -258,12 +292,12 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
     assert again == cfg
     built = [c() for c in build_ppo_config(again).callbacks_class if getattr(c, "func", None) is CurriculumCallback]
     plateau = built[0].plateau
-    assert (plateau.patience, plateau.factor, plateau.min_lr, plateau.base_lr, plateau.warmup) == (
+    assert (plateau.patience, plateau.factor, plateau.min_lr, plateau.base_lr, plateau.floor) == (
         4,
         0.5,
         2e-5,
         3e-4,
-        30,
+        0.5,
     )
     assert (built[0].max_updates, built[0].min_updates, built[0].start_stage) == (40, 3, 1)
 
@@ -571,10 +605,10 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
 
 
 def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp_path: Path) -> None:
-    """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1, warm-up 1.
+    """Threshold 1.0 on 4 episodes of an untrained policy, an evaluation every update, patience 1.
 
-    After a stage's first update, every evaluation that does not beat the stage's best halves the rate
-    (floor 1e-4); stage 1 starts again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
+    Every evaluation that does not beat the stage's best halves the rate (to 1e-4 at least); stage 1 starts
+    again at ppo.lr. The rates are replayed from the recorded evaluations with the rule itself, and read
     back from what the learner logged it trained with; an algorithm restored from the last checkpoint
     trains its next update at the rate the run had reached.
     """
@@ -589,7 +623,6 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
             "threshold": 1.0,
             "max_updates": 4,
             "plateau_patience": 1,
-            "plateau_warmup": 1,
             "plateau_lr_factor": 0.5,
             "plateau_min_lr": floor,
             "stages": [{"n_robots": 2}, {"n_robots": 3}],
@@ -601,12 +634,10 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     cur = [rows[i]["curriculum"] for i in range(1, 9)]
     assert [c["stage"] for c in cur] == [0] * 4 + [1] * 4
     # Replay: per stage, from ppo.lr and no best, each evaluation's success through the rule.
-    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base, warmup=1), [], base, None, 0
+    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base), [], base, None, 0
     for i in range(1, 9):
-        if rows[i]["curriculum"]["updates_in_stage"] == 1:  # a stage's first update: the warm-up
+        if rows[i]["curriculum"]["updates_in_stage"] == 1:
             lr, best, since = base, None, 0
-            expected.append(lr)
-            continue
         figure = rows[i]["eval"]["success"]
         best, since = (figure, 0) if best is None or figure > best else (best, since + 1)
         lowered = rule.next_lr(lr, since)

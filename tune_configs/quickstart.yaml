@@ -12,7 +12,7 @@ env:
 curriculum:
   threshold: 0.9       # greedy success over 100 episodes that passes a stage (the paper's 90%)
   plateau_patience: 4  # 4 evaluations (20 updates) without a new best: a fifth of the learning rate ...
-  plateau_warmup: 50   # ... counted from update 50 of a stage (n = 3 starts at 0-2 % for 20-50 updates)
+  plateau_floor: 0.5   # ... counting evaluations at 50 % or more (n = 3 starts at 0-4 % for 20-80 updates)
   stages:
     - {n_robots: 2}
     - {n_robots: 3}

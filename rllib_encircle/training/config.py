@@ -253,9 +253,9 @@ class CurriculumParams:
     learning rate is multiplied by ``plateau_lr_factor``, as PyTorch's ``ReduceLROnPlateau``; each new stage
     starts again at ``ppo.lr`` (:mod:`rllib_encircle.training.plateau`). 0: the rate stays ``ppo.lr`` (the
     paper's rule)."""
-    plateau_warmup: int = 0
-    """With ``plateau_patience``: updates of a stage before its evaluations count toward a plateau (a stage
-    that starts near 0 % is learning, not on a plateau)."""
+    plateau_floor: float = 0.0
+    """With ``plateau_patience``: evaluations whose figure is below this do not count toward a plateau (a stage
+    that starts near 0 % is learning, not on a plateau); 0: all count."""
     plateau_lr_factor: float = 0.2
     """With ``plateau_patience``: the factor, in (0, 1), that each plateau multiplies the rate by."""
     plateau_min_lr: float = 1e-5
@@ -290,7 +290,7 @@ class CurriculumParams:
         _check("curriculum.consecutive", self.consecutive, 1, 1000, integer=True)
         _check("curriculum.rehearsal", self.rehearsal, 0.0, 1.0, high_open=True)  # 1: the stage never trains
         _check("curriculum.plateau_patience", self.plateau_patience, 0, 10**6, integer=True)
-        _check("curriculum.plateau_warmup", self.plateau_warmup, 0, 10**9, integer=True)
+        _check("curriculum.plateau_floor", self.plateau_floor, 0.0, 1.0)
         _check("curriculum.plateau_lr_factor", self.plateau_lr_factor, 0.0, 1.0, low_open=True, high_open=True)
         _check("curriculum.plateau_min_lr", self.plateau_min_lr, 0.0, 1.0, low_open=True)
         if self.train_obstacle_on_circle is not None:
@@ -541,7 +541,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 factor=cfg.curriculum.plateau_lr_factor,
                 min_lr=cfg.curriculum.plateau_min_lr,
                 base_lr=ppo.lr,
-                warmup=cfg.curriculum.plateau_warmup,
+                floor=cfg.curriculum.plateau_floor,
             ),
             metric=cfg.curriculum.metric,
             consecutive=cfg.curriculum.consecutive,

@@ -142,6 +142,22 @@ def judge_evaluation(
     return state.evals_in_row >= consecutive and state.updates_in_stage >= min_updates
 
 
+def judge_plateau(state: CurriculumState, figure: float, rule: PlateauRule) -> float | None:
+    """Count one unpassed evaluation of the current stage toward a plateau in ``state``.
+
+    An evaluation below ``rule.floor`` does not count; any other sets a new best or counts one more since
+    the best (:meth:`CurriculumState.count_plateau`). Returns the stage's new, lower learning rate when the
+    count reaches ``rule.patience`` (``state.lr`` is set to it and the count starts again), else None.
+    """
+    if rule.patience <= 0 or figure < rule.floor:
+        return None
+    state.count_plateau(figure)
+    lr = rule.next_lr(state.lr if state.lr is not None else rule.base_lr, state.evals_since_best)
+    if lr is not None:
+        state.lr, state.evals_since_best = lr, 0
+    return lr
+
+
 def stage_envs(base: EnvConfig, stages: tuple[dict[str, Any], ...]) -> list[EnvConfig]:
     """The env config of each stage: ``base`` with the stage's fields; no stages: ``[base]``.
 
@@ -347,13 +363,9 @@ class CurriculumCallback(RLlibCallback):
 
     def _count_plateau(self, algorithm: Any, state: CurriculumState, figure: float, iteration: int) -> bool:
         """Count an unpassed evaluation toward a plateau; lower the learners' rate when it is one (True)."""
-        if state.updates_in_stage <= self.plateau.warmup:
-            return False
-        state.count_plateau(figure)
-        lr = self.plateau.next_lr(state.lr if state.lr is not None else self.plateau.base_lr, state.evals_since_best)
+        lr = judge_plateau(state, figure, self.plateau)
         if lr is None:
             return False
-        state.lr, state.evals_since_best = lr, 0
         state.lr_drops.append(
             {
                 "stage": state.stage,

@@ -6,11 +6,11 @@ succeeded about 92 %. Restored at that point with a fifth of the learning rate, 
 82-88 % within 65 updates (``docs/RESULTS.md``). This is PyTorch's ``ReduceLROnPlateau`` rule, counted in
 evaluations of the curriculum's own figure and kept per stage:
 
-- the first ``warmup`` updates of a stage do not count: a stage starts near 0 % for tens of updates (n = 3
-  of the quick start: 0-2 % for its first 20-50), which is no plateau, and a patience of 4 lowered the
-  rate there at update 25 in the first run that had this rule;
-- after them, every evaluation of the stage that does not beat the stage's best so far counts one; a new
-  best resets the count;
+- an evaluation below ``floor`` does not count: a stage starts near 0 % for tens of updates (n = 3 of
+  the quick start: 0-4 % for its first 20-80), which is learning, not a plateau; a patience of 4 with
+  no floor lowered the rate there at update 25 in the first run that had this rule;
+- every other evaluation of the stage that does not beat the stage's best so far counts one; a new best
+  resets the count;
 - after ``patience`` such evaluations the learning rate is multiplied by ``factor`` (never below
   ``min_lr``) and the count starts again;
 - each new stage starts again at ``ppo.lr`` with no best: a new team size is a new task.
@@ -31,7 +31,7 @@ class PlateauRule:
 
     Attributes:
         patience: evaluations without a new best that lower the rate (0: never, the rate stays ``base_lr``).
-        warmup: updates of a stage before its evaluations count.
+        floor: evaluations below this figure do not count (0: all do).
         factor: the rate is multiplied by this, in (0, 1).
         min_lr: the rate never falls below this.
         base_lr: the rate each stage starts at (``ppo.lr``).
@@ -41,7 +41,7 @@ class PlateauRule:
     factor: float = 0.2
     min_lr: float = 1e-5
     base_lr: float = 5e-4
-    warmup: int = 0
+    floor: float = 0.0
 
     def next_lr(self, lr: float, evals_since_best: int) -> float | None:
         """The lowered rate once ``evals_since_best`` reaches the patience; None while it keeps ``lr``.
