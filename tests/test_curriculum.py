@@ -451,6 +451,8 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
     try:
         algo = build_ppo_config(cfg).build_algo()
         assert isinstance(algo, EncirclePPO) and runner_teams(algo) == [2]
+        home_results = Path.home() / "ray_results"
+        assert not Path(algo.logdir).is_relative_to(home_results), "tests write nothing to ~/ray_results (conftest)"
         waits = algo.env_runner_group.foreach_env_runner(
             lambda r: os.environ.get("OMP_WAIT_POLICY"), local_env_runner=False
         )

@@ -1,7 +1,8 @@
 # Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target, with the
 # no-op action (as stationary_noop.yaml). The README's main job: 150-215 updates, 616-884k env steps and
-# 12-21 minutes on a 2-core machine when it passes (165 updates, 24 minutes before the threads spun); two of
-# the last six runs stalled at n = 3 near 60 % instead (stopped after 293 and 260 updates).
+# 12-24 minutes on a 2-core machine when it passes (the latest: 160 updates, 18 minutes, test 93.8 %). Two
+# of six runs before the plateau rule stalled at n = 3 near 60 % (stopped after 293 and 260 updates); the
+# rule lowers the learning rate of such a stage (docs/RESULTS.md, "The quick start's n = 3 plateau").
 #   encircle train --config tune_configs/quickstart.yaml
 # Every key is a TrainConfig field (rllib_encircle/training/config.py); unknown keys are errors.
 env:
