@@ -11,9 +11,8 @@ budget is spent, which is not a pass) and the run moves on. When the last stage 
 budget, the curriculum is done and the run stops. With ``curriculum.plateau_patience`` a stage whose
 evaluations stop improving trains on at a lower learning rate (:mod:`rllib_encircle.training.plateau`);
 ``lr`` is the rate of the next update and ``lr_lowered`` says this evaluation lowered it. With
-``curriculum.rehearsal`` some
-training episodes replay earlier stages (:mod:`rllib_encircle.training.rehearsal`); a run may start at
-``curriculum.start_stage``.
+``curriculum.rehearsal`` some training episodes replay earlier stages
+(:mod:`rllib_encircle.training.rehearsal`); a run may start at ``curriculum.start_stage``.
 
 Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
