@@ -238,8 +238,11 @@ def _plateau_drops(figures: list[int], **rule) -> list[tuple[int, float]]:
 
 def test_the_plateau_rule_on_a_stalled_stage_and_on_stages_that_start_at_zero() -> None:
     quick = {"patience": 4, "factor": 0.2, "min_lr": 1e-5, "base_lr": 5e-4, "floor": 0.5}  # quickstart.yaml's
-    lowered = [(165, 1e-4), (185, 2e-5), (225, 1e-5)]
+    lowered = [(155, 1e-4), (175, 2e-5), (195, 1e-5)]
     assert _plateau_drops(STALLED_N3, **quick) == [(u, pytest.approx(lr)) for u, lr in lowered]
+    # A clean clone's quick start that rose to 66 % and fell back: once its best reached 50 %, the falls count.
+    fell = [2, 3, 9, 7, 14, 13, 15, 20, 32, 40, 50, 50, 48, 42, 52, 50, 57, 66, 46, 53, 43, 39, 37, 33, 28, 54]
+    assert _plateau_drops(fell, **quick) == [(110, pytest.approx(1e-4)), (130, pytest.approx(2e-5))]
     # The n = 3 stages of the first two quick starts with a plateau rule (the first had no floor, and took
     # its 1-2 % for a plateau at update 25); with the floor none of it counts.
     first, second = [2, 1, 1, 2, 2, 1, 2, 3], [2, 1, 1, 1, 1, 0, 2, 0, 0, 2, 2, 2, 3, 2, 4, 4]

@@ -254,8 +254,9 @@ class CurriculumParams:
     starts again at ``ppo.lr`` (:mod:`rllib_encircle.training.plateau`). 0: the rate stays ``ppo.lr`` (the
     paper's rule)."""
     plateau_floor: float = 0.0
-    """With ``plateau_patience``: evaluations whose figure is below this do not count toward a plateau (a stage
-    that starts near 0 % is learning, not on a plateau); 0: all count."""
+    """With ``plateau_patience``: evaluations count toward a plateau once the stage's best has reached this figure
+    (a stage that starts near 0 % is learning, not on a plateau); after that all count, also those below it;
+    0: all count."""
     plateau_lr_factor: float = 0.2
     """With ``plateau_patience``: the factor, in (0, 1), that each plateau multiplies the rate by."""
     plateau_min_lr: float = 1e-5

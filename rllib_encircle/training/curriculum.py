@@ -144,11 +144,12 @@ def judge_evaluation(
 def judge_plateau(state: CurriculumState, figure: float, rule: PlateauRule) -> float | None:
     """Count one unpassed evaluation of the current stage toward a plateau in ``state``.
 
-    An evaluation below ``rule.floor`` does not count; any other sets a new best or counts one more since
-    the best (:meth:`CurriculumState.count_plateau`). Returns the stage's new, lower learning rate when the
+    Evaluations count once the stage's best has reached ``rule.floor`` (the one that reaches it included):
+    each sets a new best or counts one more since the best (:meth:`CurriculumState.count_plateau`), so a
+    stage that falls back below the floor keeps counting. Returns the stage's new, lower learning rate when the
     count reaches ``rule.patience`` (``state.lr`` is set to it and the count starts again), else None.
     """
-    if rule.patience <= 0 or figure < rule.floor:
+    if rule.patience <= 0 or max(figure, state.best_eval or 0.0) < rule.floor:
         return None
     state.count_plateau(figure)
     lr = rule.next_lr(state.lr if state.lr is not None else rule.base_lr, state.evals_since_best)

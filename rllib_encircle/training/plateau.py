@@ -7,11 +7,12 @@ succeeded about 92 %. Restarted there with a fifth of the learning rate, one suc
 after the rate fell (``docs/RESULTS.md``). This is PyTorch's ``ReduceLROnPlateau`` rule, counted in
 evaluations of the curriculum's own figure and kept per stage:
 
-- an evaluation below ``floor`` does not count: a stage starts near 0 % for tens of updates (n = 3 of
-  the quick start: 0-4 % for its first 20-80), which is learning, not a plateau; a patience of 4 with
-  no floor lowered the rate there at update 25 in the first run that had this rule;
-- every other evaluation of the stage that does not beat the stage's best so far counts one; a new best
-  resets the count;
+- evaluations count once the stage's best has reached ``floor``: a stage starts near 0 % for tens of
+  updates (n = 3 of the quick start: 0-4 % for its first 20-80), which is learning, not a plateau; a
+  patience of 4 with no floor lowered the rate there at update 25 in the first run that had this rule.
+  From then on every evaluation counts, also one below the floor: a clean clone's quick start rose to
+  66 % and fell back to 28-54 %, which a floor on each evaluation would never have counted;
+- an evaluation that does not beat the stage's best so far counts one; a new best resets the count;
 - after ``patience`` such evaluations the learning rate is multiplied by ``factor`` (never below
   ``min_lr``) and the count starts again;
 - each new stage starts again at ``ppo.lr`` with no best: a new team size is a new task.
@@ -32,7 +33,7 @@ class PlateauRule:
 
     Attributes:
         patience: evaluations without a new best that lower the rate (0: never, the rate stays ``base_lr``).
-        floor: evaluations below this figure do not count (0: all do).
+        floor: evaluations count once the stage's best reaches this figure (0: all do).
         factor: the rate is multiplied by this, in (0, 1).
         min_lr: the rate never falls below this.
         base_lr: the rate each stage starts at (``ppo.lr``).
