@@ -1,8 +1,8 @@
 # Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target, with the
 # no-op action (as stationary_noop.yaml). The README's main job: 150-215 updates, 616-884k env steps and
-# 12-24 minutes on a 2-core machine when it passes (the latest: 160 updates, 18 minutes, test 93.8 %). Two
-# of six runs before the plateau rule stalled at n = 3 near 60 % (stopped after 293 and 260 updates); the
-# rule lowers the learning rate of such a stage (docs/RESULTS.md, "The quick start's n = 3 plateau").
+# 12-24 minutes on a 2-core machine when it passes (160 updates, 18 minutes, test 93.8 % with the plateau
+# rule). Three of the last eight runs stalled at n = 3 (stopped after 293, 260 and 201 updates); the rule
+# lowers the learning rate of such a stage (docs/RESULTS.md, "The quick start's n = 3 plateau").
 #   encircle train --config tune_configs/quickstart.yaml
 # Every key is a TrainConfig field (rllib_encircle/training/config.py); unknown keys are errors.
 env:
@@ -13,7 +13,7 @@ env:
 curriculum:
   threshold: 0.9       # greedy success over 100 episodes that passes a stage (the paper's 90%)
   plateau_patience: 4  # 4 evaluations (20 updates) without a new best: a fifth of the learning rate ...
-  plateau_floor: 0.5   # ... counting evaluations at 50 % or more (n = 3 starts at 0-4 % for 20-80 updates)
+  plateau_floor: 0.5   # ... counted once the stage's best is 50 % (n = 3 starts at 0-4 % for 20-80 updates)
   stages:
     - {n_robots: 2}
     - {n_robots: 3}
