@@ -617,6 +617,7 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     back from what the learner logged it trained with; an algorithm restored from the last checkpoint
     trains its next update at the rate the run had reached.
     """
+    from rllib_encircle.training.curriculum import CurriculumState, judge_plateau
     from rllib_encircle.training.plateau import PlateauRule
 
     base, floor = 5e-4, 1e-4
@@ -639,16 +640,12 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     cur = [rows[i]["curriculum"] for i in range(1, 9)]
     assert [c["stage"] for c in cur] == [0] * 4 + [1] * 4
     # Replay: per stage, from ppo.lr and no best, each evaluation's success through the rule.
-    rule, expected, lr, best, since = PlateauRule(1, 0.5, floor, base), [], base, None, 0
+    rule, expected = PlateauRule(1, 0.5, floor, base), []
     for i in range(1, 9):
         if rows[i]["curriculum"]["updates_in_stage"] == 1:
-            lr, best, since = base, None, 0
-        figure = rows[i]["eval"]["success"]
-        best, since = (figure, 0) if best is None or figure > best else (best, since + 1)
-        lowered = rule.next_lr(lr, since)
-        if lowered is not None:
-            lr, since = lowered, 0
-        expected.append(lr)
+            replay = CurriculumState()
+        judge_plateau(replay, rows[i]["eval"]["success"], rule)
+        expected.append(replay.lr if replay.lr is not None else base)
     assert [c["lr"] for c in cur] == pytest.approx(expected)
     before = [base if c["updates_in_stage"] == 1 else expected[k - 1] for k, c in enumerate(cur)]
     assert [c["lr_lowered"] for c in cur] == [a < b for a, b in zip(expected, before, strict=True)]
@@ -679,7 +676,6 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
     from ray.rllib.algorithms.algorithm import Algorithm
 
     from rllib_encircle.training.algorithm import STATE_KEY
-    from rllib_encircle.training.curriculum import CurriculumState
     from rllib_encircle.training.plateau import learning_rates
 
     last = sorted(trial.glob("checkpoint_*"))[-1]

@@ -62,11 +62,7 @@ class PlateauRule:
 def set_learning_rate(algorithm: Any, lr: float) -> None:
     """Give every learner of ``algorithm`` (local or remote) the learning rate ``lr`` from its next update."""
 
-    def apply(learner: Any) -> float:
-        learner.set_learning_rate(lr)
-        return float(learner.learning_rate())
-
-    _each_learner(algorithm, apply)
+    _each_learner(algorithm, lambda learner: learner.set_learning_rate(lr))
 
 
 def learning_rates(algorithm: Any) -> list[float]:
