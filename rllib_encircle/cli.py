@@ -198,7 +198,7 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
         if getattr(policy, "n_actions", config.n_actions) != config.n_actions:
             parser.error(
                 f"argument --checkpoint: the policy has {policy.n_actions} actions, the task {config.n_actions} "
-                "(noop_action differs; the checkpoint has no config.json that says which)"
+                "(its action set differs; the checkpoint has no config.json that says which)"
             )
         if args.sample:
             from rllib_encircle.policies.learned import SampledPolicy
@@ -314,7 +314,7 @@ def task_config(
         max_robots=max(defaults.max_robots, robots),
         max_obstacles=max(defaults.max_obstacles, obstacles),
         frame=frame or trained_frame(checkpoint) or "world",
-        noop_action=trained_noop(checkpoint),
+        **trained_actions(checkpoint),
         obstacle_on_circle=obstacle_on_circle,
     )
 
@@ -344,9 +344,16 @@ def trained_frame(checkpoint: str | None) -> str | None:
     return frame if frame in FRAMES else None
 
 
-def trained_noop(checkpoint: str | None) -> bool:
-    """Whether a checkpoint was trained with the fifth, no-op action (:func:`trained_env`)."""
-    return trained_env(checkpoint).get("noop_action") is True
+ACTION_FIELDS = ("noop_action", "fine_actions", "fine_action_scale")
+"""The EnvConfig fields that set the action space, which a trained policy's output layer is fixed to."""
+
+
+def trained_actions(checkpoint: str | None) -> dict[str, Any]:
+    """The action-set fields (:data:`ACTION_FIELDS`) a checkpoint was trained with (:func:`trained_env`),
+    as EnvConfig keyword arguments; a field the ``config.json`` lacks (or no ``config.json``) gets
+    EnvConfig's default: four axis accelerations, the paper's action set."""
+    env = trained_env(checkpoint)
+    return {name: env[name] for name in ACTION_FIELDS if name in env}
 
 
 def _parent_dir(path: str) -> None:

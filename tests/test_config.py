@@ -10,6 +10,7 @@ def test_defaults_are_the_papers():
     assert (c.encircle_radius, c.comfort_distance, c.collision_gain, c.max_steps) == (0.24, 0.04, 15.0, 50)
     assert (c.comm_range, c.comm_hops, c.dt, c.damping, c.action_force, c.max_speed) == (1.0, 3, 0.1, 0.25, 5.0, 1.0)
     assert c.n_actions == 4 and EnvConfig(noop_action=True).n_actions == 5
+    assert EnvConfig(noop_action=True, fine_actions=True).n_actions == 9 and c.fine_action_scale == 0.25
     assert c.spacing(4) == pytest.approx(0.24 * 2**0.5)
 
 
@@ -29,6 +30,9 @@ def test_defaults_are_the_papers():
         ("reward_variant", "x", r"reward_variant='x'"),
         ("obstacle_on_circle", 1.2, r"obstacle_on_circle=1.2 is out of range \[0.0, 1.0\]"),
         ("n_robots", 2.5, r"n_robots must be an integer"),
+        ("fine_actions", 1, r"fine_actions must be a bool, got 1"),
+        ("fine_action_scale", 1.0, r"fine_action_scale=1.0 is out of range \(0.0, 1.0\)"),
+        ("fine_action_scale", 0.0, r"fine_action_scale=0.0 is out of range \(0.0, 1.0\)"),
         ("encircle_radius", float("nan"), r"encircle_radius must be finite"),
     ],
 )

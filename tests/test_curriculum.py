@@ -125,6 +125,13 @@ def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str,
     assert diff == changed
 
 
+def test_the_fine_action_quick_start_changes_one_field() -> None:
+    quick = _leaves(load_config(ROOT / "tune_configs" / "quickstart.yaml").to_dict())
+    fine = _leaves(load_config(ROOT / "tune_configs" / "quickstart_fine.yaml").to_dict())
+    assert {k: v for k, v in fine.items() if quick.get(k) != v} == {"env.fine_actions": True}
+    assert load_config(ROOT / "tune_configs" / "quickstart_fine.yaml").env.n_actions == 9
+
+
 @pytest.mark.parametrize(
     ("data", "words"),
     [

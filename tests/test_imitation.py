@@ -288,3 +288,20 @@ def test_label_temperature_spreads_the_fitted_policy_over_near_ties() -> None:
     assert entropy[1e-4] == pytest.approx(entropy[0.0], abs=0.02), "a cold target is the hard label"
     # a hot target is nearly uniform over the four actions: the fit moves toward log 4 = 1.386
     assert entropy[100.0] > 1.38 and entropy[0.0] < 1.2, entropy
+
+
+def test_a_clone_with_short_pushes_keeps_its_nine_actions_through_eval(tmp_path: Path) -> None:
+    env = ENV.replace(noop_action=True, fine_actions=True)
+    demos, success = collect(None, env, episodes=8, seed=1, gamma=0.99, reward_scale=0.1)
+    # The controller plans over all nine actions and uses the short pushes (5-8) to settle on its slot.
+    assert demos.actions.max() <= 8 and np.isin(demos.actions, [5, 6, 7, 8]).mean() > 0.05
+    assert success >= 0.75
+    params = ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, env=env)
+    imitate(params, tmp_path / "m", log=lambda _: None)
+    assert load_policy(tmp_path / "m").n_actions == 9
+    # encircle eval reads the action set from the module's config.json: no flag needed.
+    run = [sys.executable, "-m", "rllib_encircle.cli", "eval", "--checkpoint", str(tmp_path / "m"), "--robots", "2"]
+    done = subprocess.run([*run, "--episodes", "3", "--obstacles", "1"], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    with pytest.raises(ValueError, match=r"has 9 actions; this task has 5"):
+        starting_policy(ENV.replace(noop_action=True), tmp_path / "m")

@@ -9,7 +9,7 @@ import pytest
 
 from rllib_encircle.sim import EnvConfig
 from rllib_encircle.sim.geometry import team_geometry
-from rllib_encircle.sim.physics import contact_forces, step_robots
+from rllib_encircle.sim.physics import action_forces, action_table, contact_forces, step_robots
 from tests.layouts import layout
 
 CFG = EnvConfig()
@@ -96,3 +96,50 @@ def test_below_the_speed_limit_robots_come_to_rest_on_a_0_2_m_lattice(pushes, me
     # + 0.1 + 0.3 (coasting at 1.0 m/s) = 0.5375. A team that must hold every robot within 0.05 m of
     # its slot therefore passes through the slots rather than parking on them (docs/RESULTS.md).
     assert _rest_displacement(pushes) == pytest.approx(metres, abs=1e-6)
+
+
+FINE_CFG = EnvConfig(noop_action=True, fine_actions=True)  # 0-3 full pushes, 4 no-op, 5-8 quarter pushes
+
+
+def _rest_x(actions: list[int], cfg: EnvConfig, steps: int = 120) -> float:
+    """x of a robot that starts at rest at x = 0, takes ``actions`` (indices of ``cfg``), then coasts (the
+    no-op) until it stops."""
+    pos, vel = np.array([0.0, -0.5]), np.zeros(2)
+    for t in range(steps):
+        action = actions[t] if t < len(actions) else 4
+        state = layout([pos.tolist(), *FAR], robot_vel=[vel.tolist(), [0.0, 0.0]])
+        new_pos, new_vel = step_robots(state, team_geometry(state, cfg), np.array([[action, 4]]), cfg)
+        pos, vel = new_pos[0, 0], new_vel[0, 0]
+    assert abs(vel[0]) < 1e-8, "the robot has come to rest"
+    return float(pos[0])
+
+
+def test_the_action_table_lists_full_pushes_then_the_noop_then_short_pushes():
+    np.testing.assert_allclose(action_table(CFG), [[5, 0], [-5, 0], [0, 5], [0, -5]])
+    np.testing.assert_allclose(
+        action_table(FINE_CFG),
+        [[5, 0], [-5, 0], [0, 5], [0, -5], [0, 0], [1.25, 0], [-1.25, 0], [0, 1.25], [0, -1.25]],
+    )
+    no_noop = EnvConfig(fine_actions=True, fine_action_scale=0.5)
+    assert no_noop.n_actions == 8 and FINE_CFG.n_actions == 9
+    np.testing.assert_allclose(action_table(no_noop)[4:], [[2.5, 0], [-2.5, 0], [0, 2.5], [0, -2.5]])
+
+
+def test_inactive_robots_get_no_force_whatever_the_action_set():
+    # Without the no-op, index 4 is a short push; an inactive robot must still get zero force.
+    cfg = EnvConfig(fine_actions=True)
+    active = np.array([[True, False]])
+    forces = action_forces(np.array([[5, 99]]), active, cfg)
+    np.testing.assert_allclose(forces, [[[-1.25, 0.0], [0.0, 0.0]]])
+    with pytest.raises(ValueError, match=r"actions must be in \[0, 8\]"):
+        step_one([0.0, 0.0], 9, FINE_CFG)
+
+
+@pytest.mark.parametrize(
+    ("actions", "metres"),
+    [([5], 0.05), ([6], -0.05), ([0, 6], 0.15), ([5, 5, 5], 0.15), ([0, 5, 5], 0.3), ([0], 0.2)],
+)
+def test_a_short_push_moves_a_robot_at_rest_a_quarter_of_the_lattice(actions, metres):
+    # A quarter push adds 0.25 * 5 N * 0.1 s / 1 kg = 0.125 m/s, which damping turns into
+    # 0.125 * 0.1 / 0.25 = 0.05 m of travel: rest positions on a 0.05 m lattice, the tolerances' size.
+    assert _rest_x(actions, FINE_CFG) == pytest.approx(metres, abs=1e-6)

@@ -23,7 +23,7 @@ import sys
 
 import numpy as np
 
-from rllib_encircle.cli import trained_frame, trained_noop
+from rllib_encircle.cli import trained_actions, trained_frame
 from rllib_encircle.evaluation import EvalResult, evaluate
 from rllib_encircle.policies.learned import SampledPolicy, load_policy
 from rllib_encircle.sim.config import EnvConfig
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         n_robots=args.robots,
         n_obstacles=args.obstacles,
         frame=trained_frame(args.checkpoint) or "world",
-        noop_action=trained_noop(args.checkpoint),
+        **trained_actions(args.checkpoint),
     )
     greedy = load_policy(args.checkpoint)
     for name, policy in (("greedy", greedy), ("sampled", SampledPolicy(greedy, args.seed))):

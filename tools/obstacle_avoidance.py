@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=3, help="episode seed (default %(default)s)")
     args = parser.parse_args(argv)
 
-    from rllib_encircle.cli import trained_frame, trained_noop
+    from rllib_encircle.cli import trained_actions, trained_frame
 
     scripted = args.policy == "scripted"
     env = EnvConfig(
@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         n_obstacles=args.obstacles,
         target_speed=args.target_speed,
         frame="target" if scripted else (trained_frame(args.policy) or "world"),
-        noop_action=False if scripted else trained_noop(args.policy),
+        **({} if scripted else trained_actions(args.policy)),
         max_robots=max(8, args.robots),
         max_obstacles=max(4, args.obstacles),
     )

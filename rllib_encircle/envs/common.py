@@ -47,7 +47,8 @@ def observation_space(config: EnvConfig) -> spaces.Dict:
 
 
 def action_space(config: EnvConfig) -> spaces.Discrete:
-    """``Discrete(4)``: accelerate +x, -x, +y, -y; ``Discrete(5)`` adds a no-op when ``noop_action``."""
+    """``Discrete(n_actions)``: accelerate +x, -x, +y, -y; then a no-op when ``noop_action``; then four
+    short pushes along the same axes when ``fine_actions`` (``rllib_encircle.sim.physics.action_table``)."""
     return spaces.Discrete(config.n_actions)
 
 

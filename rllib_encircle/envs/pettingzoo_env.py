@@ -27,7 +27,8 @@ class EncircleParallelEnv(ParallelEnv):
     ``reset(options={"n_robots": …, "n_obstacles": …, "target_speed": …})``).
 
     **Actions.** ``Discrete(4)``: 0 accelerate +x, 1 −x, 2 +y, 3 −y (force ``action_force`` = 5 N);
-    with ``noop_action=True``, ``Discrete(5)`` and 4 is no-op. MPE double integrator: each step
+    with ``noop_action=True``, ``Discrete(5)`` and 4 is no-op; ``fine_actions=True`` adds four pushes
+    along the same axes at ``fine_action_scale`` (0.25) of the force, after the others. MPE double integrator: each step
     v ← (1 − damping) v + F/m · dt, speed clipped to ``max_speed``, p ← p + v · dt, plus MPE soft
     contacts (force 100, margin 0.001) with other robots, obstacles and the target. As in MPE there
     are no walls: robots may leave the 2 m × 2 m arena (entities spawn inside it, and the target is

@@ -28,7 +28,7 @@ import numpy as np
 from rllib_encircle.policies.base import check_observations, hide_obstacles
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
-from rllib_encircle.sim.physics import ACTION_DIRECTIONS
+from rllib_encircle.sim.physics import action_table
 from rllib_encircle.sim.target import gap_heading
 
 TWO_PI = 2.0 * np.pi
@@ -509,7 +509,7 @@ class ScriptedPolicy:
             obstacle_allowed: (R, M) smallest surface gap to each obstacle that goes unpenalised (m).
         """
         cfg, prm = self.config, self.params
-        forces = ACTION_DIRECTIONS[: cfg.n_actions] * cfg.action_force  # (A, 2)
+        forces = action_table(cfg)  # (A, 2)
         dv = forces[self._sequences] / cfg.robot_mass * cfg.dt  # (S, H, 2)
         r = own_rel.shape[0]
         pos = np.broadcast_to(own_rel[:, None, :], (r, len(dv), 2))  # (R, S, 2)

@@ -71,6 +71,13 @@ class EnvConfig:
     """Positions in observations: "world" (absolute, the paper) or "target" (relative to the target)."""
     noop_action: bool = False
     """Add a fifth, no-op action to the four axis accelerations."""
+    fine_actions: bool = False
+    """Add four short pushes (+x, -x, +y, -y at ``fine_action_scale`` of ``action_force``) after the
+    other actions. A full push moves a robot at rest exactly 0.2 m before damping stops it, so a team
+    at rest sits on a 0.2 m lattice, four times the 0.05 m tolerances; a quarter push moves it 0.05 m
+    (docs/RESULTS.md, "Why: a robot cannot park on its slot")."""
+    fine_action_scale: float = 0.25
+    """Force of a short push as a fraction of ``action_force``, in (0, 1); used with ``fine_actions``."""
     comm_range: float = 1.0
     """Two robots closer than this (m, centre to centre) share a communication edge."""
     comm_hops: int = 3
@@ -137,6 +144,9 @@ class EnvConfig:
             raise ValueError(f"reward_variant={self.reward_variant!r} is not one of {REWARD_VARIANTS}")
         if not isinstance(self.noop_action, bool):
             raise ValueError(f"noop_action must be a bool, got {self.noop_action!r}")
+        if not isinstance(self.fine_actions, bool):
+            raise ValueError(f"fine_actions must be a bool, got {self.fine_actions!r}")
+        check_range("fine_action_scale", self.fine_action_scale, 0.0, 1.0, low_open=True, high_open=True)
         check_range("comm_range", self.comm_range, 0.0, low_open=True)
         check_range("comm_hops", self.comm_hops, 1, 64, integer=True)
         check_range("obstacle_view_range", self.obstacle_view_range, 0.0)
@@ -181,8 +191,9 @@ class EnvConfig:
 
     @property
     def n_actions(self) -> int:
-        """4 axis accelerations, plus one no-op when ``noop_action``."""
-        return 5 if self.noop_action else 4
+        """4 axis accelerations, plus one no-op when ``noop_action``, plus 4 short pushes when
+        ``fine_actions``."""
+        return 4 + int(self.noop_action) + 4 * int(self.fine_actions)
 
     def spacing(self, n_robots: int) -> float:
         """d = 2 rho sin(pi / n): the chord between equally spaced robots on the rho circle."""

@@ -8,8 +8,22 @@ from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import TeamGeometry
 from rllib_encircle.sim.state import WorldState
 
-# Unit force directions of the discrete actions: +x, -x, +y, -y, then the optional no-op.
-ACTION_DIRECTIONS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [0.0, 0.0]])
+# Unit force directions of the four axis accelerations: +x, -x, +y, -y.
+AXIS_DIRECTIONS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+def action_table(config: EnvConfig) -> np.ndarray:
+    """(A, 2) force (N) of each discrete action, A = ``config.n_actions``.
+
+    Rows 0-3 push along +x, -x, +y, -y with ``action_force``; then the no-op (zero) when
+    ``noop_action``; then, when ``fine_actions``, the same four axes at ``fine_action_scale`` of it.
+    """
+    rows = [AXIS_DIRECTIONS * config.action_force]
+    if config.noop_action:
+        rows.append(np.zeros((1, 2)))
+    if config.fine_actions:
+        rows.append(AXIS_DIRECTIONS * config.action_force * config.fine_action_scale)
+    return np.concatenate(rows)
 
 
 def action_forces(actions: np.ndarray, active: np.ndarray, config: EnvConfig) -> np.ndarray:
@@ -24,8 +38,8 @@ def action_forces(actions: np.ndarray, active: np.ndarray, config: EnvConfig) ->
     bad = active & ((actions < 0) | (actions >= config.n_actions))
     if bad.any():
         raise ValueError(f"actions must be in [0, {config.n_actions - 1}], got {actions[bad][:5].tolist()}")
-    safe = np.where(active, actions, 4).astype(np.int64)
-    return ACTION_DIRECTIONS[safe] * config.action_force
+    safe = np.where(active, actions, 0).astype(np.int64)
+    return np.where(active[..., None], action_table(config)[safe], 0.0)
 
 
 # MPE's penetration k * log(1 + exp(-(dist - min_dist) / k)) is below k * exp(-CUTOFF) past
