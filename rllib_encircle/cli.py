@@ -26,7 +26,7 @@ from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
-from rllib_encircle.sim.config import FRAMES, EnvConfig
+from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig
 from rllib_encircle.training.command import add_train_arguments, run_from_args
 from rllib_encircle.training.imitation_command import add_imitate_arguments, run_imitate
 
@@ -194,6 +194,10 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
         frame = trained_frame(args.checkpoint)
         if frame is not None and frame != config.frame:
             parser.error(f"argument --frame: the checkpoint was trained with frame={frame!r}, not {config.frame!r}")
+        trained = trained_actions(args.checkpoint)
+        shown = EnvConfig.from_kwargs(**trained).action_set if trained else None
+        if args.actions is not None and shown is not None and shown != args.actions:
+            parser.error(f"argument --actions: the checkpoint was trained with {shown!r} actions, not {args.actions!r}")
         policy = _load_checkpoint(args.checkpoint, parser)
         if getattr(policy, "n_actions", config.n_actions) != config.n_actions:
             parser.error(
@@ -262,6 +266,14 @@ def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
         "--checkpoint was trained in, else world)",
     )
     sub.add_argument(
+        "--actions",
+        choices=tuple(ACTION_SETS),
+        default=None,
+        help="action set: 'four' axis accelerations (the paper's), 'noop' adds a no-op, 'fine' adds a no-op "
+        "and four short pushes at a quarter of the force (default: the set a --checkpoint was trained "
+        "with, else four)",
+    )
+    sub.add_argument(
         "--seed",
         type=bounded(int, 0, MAX_SEED),
         default=0,
@@ -283,6 +295,7 @@ def eval_config(args: argparse.Namespace) -> EnvConfig:
             args.frame,
             getattr(args, "checkpoint", None),
             obstacle_on_circle=args.obstacle_on_circle,
+            actions=args.actions,
         )
     except ValueError as err:
         message = str(err)
@@ -298,10 +311,12 @@ def task_config(
     frame: str | None = None,
     checkpoint: str | None = None,
     obstacle_on_circle: float = 0.0,
+    actions: str | None = None,
 ) -> EnvConfig:
     """The task to evaluate: n, m and v_T, padding raised to fit them, and the observation frame and action
-    set a ``checkpoint`` was trained with (``frame`` overrides the frame; default world); the share of
-    hard layouts ``obstacle_on_circle`` (default 0, the paper's uniform ones).
+    set a ``checkpoint`` was trained with (``frame`` overrides the frame, default world; ``actions``, a
+    name in ``ACTION_SETS``, the action set, default four); the share of hard layouts
+    ``obstacle_on_circle`` (default 0, the paper's uniform ones).
 
     Raises:
         ValueError: a value EnvConfig rejects (the message names the EnvConfig field).
@@ -314,7 +329,7 @@ def task_config(
         max_robots=max(defaults.max_robots, robots),
         max_obstacles=max(defaults.max_obstacles, obstacles),
         frame=frame or trained_frame(checkpoint) or "world",
-        **trained_actions(checkpoint),
+        **(ACTION_SETS[actions] if actions is not None else trained_actions(checkpoint)),
         obstacle_on_circle=obstacle_on_circle,
     )
 

@@ -12,6 +12,7 @@ import pytest
 
 from rllib_encircle.cli import eval_config, main
 from rllib_encircle.evaluation import JSON_KEYS
+from rllib_encircle.sim import EnvConfig
 
 
 def run_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
@@ -47,9 +48,20 @@ def test_eval_raises_max_robots_for_large_teams(tmp_path: Path) -> None:
     assert config["frame"] == "target" and config["target_speed"] == 0.4
 
 
+def test_actions_choose_the_action_set_of_a_built_in_policy(tmp_path: Path) -> None:
+    argv = ["eval", "--robots", "3", "--obstacles", "1", "--episodes", "4", "--seed", "1"]
+    for name, fields in (("four", (False, False, 4)), ("noop", (True, False, 5)), ("fine", (True, True, 9))):
+        assert main([*argv, "--actions", name, "--json", str(tmp_path / f"{name}.json")]) == 0
+        config = EnvConfig.from_kwargs(**json.loads((tmp_path / f"{name}.json").read_text())["config"])
+        assert (config.noop_action, config.fine_actions, config.n_actions) == fields
+    assert main([*argv, "--json", str(tmp_path / "default.json")]) == 0
+    assert json.loads((tmp_path / "default.json").read_text())["config"]["noop_action"] is False, "the paper's four"
+
+
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
+        (["--actions", "five"], ["--actions", "'four'", "'fine'"]),
         (["--robots", "1"], ["--robots", "[2, 64]"]),
         (["--robots", "65"], ["--robots", "[2, 64]"]),
         (["--episodes", "-5"], ["--episodes", "[1,"]),
@@ -95,10 +107,14 @@ def test_bad_scripted_settings_give_a_one_line_error(
 
 
 def test_config_errors_name_the_option() -> None:
-    args = argparse.Namespace(robots=3, obstacles=2, target_speed=-1.0, frame="world", obstacle_on_circle=0.0)
+    args = argparse.Namespace(
+        robots=3, obstacles=2, target_speed=-1.0, frame="world", obstacle_on_circle=0.0, actions=None
+    )
     with pytest.raises(ValueError, match="--target-speed"):
         eval_config(args)
-    args = argparse.Namespace(robots=3, obstacles=2, target_speed=0.0, frame="world", obstacle_on_circle=1.5)
+    args = argparse.Namespace(
+        robots=3, obstacles=2, target_speed=0.0, frame="world", obstacle_on_circle=1.5, actions=None
+    )
     with pytest.raises(ValueError, match=r"argument --obstacle-on-circle: obstacle_on_circle=1.5 is out of range"):
         eval_config(args)
 

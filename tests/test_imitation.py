@@ -296,12 +296,27 @@ def test_a_clone_with_short_pushes_keeps_its_nine_actions_through_eval(tmp_path:
     # The controller plans over all nine actions and uses the short pushes (5-8) to settle on its slot.
     assert demos.actions.max() <= 8 and np.isin(demos.actions, [5, 6, 7, 8]).mean() > 0.05
     assert success >= 0.75
-    params = ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, env=env)
-    imitate(params, tmp_path / "m", log=lambda _: None)
-    assert load_policy(tmp_path / "m").n_actions == 9
-    # encircle eval reads the action set from the module's config.json: no flag needed.
-    run = [sys.executable, "-m", "rllib_encircle.cli", "eval", "--checkpoint", str(tmp_path / "m"), "--robots", "2"]
-    done = subprocess.run([*run, "--episodes", "3", "--obstacles", "1"], capture_output=True, text=True, cwd=ROOT)
+    cli = [sys.executable, "-m", "rllib_encircle.cli"]
+    out = str(tmp_path / "m")
+    task = ["--robots", "2", "--obstacles", "1", "--episodes", "3"]
+    made = subprocess.run(
+        [*cli, "imitate", "--out", out, *task, "--rounds", "1", "--epochs", "1", "--actions", "fine"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert made.returncode == 0, made.stderr
+    assert load_policy(out).n_actions == 9
+    assert EnvConfig.from_kwargs(**json.loads((tmp_path / "m" / "config.json").read_text())["env"]).action_set == "fine"
+    # encircle eval reads the action set from the module's config.json: no flag needed; a contrary one is refused.
+    done = subprocess.run([*cli, "eval", "--checkpoint", out, *task], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
+    wrong = subprocess.run(
+        [*cli, "eval", "--checkpoint", out, *task, "--actions", "noop"], capture_output=True, text=True, cwd=ROOT
+    )
+    assert (
+        wrong.returncode == 2
+        and "argument --actions: the checkpoint was trained with 'fine' actions, not 'noop'" in (wrong.stderr)
+    )
     with pytest.raises(ValueError, match=r"has 9 actions; this task has 5"):
-        starting_policy(ENV.replace(noop_action=True), tmp_path / "m")
+        starting_policy(ENV.replace(noop_action=True), out)

@@ -18,6 +18,13 @@ RewardVariant = Literal["paper", "paper_literal"]
 
 FRAMES: tuple[str, ...] = ("world", "target")
 REWARD_VARIANTS: tuple[str, ...] = ("paper", "paper_literal")
+ACTION_SETS: dict[str, dict[str, bool]] = {
+    "four": {"noop_action": False, "fine_actions": False},
+    "noop": {"noop_action": True, "fine_actions": False},
+    "fine": {"noop_action": True, "fine_actions": True},
+}
+"""Named action sets (the command line's ``--actions``) as EnvConfig fields: the paper's four axis
+accelerations; those and a no-op (5 actions); those, a no-op and four short pushes (9 actions)."""
 
 
 def check_range(
@@ -194,6 +201,13 @@ class EnvConfig:
         """4 axis accelerations, plus one no-op when ``noop_action``, plus 4 short pushes when
         ``fine_actions``."""
         return 4 + int(self.noop_action) + 4 * int(self.fine_actions)
+
+    @property
+    def action_set(self) -> str:
+        """The name in :data:`ACTION_SETS` of this config's actions ("custom" for short pushes without the
+        no-op, which no name covers)."""
+        mine = {"noop_action": self.noop_action, "fine_actions": self.fine_actions}
+        return next((name for name, fields in ACTION_SETS.items() if fields == mine), "custom")
 
     def spacing(self, n_robots: int) -> float:
         """d = 2 rho sin(pi / n): the chord between equally spaced robots on the rho circle."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from rllib_encircle.argtypes import bounded, setting, target_speeds, team_sizes
-from rllib_encircle.sim.config import FRAMES
+from rllib_encircle.sim.config import ACTION_SETS, FRAMES
 
 
 def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +31,14 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--frame", choices=FRAMES, default="target", help="observation frame (default %(default)s, as training)"
+    )
+    parser.add_argument(
+        "--actions",
+        choices=tuple(ACTION_SETS),
+        default="four",
+        help="action set of the module: 'four' axis accelerations (the paper's), 'noop' adds a no-op, 'fine' "
+        "adds a no-op and four short pushes at a quarter of the force; train it on with the same env "
+        "noop_action / fine_actions (default %(default)s)",
     )
     parser.add_argument(
         "--episodes",
@@ -128,6 +136,7 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             n_obstacles=args.obstacles,
             target_speed=args.target_speed[0],
             frame=args.frame,
+            **ACTION_SETS[args.actions],
             max_robots=max(8, max(args.robots)),
             max_obstacles=max(4, args.obstacles),
         )
