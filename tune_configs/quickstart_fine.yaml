@@ -2,7 +2,8 @@
 # greedy team can park on its slots instead of on the 0.2 m lattice that full pushes leave it on; the
 # quick start's greedy n = 3 failures are robots parked a few centimetres off (docs/RESULTS.md).
 #   encircle train --config tune_configs/quickstart_fine.yaml
-# The same as quickstart.yaml but for env.fine_actions.
+# The same as quickstart.yaml but for env.fine_actions. Three runs passed, n = 3 after 80, 105 and 125
+# updates (140-195 in all, 12-21 minutes; tests 89.4, 86.8, 94.0 %); docs/RESULTS.md, "Short pushes".
 env:
   n_obstacles: 2
   target_speed: 0.0
