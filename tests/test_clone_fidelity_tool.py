@@ -62,6 +62,10 @@ def test_cli_prints_a_row_per_shape_and_rejects_a_bad_shape() -> None:
     assert out.returncode == 0, out.stderr
     rows = [line.split()[0] for line in out.stdout.splitlines()[2:]]
     assert rows == ["paper", "narrow"]
+    assert "4 actions (four)" in out.stdout.splitlines()[0]
+    fine = subprocess.run([*run, "--epochs", "1", "--actions", "fine"], capture_output=True, text=True, cwd=ROOT)
+    assert fine.returncode == 0, fine.stderr
+    assert "9 actions (fine)" in fine.stdout.splitlines()[0] and fine.stdout.splitlines()[2].split()[0] == "paper"
     bad = subprocess.run([*run, "--shape", "x:no_such_size=3"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "no_such_size" in bad.stderr and "Traceback" not in bad.stderr
 

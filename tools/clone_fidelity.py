@@ -31,7 +31,7 @@ from rllib_encircle import cpu_waiting
 from rllib_encircle.argtypes import bounded, setting
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.learned import LearnedPolicy
-from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.config import ACTION_SETS, EnvConfig
 from rllib_encircle.training.imitation import Demonstrations, ImitationParams, build_module, collect, fit
 
 
@@ -190,6 +190,13 @@ def main(argv: list[str] | None = None) -> int:
         help="fit soft plan-cost targets, as encircle imitate --label-temperature (default 0: the actions)",
     )
     parser.add_argument(
+        "--actions",
+        choices=tuple(ACTION_SETS),
+        default="four",
+        help="the task's action set, as encircle imitate --actions: 'fine' adds a no-op and four short pushes "
+        "(default %(default)s, the paper's)",
+    )
+    parser.add_argument(
         "--shape",
         type=parse_shape,
         action="append",
@@ -203,12 +210,14 @@ def main(argv: list[str] | None = None) -> int:
         n_obstacles=args.obstacles,
         target_speed=args.target_speed,
         frame="target",
+        **ACTION_SETS[args.actions],
         max_robots=max(8, args.robots),
         max_obstacles=max(4, args.obstacles),
     )
     shapes = args.shape or [("paper", {})]
     print(
-        f"n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed}: {args.episodes} controller episodes "
+        f"n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed}, {task.n_actions} actions "
+        f"({args.actions}): {args.episodes} controller episodes "
         f"fitted for {args.epochs} epochs of {args.minibatch}-row minibatches (avoidance rows weighing "
         f"{args.obstacle_weight:g}, label temperature {args.label_temperature:g}), "
         f"{args.test_episodes} held out"
