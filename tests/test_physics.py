@@ -70,19 +70,11 @@ def test_obstacles_and_the_target_push_robots_and_far_entities_do_not():
     assert np.abs(contact_forces(far, team_geometry(far, CFG), CFG)).max() == 0.0
 
 
-def _rest_displacement(pushes: list[int], cfg: EnvConfig = CFG, steps: int = 120) -> float:
+def _rest_displacement(pushes: list[int], steps: int = 120) -> float:
     """x displacement of a robot that starts at rest, takes ``pushes`` (+1: +x, -1: -x, 0: none), then
     coasts until it stops; the other robot is far away."""
-    pos, vel = np.array([0.0, -0.5]), np.zeros(2)
     action = {1: 0, -1: 1, 0: 4}
-    noop_cfg = EnvConfig(noop_action=True)
-    for t in range(steps):
-        push = pushes[t] if t < len(pushes) else 0
-        state = layout([pos.tolist(), *FAR], robot_vel=[vel.tolist(), [0.0, 0.0]])
-        new_pos, new_vel = step_robots(state, team_geometry(state, noop_cfg), np.array([[action[push], 4]]), noop_cfg)
-        pos, vel = new_pos[0, 0], new_vel[0, 0]
-    assert abs(vel[0]) < 1e-8, "the robot has come to rest"
-    return float(pos[0])
+    return _rest_x([action[push] for push in pushes], EnvConfig(noop_action=True), steps)
 
 
 @pytest.mark.parametrize(
