@@ -39,9 +39,13 @@ def _robot_obs(n_robots: int, worlds: int = 20, seed: int = 5) -> dict[str, np.n
     return {key: value[rows] for key, value in obs.items()}
 
 
-def _learner(teacher_coeff: float, **ppo: object) -> EncirclePPOLearner:
+def _learner(teacher_coeff: float, env: dict | None = None, **ppo: object) -> EncirclePPOLearner:
     cfg = TrainConfig.from_dict(
-        {"env": {"frame": "target"}, "ppo": {"teacher_coeff": teacher_coeff, "entropy_coeff": 0.0, **ppo}, "seed": 3}
+        {
+            "env": {"frame": "target", **(env or {})},
+            "ppo": {"teacher_coeff": teacher_coeff, "entropy_coeff": 0.0, **ppo},
+            "seed": 3,
+        }
     )
     env = cfg.stage_envs()[0]
     learner = build_ppo_config(cfg).build_learner(spaces={MODULE_ID: (observation_space(env), action_space(env))})
@@ -274,3 +278,16 @@ def test_soft_teacher_term_is_the_cross_entropy_toward_the_plan_cost_targets() -
     assert expected.item() != pytest.approx(hard.item(), rel=1e-3), "the soft target is not the label"
     with pytest.raises(ValueError, match=r"ppo\.teacher_temperature=-0.5 is out of range \[0.0, 100.0\]"):
         TrainConfig.from_dict({"ppo": {"teacher_temperature": -0.5}})
+
+
+def test_the_teacher_of_a_short_push_run_plans_over_all_nine_actions() -> None:
+    learner = _learner(0.5, env={"noop_action": True, "fine_actions": True}, teacher_temperature=0.3)
+    assert learner.teacher is not None and learner.teacher.config.n_actions == 9
+    obs = _robot_obs(4)
+    costs = teacher_costs(learner.teacher, obs)
+    assert costs.shape == (80, 9)
+    targets = soft_targets(costs, 0.3)  # (R, 9)
+    np.testing.assert_allclose(targets.sum(-1), 1.0, rtol=1e-6)
+    assert targets[:, 5:].sum(-1).max() > 0.2, "the short pushes carry weight in some rows' targets"
+    fwd = learner.module[MODULE_ID].forward_train({Columns.OBS: {k: torch.as_tensor(v) for k, v in obs.items()}})
+    assert fwd[Columns.ACTION_DIST_INPUTS].shape == (80, 9), "the module's head has the nine actions too"
