@@ -114,8 +114,16 @@ def test_init_of_another_action_set_is_refused(tmp_path: Path) -> None:
     imitate(
         ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, env=ENV), tmp_path / "m", log=lambda _: None
     )
-    with pytest.raises(ValueError, match=r"has 4 actions; this task has 5"):
-        starting_policy(ENV.replace(noop_action=True), tmp_path / "m")
+    assert starting_policy(ENV.replace(noop_action=True), tmp_path / "m").n_actions == 5, "fewer actions: widened"
+    imitate(
+        ImitationParams(team_sizes=(2,), episodes=4, rounds=1, epochs=1, env=ENV.replace(noop_action=True)),
+        tmp_path / "noop",
+        log=lambda _: None,
+    )
+    with pytest.raises(ValueError, match=r"has 5 actions; this task has 4"):
+        starting_policy(ENV, tmp_path / "noop")
+    with pytest.raises(ValueError, match=r"the task's action set \('custom'\) lacks \['noop'\]"):
+        starting_policy(ENV.replace(fine_actions=True), tmp_path / "noop")
     run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--out", str(tmp_path / "x"), "--init"]
     world = subprocess.run([*run, str(tmp_path / "m"), "--frame", "world"], capture_output=True, text=True, cwd=ROOT)
     assert world.returncode == 2 and "was trained in the 'target' frame; this task uses --frame 'world'" in world.stderr

@@ -314,17 +314,24 @@ def fit(
 def starting_policy(env: EnvConfig, path: str | Path) -> Any:
     """Load the trained policy at ``path`` (checkpoint or module dir) for :func:`imitate` to continue.
 
+    A module with fewer actions than ``env``'s task (four pushes into a task with the no-op or short
+    pushes) is widened first (:func:`rllib_encircle.training.widen.widen_actions`): it acts greedily as
+    before, and the new actions start just below the ones they are copied from.
+
     Raises:
         FileNotFoundError: ``path`` does not exist.
-        ValueError: no module there, or it has another number of actions than ``env``'s task.
+        ValueError: no module there, or it has actions that ``env``'s task lacks.
     """
     from rllib_encircle.envs.common import action_space
     from rllib_encircle.policies.learned import load_policy
+    from rllib_encircle.training.widen import widen_actions
 
     policy = load_policy(path)
     wanted = int(action_space(env).n)
-    if policy.n_actions != wanted:
+    if policy.n_actions > wanted:
         raise ValueError(f"--init {str(path)!r} has {policy.n_actions} actions; this task has {wanted}")
+    if policy.n_actions < wanted:
+        policy = widen_actions(policy, env)
     return policy
 
 

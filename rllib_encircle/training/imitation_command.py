@@ -119,7 +119,9 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         "--init",
         metavar="PATH",
         help="start from this trained policy (checkpoint or module dir, e.g. an earlier clone) instead of "
-        "fresh weights; it must have the task's action set (default: fresh weights)",
+        "fresh weights; a module with fewer actions than the task (four pushes, with --actions fine) gets the "
+        "new ones, each starting 2 logits below the action it is copied from, so it acts greedily as before "
+        "(default: fresh weights)",
     )
 
 
