@@ -128,6 +128,11 @@ def test_restore_of_a_module_built_otherwise_is_refused(tmp_path: Path) -> None:
     other = ["--config", str(tmp_path / "relative.yaml"), "--restore", stage, "--out", str(tmp_path / "b")]
     with pytest.raises(ValueError, match=r"--restore: .* was built with obstacles_relative=False \(the config: True\)"):
         config_from_args(parser.parse_args(other))
+    fine = ["--config", "tune_configs/moving_teacher_fine.yaml", "--restore", stage, "--out", str(tmp_path / "c")]
+    with pytest.raises(
+        ValueError, match=r"has 4 actions, the config's tasks 9 .*encircle imitate --init .* --actions fine"
+    ):
+        config_from_args(parser.parse_args(fine))
 
 
 # ------------------------------------------------------------------------------------- real training

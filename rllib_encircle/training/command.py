@@ -295,11 +295,24 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 
 
 def _check_restored_model(path: str, cfg: TrainConfig) -> None:
-    """Raise unless the module at ``path`` was built with the run's network (same sizes and options)."""
+    """Raise unless the module at ``path`` was built with the run's network (same sizes and options) and has
+    its tasks' number of actions."""
     from rllib_encircle.models.encircle_module import EncircleModelConfig
     from rllib_encircle.policies.learned import load_policy
 
-    saved = EncircleModelConfig.from_dict(load_policy(path).module.model_config)
+    policy = load_policy(path)
+    task = cfg.stage_envs()[0]
+    if policy.n_actions != task.n_actions:
+        hint = (
+            f"; give it the task's actions first: encircle imitate --init {path} --actions {task.action_set} ..."
+            if policy.n_actions < task.n_actions and task.action_set != "custom"
+            else ""
+        )
+        raise ValueError(
+            f"argument --restore: {path!r} has {policy.n_actions} actions, the config's tasks {task.n_actions} "
+            f"(env.noop_action={task.noop_action}, env.fine_actions={task.fine_actions}){hint}"
+        )
+    saved = EncircleModelConfig.from_dict(policy.module.model_config)
     differ = saved.behaviour_differences(EncircleModelConfig.from_dict(cfg.model))
     if differ:
         shown = ", ".join(f"{k}={a!r} (the config: {b!r})" for k, (a, b) in differ.items())
