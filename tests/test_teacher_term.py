@@ -22,6 +22,7 @@ from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
 from rllib_encircle.training.learner import (
     TEACHER_ACTIONS,
+    TEACHER_LABELLED,
     TEACHER_TARGETS,
     TEACHER_WEIGHTS,
     EncirclePPOLearner,
@@ -291,3 +292,31 @@ def test_the_teacher_of_a_short_push_run_plans_over_all_nine_actions() -> None:
     assert targets[:, 5:].sum(-1).max() > 0.2, "the short pushes carry weight in some rows' targets"
     fwd = learner.module[MODULE_ID].forward_train({Columns.OBS: {k: torch.as_tensor(v) for k, v in obs.items()}})
     assert fwd[Columns.ACTION_DIST_INPUTS].shape == (80, 9), "the module's head has the nine actions too"
+
+
+def test_teacher_rows_label_a_random_subset_and_the_term_averages_over_it() -> None:
+    obs = _robot_obs(4)  # 80 rows
+    learner = _learner(0.5, teacher_rows=30, teacher_temperature=0.3)
+    assert learner.teacher is not None and learner.teacher_rows == 30
+    batch, fwd_out = _ppo_batch(learner, obs)
+    learner._label(batch, {k: torch.as_tensor(v) for k, v in obs.items()})
+    labelled = batch[TEACHER_LABELLED].numpy()  # (80,) bool
+    assert labelled.sum() == 30
+    rows = {k: v[labelled] for k, v in obs.items()}
+    np.testing.assert_array_equal(batch[TEACHER_ACTIONS].numpy()[labelled], teacher_actions(learner.teacher, rows))
+    targets = batch[TEACHER_TARGETS].numpy()  # (80, 4)
+    np.testing.assert_allclose(targets[labelled], soft_targets(teacher_costs(learner.teacher, rows), 0.3), rtol=1e-6)
+    config = learner.config.get_config_for_module(MODULE_ID)
+    loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=batch, fwd_out=fwd_out)
+    log_p = torch.log_softmax(fwd_out[Columns.ACTION_DIST_INPUTS], -1)[torch.as_tensor(labelled)]  # (30, 4)
+    expected = -(torch.as_tensor(targets[labelled]) * log_p).sum(-1).mean()
+    assert loss.item() == pytest.approx(0.5 * expected.item(), rel=1e-5, abs=1e-7), "the mean over the 30 rows only"
+    # Another batch draws other rows; a batch no larger than teacher_rows is labelled whole.
+    again, _ = _ppo_batch(learner, obs)
+    learner._label(again, obs)
+    assert (again[TEACHER_LABELLED].numpy() != labelled).any()
+    whole, _ = _ppo_batch(learner, {k: v[:30] for k, v in obs.items()})
+    learner._label(whole, {k: v[:30] for k, v in obs.items()})
+    assert TEACHER_LABELLED not in whole
+    with pytest.raises(ValueError, match=r"ppo\.teacher_rows=-1 is out of range"):
+        TrainConfig.from_dict({"ppo": {"teacher_rows": -1}})

@@ -18,6 +18,7 @@ ppo:
   lr: 0.0001           # fine-tuning a module that already acts: small steps
   teacher_coeff: 0.5   # weight of the cross-entropy toward the scripted controller
   teacher_temperature: 0.3  # soft target: softmax(-(c - min c) / 0.3) over its plan costs of the 9 actions
+  teacher_rows: 4096   # label 4096 random robot steps per update: planning over 9 actions is ~14x slower
 curriculum:
   threshold: 0.9
   consecutive: 2       # two evaluations in a row at >= 90 %: no lucky pass

@@ -93,6 +93,11 @@ class PPOParams:
     """With the teacher term: 0, its target is the controller's action; above 0, the soft target
     ``softmax(-(c - min c) / T)`` over the controller's plan cost ``c`` of each first action, so near-ties
     are not pulled toward one action (as ``encircle imitate --label-temperature``; 0.3-1)."""
+    teacher_rows: int = 0
+    """With the teacher term: the controller labels at most this many robot observations of each train batch,
+    drawn at random, and the term averages over those; 0: all of them. The controller plans over every
+    three-step sequence of actions, so with nine actions (``env.fine_actions``) it labels ~14x slower than
+    with four (~500 rows/s on one core): 4096 rows keep that near 10 s per update at any team size."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -114,6 +119,7 @@ class PPOParams:
         _check("ppo.teacher_obstacle_weight", self.teacher_obstacle_weight, 0.0, 1000.0, low_open=True)
         ScriptedParams.from_dict(self.teacher_params, "ppo.teacher_params")
         _check("ppo.teacher_temperature", self.teacher_temperature, 0.0, 100.0)
+        _check("ppo.teacher_rows", self.teacher_rows, 0, 10**8, integer=True)
 
 
 @dataclass(frozen=True)
@@ -604,6 +610,8 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 "teacher_env": first_task.to_dict(),
                 "teacher_obstacle_weight": ppo.teacher_obstacle_weight,
                 "teacher_params": dict(ppo.teacher_params),
+                "teacher_rows": ppo.teacher_rows,
+                "teacher_seed": cfg.seed,
                 "teacher_temperature": ppo.teacher_temperature,
             },
         )

@@ -24,6 +24,11 @@ With ``ppo.teacher_temperature > 0`` the term's target is soft: ``softmax(-(c - 
 controller's best plan cost ``c`` for each first action. About half of a clone's disagreements with the
 controller are near-ties, where either action costs the plan about the same; a soft target does not pull
 those toward one action.
+
+With ``ppo.teacher_rows > 0`` the controller labels at most that many rows of each train batch, drawn at
+random without replacement (``TEACHER_LABELLED`` marks them), and the term is the mean over the labelled
+rows of each minibatch. Its labelling cost grows with the action set (it plans over every sequence of
+A actions, A^3: 64 sequences with four actions, 729 with nine), and this keeps it bounded at any team size.
 """
 
 from __future__ import annotations
@@ -52,11 +57,16 @@ is not 1)."""
 TEACHER_TARGETS = "teacher_targets"
 """Train-batch column: each row's soft target over the actions, (B, A) float32 (present when the
 temperature is above 0)."""
+TEACHER_LABELLED = "teacher_labelled"
+"""Train-batch column: True on the rows the controller labelled (bool; present when ``teacher_rows``
+leaves some out)."""
 TEACHER_SETTINGS = (
     "teacher_coeff",
     "teacher_env",
     "teacher_obstacle_weight",
     "teacher_params",
+    "teacher_rows",
+    "teacher_seed",
     "teacher_temperature",
 )
 """Keys of ``learner_config_dict``: the term's weight, the env config dict the controller reads
@@ -188,6 +198,13 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor | None, weights: torch.
     return (values * w).sum() / w.sum().clamp(min=1e-12)
 
 
+def _spread(values: np.ndarray, rows: np.ndarray, b: int, fill: float) -> np.ndarray:
+    """(K, ...) ``values`` of the (K,) ``rows`` placed in a (B, ...) array filled with ``fill``."""
+    out = np.full((b, *values.shape[1:]), fill, dtype=values.dtype)
+    out[rows] = values
+    return out
+
+
 class EncirclePPOLearner(PPOTorchLearner):
     """RLlib's torch PPO learner whose train batches shuffle by team view (``TeamStepBatch``), with an
     optional cross-entropy term toward the scripted controller (see the module docstring).
@@ -205,6 +222,8 @@ class EncirclePPOLearner(PPOTorchLearner):
     """Weight of the rows where the obstacles change the controller's action (1: all rows alike)."""
     teacher_temperature: float = 0.0
     """Temperature of the soft target over the controller's plan costs; 0: its action."""
+    teacher_rows: int = 0
+    """At most this many rows of a train batch are labelled (drawn at random); 0: all."""
 
     def build(self) -> None:
         """RLlib's build, then the teacher from ``learner_config_dict``."""
@@ -213,6 +232,8 @@ class EncirclePPOLearner(PPOTorchLearner):
         self.teacher_coeff = float(settings.get("teacher_coeff", 0.0))
         self.teacher_obstacle_weight = float(settings.get("teacher_obstacle_weight", 1.0))
         self.teacher_temperature = float(settings.get("teacher_temperature", 0.0))
+        self.teacher_rows = int(settings.get("teacher_rows", 0))
+        self._teacher_rng = np.random.default_rng(int(settings.get("teacher_seed", 0)))
         if self.teacher_coeff > 0:
             params = ScriptedParams.from_dict(settings.get("teacher_params") or {}, "ppo.teacher_params")
             self.teacher = ScriptedPolicy(EnvConfig.from_kwargs(**settings["teacher_env"]), params)
@@ -242,17 +263,41 @@ class EncirclePPOLearner(PPOTorchLearner):
             obs = module_batch.get(Columns.OBS)
             if isinstance(obs, dict) and set(OBS_KEYS) <= set(obs) and module_batch.get(SampleBatch.SEQ_LENS) is None:
                 if self.teacher is not None:
-                    costs = teacher_costs(self.teacher, obs)  # (B, A)
-                    labels = np.argmin(costs, axis=1).astype(np.int64)  # (B,) the controller's actions
-                    module_batch[TEACHER_ACTIONS] = torch.as_tensor(labels)
-                    if self.teacher_temperature > 0:
-                        module_batch[TEACHER_TARGETS] = torch.as_tensor(soft_targets(costs, self.teacher_temperature))
-                    if self.teacher_obstacle_weight != 1.0:
-                        rows = obstacle_rows(self.teacher, obs, labels)
-                        weights = np.where(rows, self.teacher_obstacle_weight, 1.0).astype(np.float32)
-                        module_batch[TEACHER_WEIGHTS] = torch.as_tensor(weights)
+                    self._label(module_batch, obs)
                 batch.policy_batches[module_id] = TeamStepBatch.from_batch(module_batch)
         return batch
+
+    def _label(self, module_batch: SampleBatch, obs: dict[str, Any]) -> None:
+        """Add the teacher columns to a module's train batch of B rows (all of them, or ``teacher_rows``
+        drawn at random: the others get ``TEACHER_LABELLED`` False and placeholder labels)."""
+        assert self.teacher is not None
+        b = len(obs[OBS_KEYS[0]])
+        chosen = None
+        if 0 < self.teacher_rows < b:
+            chosen = np.sort(self._teacher_rng.choice(b, self.teacher_rows, replace=False))  # (K,)
+            obs = {
+                k: obs[k][torch.as_tensor(chosen)] if isinstance(obs[k], torch.Tensor) else obs[k][chosen]
+                for k in OBS_KEYS
+            }
+        costs = teacher_costs(self.teacher, obs)  # (K, A)
+        labels = np.argmin(costs, axis=1).astype(np.int64)  # (K,) the controller's actions
+        targets = soft_targets(costs, self.teacher_temperature) if self.teacher_temperature > 0 else None
+        weights = None
+        if self.teacher_obstacle_weight != 1.0:
+            rows = obstacle_rows(self.teacher, obs, labels)
+            weights = np.where(rows, self.teacher_obstacle_weight, 1.0).astype(np.float32)  # (K,)
+        if chosen is not None:  # back to B rows
+            labelled = np.zeros(b, bool)
+            labelled[chosen] = True
+            module_batch[TEACHER_LABELLED] = torch.as_tensor(labelled)
+            labels = _spread(labels, chosen, b, 0)
+            targets = None if targets is None else _spread(targets, chosen, b, 1.0 / targets.shape[1])
+            weights = None if weights is None else _spread(weights, chosen, b, 1.0)
+        module_batch[TEACHER_ACTIONS] = torch.as_tensor(labels)
+        if targets is not None:
+            module_batch[TEACHER_TARGETS] = torch.as_tensor(targets)
+        if weights is not None:
+            module_batch[TEACHER_WEIGHTS] = torch.as_tensor(weights)
 
     def compute_loss_for_module(
         self, *, module_id: str, config: Any, batch: dict[str, Any], fwd_out: dict[str, Any]
@@ -275,6 +320,10 @@ class EncirclePPOLearner(PPOTorchLearner):
         logits = fwd_out[Columns.ACTION_DIST_INPUTS]  # (B, n_actions)
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
+        labelled = batch.get(TEACHER_LABELLED)  # (B,) bool, or None: every row
+        if labelled is not None:
+            labelled = labelled.to(logits.device)
+            mask = labelled if mask is None else mask & labelled
         weights = batch.get(TEACHER_WEIGHTS)  # (B,) or None
         targets = batch.get(TEACHER_TARGETS)  # (B, A) soft targets, or None: the actions
         target = labels if targets is None else targets.to(logits.device)
@@ -283,7 +332,7 @@ class EncirclePPOLearner(PPOTorchLearner):
         agree = (logits.argmax(-1) == labels).float()  # (B,)
         logged = {"teacher_loss": cross_entropy, "teacher_agreement": masked_mean(agree, mask)}
         if weights is not None:
-            rows = (weights != 1.0).float()  # (B,) the obstacle rows
+            rows = (weights.to(logits.device) != 1.0).float()  # (B,) the obstacle rows
             logged["teacher_obstacle_rows"] = masked_mean(rows, mask)
             logged["teacher_obstacle_agreement"] = masked_mean(agree, mask, rows)
         self.metrics.log_dict(logged, key=module_id, window=1)
