@@ -4,7 +4,9 @@
 # under 90 % (docs/RESULTS.md, "Short pushes"). So the student gets a teacher over 90 % on every stage: the
 # teacher term toward the controller's plan costs (soft, T = 0.3: nine actions hold many near-ties between a
 # full push and short ones, and soft labels kept a 9-action clone's success where hard labels halved it).
-# Otherwise moving_teacher_budget.yaml: 20 updates at most per stage, so the run reaches the final test.
+# The controller plans over every 3-step sequence of actions (729 with nine, 64 with four), so it labels only
+# 4096 random robot steps per update (ppo.teacher_rows). Otherwise moving_teacher_budget.yaml: 20 updates at
+# most per stage, so the run reaches the final test.
 # Run from stage 0 with --restore of a module cloned with the same actions and labels:
 #   encircle imitate --out runs/imitation/moving_fine_n2-8 --robots 2-8 --target-speed 0.2,0.4,0.6 \
 #       --actions fine --episodes 150 --rounds 2 --epochs 4 --label-temperature 0.3
