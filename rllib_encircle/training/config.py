@@ -97,7 +97,7 @@ class PPOParams:
     """With the teacher term: the controller labels at most this many robot observations of each train batch,
     drawn at random, and the term averages over those; 0: all of them. The controller plans over every
     three-step sequence of actions, so with nine actions (``env.fine_actions``) it labels ~14x slower than
-    with four (~500 rows/s on one core): 4096 rows keep that near 10 s per update at any team size."""
+    with four (300-500 rows/s on one core): 4096 rows keep that at 8-14 s per update at any team size."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
