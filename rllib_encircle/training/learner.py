@@ -275,10 +275,7 @@ class EncirclePPOLearner(PPOTorchLearner):
         chosen = None
         if 0 < self.teacher_rows < b:
             chosen = np.sort(self._teacher_rng.choice(b, self.teacher_rows, replace=False))  # (K,)
-            obs = {
-                k: obs[k][torch.as_tensor(chosen)] if isinstance(obs[k], torch.Tensor) else obs[k][chosen]
-                for k in OBS_KEYS
-            }
+            obs = {k: v[chosen] for k, v in _numpy_obs(obs).items()}
         costs = teacher_costs(self.teacher, obs)  # (K, A)
         labels = np.argmin(costs, axis=1).astype(np.int64)  # (K,) the controller's actions
         targets = soft_targets(costs, self.teacher_temperature) if self.teacher_temperature > 0 else None
