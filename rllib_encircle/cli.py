@@ -16,7 +16,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from rllib_encircle import cpu_waiting
 from rllib_encircle.argtypes import bounded, setting
@@ -26,9 +26,12 @@ from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
-from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig
+from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig, Frame
 from rllib_encircle.training.command import add_train_arguments, run_from_args
 from rllib_encircle.training.imitation_command import add_imitate_arguments, run_imitate
+
+if TYPE_CHECKING:
+    from rllib_encircle.policies.learned import LearnedPolicy
 
 MAX_TEAM = 64  # EnvConfig's bound on max_robots
 MAX_EPISODES = 10_000_000
@@ -199,7 +202,7 @@ def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.Arg
         if args.actions is not None and shown is not None and shown != args.actions:
             parser.error(f"argument --actions: the checkpoint was trained with {shown!r} actions, not {args.actions!r}")
         policy = _load_checkpoint(args.checkpoint, parser)
-        if getattr(policy, "n_actions", config.n_actions) != config.n_actions:
+        if policy.n_actions != config.n_actions:
             parser.error(
                 f"argument --checkpoint: the policy has {policy.n_actions} actions, the task {config.n_actions} "
                 "(its action set differs; the checkpoint has no config.json that says which)"
@@ -308,7 +311,7 @@ def task_config(
     robots: int,
     obstacles: int,
     target_speed: float,
-    frame: str | None = None,
+    frame: Frame | None = None,
     checkpoint: str | None = None,
     obstacle_on_circle: float = 0.0,
     actions: str | None = None,
@@ -353,10 +356,10 @@ def trained_env(checkpoint: str | None) -> dict[str, Any]:
     return {}
 
 
-def trained_frame(checkpoint: str | None) -> str | None:
+def trained_frame(checkpoint: str | None) -> Frame | None:
     """The observation frame a checkpoint was trained in (:func:`trained_env`); None if unknown."""
     frame = trained_env(checkpoint).get("frame")
-    return frame if frame in FRAMES else None
+    return cast(Frame, frame) if frame in FRAMES else None
 
 
 ACTION_FIELDS = ("noop_action", "fine_actions", "fine_action_scale")
@@ -414,12 +417,14 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         print(f"wrote {args.json}")
     if args.render is not None:
         _parent_dir(args.render)
+        if result.trajectory is None:
+            raise RuntimeError("evaluate() recorded no trajectory although --render asked for one")
         render_trajectory(result.trajectory, config, args.render)
         print(f"wrote {args.render}")
     return 0
 
 
-def _load_checkpoint(path: str, parser: argparse.ArgumentParser) -> Policy:
+def _load_checkpoint(path: str, parser: argparse.ArgumentParser) -> LearnedPolicy:
     """The greedy policy of a checkpoint; a bad path is a usage error naming ``--checkpoint``."""
     try:
         from rllib_encircle.policies.learned import load_policy

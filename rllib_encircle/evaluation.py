@@ -195,7 +195,7 @@ def evaluate(
         actions[rows] = policy.compute_actions(flatten_robots(obs, rows))  # (R,) -> (B, N)
         result = world.step(actions)
         obs = result.obs
-        if recording:
+        if recording and trajectory is not None:
             trajectory.append(world.state.select(0))
 
         active = world.state.robot_active

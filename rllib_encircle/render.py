@@ -126,7 +126,7 @@ def _draw_world(ax: Axes, world: WorldState, config: EnvConfig) -> None:
     i, j = np.nonzero(np.triu(comm, k=1))
     if len(i):
         segments = np.stack([world.robot_pos[0, i], world.robot_pos[0, j]], axis=1)  # (E, 2, 2)
-        ax.add_collection(LineCollection(segments, colors=EDGE_COLOUR, linewidths=1.2, zorder=2))
+        ax.add_collection(LineCollection(list(segments), colors=EDGE_COLOUR, linewidths=1.2, zorder=2))
     discs = [
         (obstacles, config.obstacle_radius, OBSTACLE_COLOUR, 3),
         (target[None], config.target_radius, TARGET_COLOUR, 4),
@@ -181,7 +181,7 @@ def _draw_trails(ax: Axes, states: Sequence[WorldState], world_index: int) -> No
     # (T, n, 2) -> (T-1, n, 2, 2) segments between consecutive steps -> ((T-1) * n, 2, 2)
     segments = np.stack([robot_path[:-1], robot_path[1:]], axis=2).reshape(-1, 2, 2)
     colours = np.repeat(_fading_colours(ROBOT_COLOUR, steps - 1), n, axis=0)  # time-major, like segments
-    ax.add_collection(LineCollection(segments, colors=colours, linewidths=1.0, zorder=1.5))
+    ax.add_collection(LineCollection(list(segments), colors=colours, linewidths=1.0, zorder=1.5))
     start = robot_path[0]  # (n, 2)
     ax.plot(start[:, 0], start[:, 1], "o", markersize=3, markerfacecolor="none", color=ROBOT_COLOUR, zorder=1.5)
     ax.plot(target_path[:, 0], target_path[:, 1], "-", color=TARGET_COLOUR, linewidth=1.2, alpha=0.8, zorder=1.6)

@@ -7,7 +7,7 @@ simulator directly; the team may change size between episodes.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
@@ -48,6 +48,11 @@ class EncircleMultiAgentEnv(MultiAgentEnv):
         return self.world.set_task(n_robots, n_obstacles, target_speed)
 
     @property
+    def robots(self) -> list[str]:
+        """The live agents, ``robot_<i>`` names (RLlib types ``agents`` as any hashable id)."""
+        return cast("list[str]", self.agents)
+
+    @property
     def task(self) -> Task:
         """The task new episodes start with."""
         return self.world.task
@@ -56,12 +61,13 @@ class EncircleMultiAgentEnv(MultiAgentEnv):
         """Start an episode with the current task."""
         obs = self.world.reset(seed=seed)
         self.agents = [common.agent_id(i) for i in range(self.world.task.n_robots)]
-        return common.robot_observations(obs, self.agents), {agent: {} for agent in self.agents}
+        return common.robot_observations(obs, self.robots), {agent: {} for agent in self.robots}
 
-    def step(self, action_dict: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+    # RLlib's MultiAgentEnv inherits gymnasium's single-agent hints for step and render.
+    def step(self, action_dict: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:  # type: ignore[override]
         """Step every robot of the team; ``__all__`` ends the episode for all."""
-        result = self.world.step(common.actions_array(action_dict, self.agents, self.config.max_robots))
-        agents = self.agents
+        agents = self.robots
+        result = self.world.step(common.actions_array(action_dict, agents, self.config.max_robots))
         done, cut = bool(result.terminated[0]), bool(result.truncated[0])
         obs = common.robot_observations(result.obs, agents)
         rewards = {a: float(result.reward[0, common.agent_index(a)]) for a in agents}
@@ -69,7 +75,7 @@ class EncircleMultiAgentEnv(MultiAgentEnv):
         truncateds = {**dict.fromkeys(agents, cut), "__all__": cut}
         return obs, rewards, terminateds, truncateds, common.robot_infos(result, agents)
 
-    def render(self) -> np.ndarray:
+    def render(self) -> np.ndarray:  # type: ignore[override]
         """An (H, W, 3) uint8 top-down picture of the current state."""
         from rllib_encircle.render import render_frame
 

@@ -359,6 +359,8 @@ class ScriptedPolicy:
         cost = np.zeros(phases.shape)
 
         if herd is not None:
+            if extra is None:
+                raise ValueError("a herd direction needs its gap widening, extra")
             herding = np.isfinite(herd)[:, None]  # (R, 1)
             aim = np.where(herding, herd[:, None], 0.0) - phases  # (R, C) herd direction seen from the phase
             miss, shift = widen_ring(aim, ring.count, extra, n_slots)

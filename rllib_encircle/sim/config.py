@@ -11,14 +11,23 @@ import dataclasses
 import math
 import numbers
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypedDict
 
 Frame = Literal["world", "target"]
 RewardVariant = Literal["paper", "paper_literal"]
 
 FRAMES: tuple[str, ...] = ("world", "target")
 REWARD_VARIANTS: tuple[str, ...] = ("paper", "paper_literal")
-ACTION_SETS: dict[str, dict[str, bool]] = {
+
+
+class ActionFlags(TypedDict):
+    """The two EnvConfig fields that name an action set."""
+
+    noop_action: bool
+    fine_actions: bool
+
+
+ACTION_SETS: dict[str, ActionFlags] = {
     "four": {"noop_action": False, "fine_actions": False},
     "noop": {"noop_action": True, "fine_actions": False},
     "fine": {"noop_action": True, "fine_actions": True},
@@ -29,7 +38,7 @@ accelerations; those and a no-op (5 actions); those, a no-op and four short push
 
 def check_range(
     name: str,
-    value: float,
+    value: Any,
     low: float,
     high: float = math.inf,
     *,
@@ -206,7 +215,7 @@ class EnvConfig:
     def action_set(self) -> str:
         """The name in :data:`ACTION_SETS` of this config's actions ("custom" for short pushes without the
         no-op, which no name covers)."""
-        mine = {"noop_action": self.noop_action, "fine_actions": self.fine_actions}
+        mine: ActionFlags = {"noop_action": self.noop_action, "fine_actions": self.fine_actions}
         return next((name for name, fields in ACTION_SETS.items() if fields == mine), "custom")
 
     def spacing(self, n_robots: int) -> float:

@@ -62,7 +62,7 @@ class WarmStartPPO(EncirclePPO):
     only on a fresh start: a restored trial keeps the weights of its own checkpoint.
     """
 
-    def setup(self, config: Any, warm_start: str | None = None) -> None:  # type: ignore[override]
+    def setup(self, config: Any, warm_start: str | None = None) -> None:
         """Build the algorithm, then load the module weights of ``warm_start``."""
         super().setup(config)
         if warm_start is not None:

@@ -593,7 +593,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
         .env_runners(
             num_env_runners=runners.num_env_runners,
             num_envs_per_env_runner=runners.num_envs_per_env_runner,
-            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,
+            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,  # type: ignore[arg-type]  # hinted int, takes fractions
             rollout_fragment_length=runners.rollout_fragment_length,
             episodes_to_numpy=runners.episodes_to_numpy,
         )

@@ -38,6 +38,7 @@ import json
 import math
 import shutil
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,7 +159,7 @@ def judge_plateau(state: CurriculumState, figure: float, rule: PlateauRule) -> f
     return lr
 
 
-def stage_envs(base: EnvConfig, stages: tuple[dict[str, Any], ...]) -> list[EnvConfig]:
+def stage_envs(base: EnvConfig, stages: Sequence[Mapping[str, Any]]) -> list[EnvConfig]:
     """The env config of each stage: ``base`` with the stage's fields; no stages: ``[base]``.
 
     Raises:

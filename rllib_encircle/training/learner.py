@@ -126,7 +126,10 @@ class TeamStepBatch(SampleBatch):
     def from_batch(cls, batch: SampleBatch) -> TeamStepBatch:
         """Wrap ``batch`` (same columns, same flags), group its rows and shuffle them once."""
         grouped = cls(dict(batch), _zero_padded=batch.zero_padded)
-        grouped.team_view_ids = team_view_ids(batch[Columns.OBS])
+        obs = batch[Columns.OBS]
+        if not isinstance(obs, dict):
+            raise TypeError(f"the batch's {Columns.OBS!r} column must be the robots' observation dict, got {type(obs)}")
+        grouped.team_view_ids = team_view_ids(obs)
         return grouped.shuffle()
 
     def shuffle(self) -> TeamStepBatch:

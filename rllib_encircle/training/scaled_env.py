@@ -30,7 +30,7 @@ class RewardScaledEnv(EncircleMultiAgentEnv):
         super().__init__(fields)
         self.reward_scale = float(scale)
 
-    def step(self, action_dict: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+    def step(self, action_dict: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:  # type: ignore[override]
         """As the base env, with every reward times ``reward_scale``."""
         obs, rewards, terminateds, truncateds, infos = super().step(action_dict)
         return obs, {a: r * self.reward_scale for a, r in rewards.items()}, terminateds, truncateds, infos

@@ -196,7 +196,7 @@ def run(
         stopper, callbacks = _tuner_pieces(cfg, use_wandb, name)
         tuner = tune.Tuner(
             trainable,
-            param_space=ppo_config,
+            param_space=ppo_config,  # type: ignore[arg-type]  # Tune takes an AlgorithmConfig, though hinted dict
             tune_config=tune.TuneConfig(trial_dirname_creator=trial_dirname, reuse_actors=False),
             run_config=tune.RunConfig(
                 name=name,
