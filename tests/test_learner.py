@@ -58,3 +58,26 @@ def test_the_value_pass_for_gae_builds_no_graph_and_the_loss_keeps_its_gradients
     assert loss_calls and all(grad for _, grad, _ in loss_calls), "the loss's value head must keep its gradients"
     moved = sum(float((p.detach() - b).abs().sum()) for p, b in zip(module.parameters(), before, strict=True))
     assert moved > 0.0, "the update changed the weights"
+
+
+def test_team_step_batch_keeps_each_team_view_together_and_refuses_a_flat_obs_column() -> None:
+    import numpy as np
+    import pytest
+    from ray.rllib.policy.sample_batch import SampleBatch
+
+    from rllib_encircle.training.learner import TeamStepBatch
+
+    env = rllib_env.EncircleMultiAgentEnv({"n_robots": 3})
+    first, _ = env.reset(seed=4)
+    second, *_ = env.step(dict.fromkeys(first, 0))
+    rows = [*first.values(), *second.values()]  # 2 steps x 3 robots: two team views
+    obs = {key: np.stack([row[key] for row in rows]) for key in rows[0]}  # each (6, ...)
+    batch = TeamStepBatch.from_batch(SampleBatch({"obs": obs, "rewards": np.arange(6.0)}))
+    ids = batch.team_view_ids
+    assert sorted(np.bincount(ids).tolist()) == [3, 3], "the 3 robots of a step share one team view"
+    assert ids[0] == ids[1] == ids[2] and ids[3] == ids[4] == ids[5], "a team's rows stay adjacent"
+    steps = (batch["rewards"] >= 3).astype(int)  # rows of the second step had rewards 3, 4, 5
+    assert np.array_equal(steps[:3], np.full(3, steps[0])), "the shuffle moved the rows with their ids"
+
+    with pytest.raises(TypeError, match="'obs' column must be the robots' observation dict"):
+        TeamStepBatch.from_batch(SampleBatch({"obs": np.zeros((6, 4)), "rewards": np.arange(6.0)}))
