@@ -3,6 +3,8 @@
 # episodes at n >= 6 succeeded under 10 %: the soft teacher term (T = 0.3) and the entropy bonus keep
 # probability on near-tie actions, and one robot's sampled slip fails a team of eight, so PPO's own signal
 # is nearly all failures. Here the teacher's target is sharper (T = 0.1) and there is no entropy bonus.
+# Measured (docs/RESULTS.md, "A sharper policy"): sampled success at n = 6 went from 10.4 to 23.0 %, but
+# the greedy policy did not rise (n = 6 / 7 / 8: 87.0 / 75.8 / 34.2 % against 90.6 / 75.8 / 45.2 %).
 # Run from stage 18 with --restore of that run's stage-17 module, the module its own stage 18 started from:
 #   encircle train --config tune_configs/moving_teacher_fine_sharp.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_fine/stage17_n5_m2_v0.6 --start-stage 18
