@@ -11,6 +11,13 @@
 #   encircle imitate --out runs/imitation/moving_fine_n2-8 --robots 2-8 --target-speed 0.2,0.4,0.6 \
 #       --actions fine --episodes 150 --rounds 2 --epochs 4 --label-temperature 0.3
 #   encircle train --config tune_configs/moving_teacher_fine.yaml --restore runs/imitation/moving_fine_n2-8
+# The shipped stages 14-17 come from a second run, from stage 13 (docs/RESULTS.md, "The second run"):
+#   encircle imitate --out runs/imitation/moving_fine_v46 --robots 2-8 --target-speed 0.4,0.6 --actions fine \
+#       --episodes 150 --rounds 2 --epochs 4 --label-temperature 0.3
+#   encircle imitate --init runs/imitation/moving_fine_v46 --out runs/imitation/moving_fine_v46_d68 \
+#       --robots 6-8 --target-speed 0.4,0.6 --actions fine --episodes 150 --rounds 2 --epochs 4 --label-temperature 0.3
+#   encircle train --config tune_configs/moving_teacher_fine.yaml --restore runs/imitation/moving_fine_v46_d68 \
+#       --start-stage 13
 env:
   n_obstacles: 2
   frame: target
