@@ -10,12 +10,16 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+import pytest
 import torch
 from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+from ray.rllib.policy.sample_batch import SampleBatch
 
 from rllib_encircle.envs import rllib_env
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+from rllib_encircle.training.learner import TeamStepBatch
 
 
 def test_the_value_pass_for_gae_builds_no_graph_and_the_loss_keeps_its_gradients() -> None:
@@ -61,12 +65,6 @@ def test_the_value_pass_for_gae_builds_no_graph_and_the_loss_keeps_its_gradients
 
 
 def test_team_step_batch_keeps_each_team_view_together_and_refuses_a_flat_obs_column() -> None:
-    import numpy as np
-    import pytest
-    from ray.rllib.policy.sample_batch import SampleBatch
-
-    from rllib_encircle.training.learner import TeamStepBatch
-
     env = rllib_env.EncircleMultiAgentEnv({"n_robots": 3})
     first, _ = env.reset(seed=4)
     second, *_ = env.step(dict.fromkeys(first, 0))
