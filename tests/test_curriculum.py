@@ -132,6 +132,19 @@ def test_the_fine_action_quick_start_changes_one_field() -> None:
     assert load_config(ROOT / "tune_configs" / "quickstart_fine.yaml").env.n_actions == 9
 
 
+def test_the_long_fine_config_changes_only_the_budget_the_plateau_rule_and_the_start() -> None:
+    fine = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine.yaml").to_dict())
+    long = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine_long.yaml").to_dict())
+    assert {k: v for k, v in long.items() if fine.get(k) != v} == {
+        "curriculum.max_updates": 80,
+        "curriculum.plateau_patience": 4,
+        "curriculum.plateau_floor": 0.5,
+        "curriculum.start_stage": 18,
+    }
+    stages = load_config(ROOT / "tune_configs" / "moving_teacher_fine_long.yaml").stage_envs()
+    assert [(e.n_robots, e.target_speed) for e in stages[18:]] == [(6, 0.6), (7, 0.6), (8, 0.6)]
+
+
 @pytest.mark.parametrize(
     ("data", "words"),
     [
