@@ -55,6 +55,7 @@ DOCUMENTED_SUCCESS = {
     "moving_teacher_fine/stage15_n3_m2_v0.6": 0.990,
     "moving_teacher_fine/stage16_n4_m2_v0.6": 0.990,
     "moving_teacher_fine/stage17_n5_m2_v0.6": 0.978,
+    "moving_teacher_fine/stage18_n6_m2_v0.6": 0.912,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
