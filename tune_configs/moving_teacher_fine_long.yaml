@@ -7,6 +7,8 @@
 # Everything else is moving_teacher_fine.yaml. It starts at stage 18, from the shipped stage-17 module:
 #   encircle train --config tune_configs/moving_teacher_fine_long.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_fine/stage17_n5_m2_v0.6
+# Result (docs/RESULTS.md, "A far longer teacher term"): n = 6 passed after 35 updates (the shipped stage 18,
+# 91.2 % on 500 episodes); n = 7 and 8 spent their 80 updates at 77.0 and 54.6 %; final test 57.6 %.
 env:
   n_obstacles: 2
   frame: target
