@@ -857,3 +857,24 @@ def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
     for key, value in source.items():
         assert (trained[key] - value).abs().max() < 1e-6, key
     assert json.loads((tmp_path / "warm" / "warm_start.json").read_text())["module_dir"] == str(pretrained)
+
+
+def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_and_a_budget() -> None:
+    base = _leaves(load_config(ROOT / "tune_configs" / "generalization_imitation.yaml").to_dict())
+    fine = _leaves(load_config(ROOT / "tune_configs" / "generalization_fine.yaml").to_dict())
+    teacher = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine.yaml").to_dict())
+    changed = {k: v for k, v in fine.items() if base.get(k) != v}
+    assert changed == {
+        "env.noop_action": True,
+        "env.fine_actions": True,
+        "ppo.teacher_coeff": 0.5,
+        "ppo.teacher_temperature": 0.3,
+        "ppo.teacher_rows": 4096,
+        "curriculum.max_updates": 40,
+        "curriculum.plateau_patience": 4,
+        "curriculum.plateau_floor": 0.5,
+    }
+    assert all(teacher[k] == v for k, v in changed.items() if k.startswith("ppo."))  # Table II's teacher term
+    stages = load_config(ROOT / "tune_configs" / "generalization_fine.yaml").stage_envs()
+    # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
+    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in stages] == [(n, 2, 0.4) for n in range(2, 6)]
