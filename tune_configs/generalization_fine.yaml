@@ -7,6 +7,8 @@
 #       --episodes 300 --rounds 3 --epochs 4 --label-temperature 0.3
 #   encircle train --config tune_configs/generalization_fine.yaml --restore runs/imitation/escape04_fine_n2-5
 #   python tools/generalization_table.py RUN_DIR/trial_*/stages/stage03_n5_m2_v0.4 --paper
+# Result: every stage passed at 10 updates (40 updates, 164k env steps, 10.8 min); the n = 5 module 96.8 % on
+# 500 episodes (pretrained/generalization_fine/), final test 96.4 %; n = 6 / 7 at m = 2: 58.2 / 32.4 %.
 env:
   n_obstacles: 2
   target_speed: 0.4
