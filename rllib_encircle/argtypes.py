@@ -62,12 +62,14 @@ def target_speeds(text: str) -> tuple[float, ...]:
     return speeds
 
 
-def setting(text: str) -> tuple[str, bool | int | float]:
-    """An argparse type: ``KEY=VALUE`` with a number or ``true`` / ``false`` -> ``(KEY, value)``.
+def setting(text: str) -> tuple[str, bool | int | float | str]:
+    """An argparse type: ``KEY=VALUE`` with a number, ``true`` / ``false`` or a word (a choice such as
+    ``slot_rule=bisector``) -> ``(KEY, value)``. The settings' own checks then name a value of the wrong
+    kind.
 
     Example:
-        >>> setting("approach_rate=8"), setting("herd=false")
-        (('approach_rate', 8), ('herd', False))
+        >>> setting("approach_rate=8"), setting("herd=false"), setting("slot_rule=bisector")
+        (('approach_rate', 8), ('herd', False), ('slot_rule', 'bisector'))
     """
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
@@ -80,4 +82,6 @@ def setting(text: str) -> tuple[str, bool | int | float]:
             return key.strip(), kind(raw)
         except ValueError:
             pass
-    raise argparse.ArgumentTypeError(f"expected a number, true or false after {key.strip()}=, got {raw!r}")
+    if raw.isidentifier():
+        return key.strip(), raw
+    raise argparse.ArgumentTypeError(f"expected a number, true, false or a word after {key.strip()}=, got {raw!r}")

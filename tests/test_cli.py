@@ -94,7 +94,9 @@ def test_scripted_settings_reach_the_policy(tmp_path: Path, capsys: pytest.Captu
         (["--scripted-param", "horizon=9"], ["--scripted-param.horizon=9", "[1, 5]"]),
         (["--scripted-param", "herd=1"], ["--scripted-param.herd", "bool"]),
         (["--scripted-param", "approach_rate"], ["--scripted-param", "KEY=VALUE"]),
-        (["--scripted-param", "approach_rate=fast"], ["--scripted-param", "a number, true or false"]),
+        (["--scripted-param", "approach_rate=fast"], ["--scripted-param.approach_rate", "must be a number", "'fast'"]),
+        (["--scripted-param", "approach_rate=1/2"], ["--scripted-param", "a number, true, false or a word"]),
+        (["--scripted-param", "slot_rule=odd"], ["--scripted-param.slot_rule", "['even', 'bisector']", "'odd'"]),
         (["--policy", "random", "--scripted-param", "approach_rate=8"], ["--scripted-param", "'random'"]),
     ],
 )

@@ -878,3 +878,29 @@ def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_
     stages = load_config(ROOT / "tune_configs" / "generalization_fine.yaml").stage_envs()
     # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
     assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in stages] == [(n, 2, 0.4) for n in range(2, 6)]
+
+
+def test_the_bisector_generalization_config_changes_only_the_teachers_slot_rule() -> None:
+    fine = _leaves(load_config(ROOT / "tune_configs" / "generalization_fine.yaml").to_dict())
+    bisector_config = load_config(ROOT / "tune_configs" / "generalization_bisector.yaml")
+    bisector = _leaves(bisector_config.to_dict())
+    changed = {k: v for k, v in bisector.items() if fine.get(k) != v}
+    assert changed == {"ppo.teacher_params.slot_rule": "bisector"}
+    assert set(fine) <= set(bisector), "nothing of generalization_fine.yaml is dropped"
+    # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
+    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in bisector_config.stage_envs()] == [
+        (n, 2, 0.4) for n in range(2, 6)
+    ]
+
+
+@pytest.mark.parametrize("base", ["generalization_fine", "generalization_bisector"])
+def test_the_longer_n5_config_starts_at_n5_and_cannot_pass(base: str) -> None:
+    fine = _leaves(load_config(ROOT / "tune_configs" / f"{base}.yaml").to_dict())
+    longer_config = load_config(ROOT / "tune_configs" / f"{base}_n5_longer.yaml")
+    longer = _leaves(longer_config.to_dict())
+    changed = {k: v for k, v in longer.items() if fine.get(k) != v}
+    assert changed == {"curriculum.consecutive": 1000, "curriculum.start_stage": 3}
+    budget = longer_config.curriculum.max_updates
+    evaluations = budget // longer_config.evaluation.interval
+    assert evaluations < longer_config.curriculum.consecutive, "no run of passing evaluations fits the budget"
+    assert longer_config.stage_envs()[3].n_robots == 5

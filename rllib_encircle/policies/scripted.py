@@ -5,7 +5,9 @@ Each robot works from its own observation only (one row of the batch). It
 1. sorts the robots it hears by bearing around the target and gives rank k the slot
    ``phase + 2 pi k / n`` on the rho circle, with ``phase`` fitted to the current bearings and nudged
    so that slots keep clear of the obstacles the team sees. Robots that hear the same team compute the
-   same ring, so they agree without talking, and the bearing order is kept, so nobody has to pass;
+   same ring, so they agree without talking, and the bearing order is kept, so nobody has to pass
+   (``slot_rule="bisector"`` instead sends each robot to the bisector of its two bearing-neighbours, a
+   rule that does not need the count n; the obstacle-clear phase and step 2 then do not apply);
 2. when the target escapes fast enough, widens the ring's gap that faces the nearest arena corner: the
    target flees through the widest gap, so it runs into the corner, is clipped there and stops (herding);
 3. predicts the target's next move with its known escape rule (head for the midpoint of the largest
@@ -32,6 +34,8 @@ from rllib_encircle.sim.physics import action_table
 from rllib_encircle.sim.target import gap_heading
 
 TWO_PI = 2.0 * np.pi
+SLOT_RULES = ("even", "bisector")
+"""Values of :attr:`ScriptedParams.slot_rule`."""
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -81,6 +85,26 @@ def bearing_ring(rel: np.ndarray, known: np.ndarray) -> Ring:
         next_rank=np.where(k + 1 < count[:, None], k + 1, 0),
         gap=gap,
     )
+
+
+def bisector_angles(ring: Ring) -> np.ndarray:
+    """(R, N) slot angle of each rank: the bisector of the bearings of its two bearing-neighbours, rank
+    k - 1 and k + 1 (cyclic), which is its own bearing plus half the difference of the gap ahead of it
+    and the gap behind it. A lone robot keeps its bearing; with two, each heads for the opposite side of
+    the other. The rule does not use the count n, so it is the same at every team size; repeated, it
+    evens the gaps. Ranks past the team get their (meaningless) bearing.
+
+    Example:
+        >>> ring = bearing_ring(np.array([[[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]]), np.ones((1, 3), bool))
+        >>> [round(float(a), 4) for a in bisector_angles(ring)[0]]  # bearings 0, pi/2, pi: gaps pi/2, pi/2, pi
+        [-0.7854, 1.5708, 3.927]
+    """
+    n = ring.count[:, None]  # (R, 1)
+    k = np.arange(ring.order.shape[1])[None, :]
+    gap = np.where(ring.valid, ring.gap, 0.0)  # (R, N); -inf past the team
+    behind = np.take_along_axis(gap, np.where(k > 0, k - 1, n - 1), axis=1)  # (R, N) gap from rank k - 1
+    ahead = np.where(n > 1, gap, behind)  # a lone robot's one gap is both
+    return ring.sorted_bearing + np.where(ring.valid, 0.5 * (ahead - behind), 0.0)
 
 
 def heard_obstacles(obstacles: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -186,6 +210,11 @@ class ScriptedParams:
     """Predict the target's next move from its escape rule (else assume its last velocity goes on)."""
     horizon: int = 3
     """H: steps of the action-sequence search (n_actions ** H sequences)."""
+    slot_rule: str = "even"
+    """How a robot picks its slot on the rho circle: ``even``, rank k of the n robots it hears gets
+    ``phase + 2 pi k / n`` (needs the count n; herding and obstacle-clear phases apply); ``bisector``, the
+    bisector of the bearings of its two bearing-neighbours (needs only those two: the same rule for every
+    team size, repeated until the gaps are equal; no herding, no obstacle-clear phase)."""
 
     def __post_init__(self) -> None:
         self.check("scripted")
@@ -199,7 +228,8 @@ class ScriptedParams:
     @staticmethod
     def check_field(spec: dataclasses.Field[Any], value: Any, name: str) -> None:
         """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences),
-        ``phase_candidates`` one in [1, 1000] and ``herd_gap`` a share in [0, 1); every other gain or
+        ``phase_candidates`` one in [1, 1000], ``herd_gap`` a share in [0, 1) and ``slot_rule`` one of
+        :data:`SLOT_RULES`; every other gain or
         margin a finite number >= 0
         (``approach_rate`` and ``max_desired_speed`` > 0)."""
         if spec.type in ("bool", bool):
@@ -211,6 +241,9 @@ class ScriptedParams:
             check_range(name, value, 1, 1000, integer=True)
         elif spec.name == "herd_gap":
             check_range(name, value, 0.0, 1.0, high_open=True)
+        elif spec.name == "slot_rule":
+            if value not in SLOT_RULES:
+                raise ValueError(f"{name} must be one of {list(SLOT_RULES)}, got {value!r}")
         else:
             check_range(name, value, 0.0, low_open=spec.name in ("approach_rate", "max_desired_speed"))
 
@@ -292,8 +325,11 @@ class ScriptedPolicy:
         obstacle_mask = obs["obstacle_mask"] > 0.5  # (R, N, M)
 
         ring = bearing_ring(rel, known)
-        herd = self._herd(target, ring) if self.params.herd else (None, None)
-        slot_angles = self._slot_angles(ring, *heard_obstacles(obstacles, obstacle_mask), *herd)  # (R, N) by rank
+        if self.params.slot_rule == "bisector":
+            slot_angles = bisector_angles(ring)  # (R, N) by rank
+        else:
+            herd = self._herd(target, ring) if self.params.herd else (None, None)
+            slot_angles = self._slot_angles(ring, *heard_obstacles(obstacles, obstacle_mask), *herd)  # (R, N) by rank
         team_angle = np.take_along_axis(slot_angles, ring.rank, axis=1)  # (R, N) slot of robot j
         team_slot = self.config.encircle_radius * np.stack([np.cos(team_angle), np.sin(team_angle)], axis=-1)
         team_offset = self._slot_offset(rel.reshape(-1, 2), team_slot.reshape(-1, 2)).reshape(rel.shape)  # (R, N, 2)
