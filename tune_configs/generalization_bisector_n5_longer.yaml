@@ -3,7 +3,9 @@
 # n = 5 module, with a pass made unreachable (1000 evaluations in a row), 40 updates; then the grid again.
 #   encircle train --config tune_configs/generalization_bisector_n5_longer.yaml \
 #       --restore rllib_encircle/pretrained/generalization_bisector/stage03_n5_m2_v0.4
-#   python tools/generalization_table.py RUN_DIR/trial_*/checkpoint_000003 --robots 3 4 5 6 7 --obstacles 2
+#   python tools/generalization_table.py RUN_DIR/trial_*/stages/stage03_n5_m2_v0.4 --paper
+# Result: 8 evaluations at 100 %, final test 99.6 %; at m = 2, n = 3 ... 7: 100 / 100 / 100 / 96.6 / 54.4 %
+# (paper 89.0 / 99.8 / 99.8 / 96.0 / 83.8); shipped as pretrained/generalization_bisector_n5_longer/.
 env:
   n_obstacles: 2
   target_speed: 0.4
