@@ -229,9 +229,8 @@ class ScriptedParams:
     def check_field(spec: dataclasses.Field[Any], value: Any, name: str) -> None:
         """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences),
         ``phase_candidates`` one in [1, 1000], ``herd_gap`` a share in [0, 1) and ``slot_rule`` one of
-        :data:`SLOT_RULES`; every other gain or
-        margin a finite number >= 0
-        (``approach_rate`` and ``max_desired_speed`` > 0)."""
+        :data:`SLOT_RULES`; every other gain or margin a finite number >= 0 (``approach_rate`` and
+        ``max_desired_speed`` > 0)."""
         if spec.type in ("bool", bool):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be a bool, got {value!r}")
