@@ -859,11 +859,18 @@ def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "warm" / "warm_start.json").read_text())["module_dir"] == str(pretrained)
 
 
+def _changed(base: str, name: str) -> dict[str, object]:
+    """The fields (dotted leaves) in which ``tune_configs/NAME.yaml`` differs from ``BASE.yaml``, with its
+    values; a field ``name`` drops is an error."""
+    old = _leaves(load_config(ROOT / "tune_configs" / f"{base}.yaml").to_dict())
+    new = _leaves(load_config(ROOT / "tune_configs" / f"{name}.yaml").to_dict())
+    assert set(old) <= set(new), f"{name}.yaml drops fields of {base}.yaml"
+    return {k: v for k, v in new.items() if old.get(k) != v}
+
+
 def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_and_a_budget() -> None:
-    base = _leaves(load_config(ROOT / "tune_configs" / "generalization_imitation.yaml").to_dict())
-    fine = _leaves(load_config(ROOT / "tune_configs" / "generalization_fine.yaml").to_dict())
+    changed = _changed("generalization_imitation", "generalization_fine")
     teacher = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine.yaml").to_dict())
-    changed = {k: v for k, v in fine.items() if base.get(k) != v}
     assert changed == {
         "env.noop_action": True,
         "env.fine_actions": True,
@@ -875,32 +882,23 @@ def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_
         "curriculum.plateau_floor": 0.5,
     }
     assert all(teacher[k] == v for k, v in changed.items() if k.startswith("ppo."))  # Table II's teacher term
-    stages = load_config(ROOT / "tune_configs" / "generalization_fine.yaml").stage_envs()
+
+
+@pytest.mark.parametrize("name", ["generalization_fine", "generalization_bisector"])
+def test_the_table_iii_configs_train_on_n_2_to_5_only(name: str) -> None:
+    stages = load_config(ROOT / "tune_configs" / f"{name}.yaml").stage_envs()
     # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
     assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in stages] == [(n, 2, 0.4) for n in range(2, 6)]
 
 
 def test_the_bisector_generalization_config_changes_only_the_teachers_slot_rule() -> None:
-    fine = _leaves(load_config(ROOT / "tune_configs" / "generalization_fine.yaml").to_dict())
-    bisector_config = load_config(ROOT / "tune_configs" / "generalization_bisector.yaml")
-    bisector = _leaves(bisector_config.to_dict())
-    changed = {k: v for k, v in bisector.items() if fine.get(k) != v}
-    assert changed == {"ppo.teacher_params.slot_rule": "bisector"}
-    assert set(fine) <= set(bisector), "nothing of generalization_fine.yaml is dropped"
-    # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
-    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in bisector_config.stage_envs()] == [
-        (n, 2, 0.4) for n in range(2, 6)
-    ]
+    assert _changed("generalization_fine", "generalization_bisector") == {"ppo.teacher_params.slot_rule": "bisector"}
 
 
 @pytest.mark.parametrize("base", ["generalization_fine", "generalization_bisector"])
 def test_the_longer_n5_config_starts_at_n5_and_cannot_pass(base: str) -> None:
-    fine = _leaves(load_config(ROOT / "tune_configs" / f"{base}.yaml").to_dict())
+    assert _changed(base, f"{base}_n5_longer") == {"curriculum.consecutive": 1000, "curriculum.start_stage": 3}
     longer_config = load_config(ROOT / "tune_configs" / f"{base}_n5_longer.yaml")
-    longer = _leaves(longer_config.to_dict())
-    changed = {k: v for k, v in longer.items() if fine.get(k) != v}
-    assert changed == {"curriculum.consecutive": 1000, "curriculum.start_stage": 3}
-    budget = longer_config.curriculum.max_updates
-    evaluations = budget // longer_config.evaluation.interval
+    evaluations = longer_config.curriculum.max_updates // longer_config.evaluation.interval
     assert evaluations < longer_config.curriculum.consecutive, "no run of passing evaluations fits the budget"
     assert longer_config.stage_envs()[3].n_robots == 5
