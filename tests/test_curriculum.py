@@ -902,3 +902,15 @@ def test_the_longer_n5_config_starts_at_n5_and_cannot_pass(base: str) -> None:
     evaluations = longer_config.curriculum.max_updates // longer_config.evaluation.interval
     assert evaluations < longer_config.curriculum.consecutive, "no run of passing evaluations fits the budget"
     assert longer_config.stage_envs()[3].n_robots == 5
+
+
+def test_the_bisector_table_ii_config_is_moving_teacher_fine_with_the_count_free_teacher_from_v06() -> None:
+    assert _changed("moving_teacher_fine", "moving_teacher_bisector") == {
+        "ppo.teacher_params.slot_rule": "bisector",
+        "curriculum.max_updates": 30,
+        "curriculum.plateau_patience": 4,
+        "curriculum.plateau_floor": 0.5,
+        "curriculum.start_stage": 14,
+    }
+    stage = load_config(ROOT / "tune_configs" / "moving_teacher_bisector.yaml").stage_envs()[14]
+    assert (stage.n_robots, stage.target_speed) == (2, 0.6)  # the first stage of v_T = 0.6
