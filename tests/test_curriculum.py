@@ -270,6 +270,8 @@ def test_the_plateau_rule_on_a_stalled_stage_and_on_stages_that_start_at_zero() 
     assert _plateau_drops(first, **quick) == [] and _plateau_drops(second, **quick) == []
     assert _plateau_drops([60, 70, 80, 85, 89, 90], **quick) == [], "a stage that keeps improving keeps its rate"
     assert _plateau_drops(STALLED_N3, **{**quick, "patience": 0}) == [], "patience 0: the paper's fixed rate"
+    assert _plateau_drops([100] * 16, **quick) == [], "a saturated stage is not on a plateau"
+    assert _plateau_drops([100, 99, 98, 97, 96], **quick) == [(25, pytest.approx(1e-4))], "a fall from 100 % is"
     flat = _plateau_drops([60] * 40, **quick)
     assert [lr for _, lr in flat] == pytest.approx([1e-4, 2e-5, 1e-5]), "never below min_lr, then no more drops"
 

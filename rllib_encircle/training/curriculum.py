@@ -108,14 +108,18 @@ class CurriculumState:
         )
 
     def count_plateau(self, figure: float) -> None:
-        """Count one evaluation of the stage toward a plateau: a new best resets the count.
+        """Count one evaluation of the stage toward a plateau: a new best resets the count, and so does a
+        perfect one (1.0), which no later evaluation can beat: a stage at 100 % is not on a plateau.
 
         >>> state = CurriculumState()
         >>> for figure in (0.5, 0.7, 0.6, 0.7): state.count_plateau(figure)
         >>> state.best_eval, state.evals_since_best
         (0.7, 2)
+        >>> for figure in (1.0, 1.0, 1.0): state.count_plateau(figure)
+        >>> state.best_eval, state.evals_since_best
+        (1.0, 0)
         """
-        if self.best_eval is None or figure > self.best_eval:
+        if self.best_eval is None or figure > self.best_eval or figure >= 1.0:
             self.best_eval, self.evals_since_best = figure, 0
         else:
             self.evals_since_best += 1

@@ -12,7 +12,9 @@ evaluations of the curriculum's own figure and kept per stage:
   patience of 4 with no floor lowered the rate there at update 25 in the first run that had this rule.
   From then on every evaluation counts, also one below the floor: a clean clone's quick start rose to
   66 % and fell back to 28-54 %, which a floor on each evaluation would never have counted;
-- an evaluation that does not beat the stage's best so far counts one; a new best resets the count;
+- an evaluation that does not beat the stage's best so far counts one; a new best resets the count, and
+  so does a perfect evaluation (100 %): a stage whose evaluations are all perfect never has a new best,
+  and without this the rate fell there after ``patience`` of them (Table III's 40 more updates at n = 5);
 - after ``patience`` such evaluations the learning rate is multiplied by ``factor`` (never below
   ``min_lr``) and the count starts again;
 - each new stage starts again at ``ppo.lr`` with no best: a new team size is a new task.
