@@ -15,7 +15,9 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from rllib_encircle.envs import parallel_env
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.models import GACM, EncircleRLModule, ObstacleLSTM, masked_softmax, module_spec
+from rllib_encircle.models import gacm as gacm_module
 from rllib_encircle.models.encircle_module import padding_extent, team_view_groups
+from rllib_encircle.models.gacm import ATTENTIONS, GACMLayer
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
 
@@ -185,22 +187,72 @@ def test_parameter_count_of_the_paper_sizes():
     assert counts["gacm"] == 128 * 128 + 256 + 256 * 128 + 128
     assert counts["actor"] == 160 * 128 + 128 + 128 * 4 + 4
     assert counts["critic"] == 160 * 128 + 128 + 128 + 1
+    # Dynamic attention (gatv2, A = 32): a of A and [U ‖ V] of 2A x H instead of a of 2H.
+    dynamic = make_module(gacm_attention="gatv2")
+    assert sum(p.numel() for p in dynamic.gacm.parameters()) == counts["gacm"] - 256 + 32 + 2 * 32 * 128
+
+
+def _attention_weights(layer: GACMLayer, h: torch.Tensor) -> torch.Tensor:
+    """(N, N) alpha of one GACM layer on one fully connected team of N rows h (N, H), read by a hook."""
+    n = h.shape[0]
+    edges = ~torch.eye(n, dtype=torch.bool)[None]
+    seen: list[torch.Tensor] = []
+    original = gacm_module.masked_softmax
+
+    def spy(scores: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        seen.append(original(scores, mask))
+        return seen[-1]
+
+    gacm_module.masked_softmax = spy
+    try:
+        layer(h, torch.arange(n), edges)
+    finally:
+        gacm_module.masked_softmax = original
+    return seen[0][0]
+
+
+def _rankings_agree(alpha: torch.Tensor) -> bool:
+    """Whether every two queries i, k of (N, N) attention weights order the rows other than i and k alike."""
+    n = alpha.shape[0]
+    for i in range(n):
+        for k in range(i + 1, n):
+            rows = [j for j in range(n) if j not in (i, k)]
+            if torch.argsort(alpha[i, rows]).tolist() != torch.argsort(alpha[k, rows]).tolist():
+                return False
+    return True
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_papers_attention_ranks_every_robots_neighbours_alike_and_gatv2_does_not(seed):
+    """GAT's logits LeakyReLU(a1.E^i + a2.E^j) increase with a2.E^j whatever i is: every robot orders the
+    others alike, so none can weigh its own bearing-neighbours above the rest. GATv2's can differ."""
+    torch.manual_seed(seed)
+    h = torch.randn(6, 16)
+    alphas = {}
+    for kind in ATTENTIONS:
+        torch.manual_seed(seed)
+        alphas[kind] = _attention_weights(GACMLayer(hidden_size=16, attention=kind, attention_hidden=8), h)
+        assert torch.allclose(alphas[kind].sum(1), torch.ones(6)) and (alphas[kind].diagonal() == 0).all()
+    assert _rankings_agree(alphas["gat"]), "the paper's attention is static"
+    assert not _rankings_agree(alphas["gatv2"]), "gatv2's queries order the other rows differently"
 
 
 # ---------------------------------------------------------------- invariances
 
 
+@pytest.mark.parametrize("attention", ATTENTIONS)
 @pytest.mark.parametrize("shared", [True, False])
-def test_permuting_robot_rows_changes_nothing(shared):
-    module = make_module(gacm_shared_weights=shared)
+def test_permuting_robot_rows_changes_nothing(shared, attention):
+    module = make_module(gacm_shared_weights=shared, gacm_attention=attention)
     obs = env_batch(n_robots=5, n_obstacles=3)
     perm = torch.randperm(8, generator=torch.Generator().manual_seed(1))
     assert_close(logits(module, permute(obs, perm)), logits(module, obs), "logits after a row permutation")
 
 
+@pytest.mark.parametrize("attention", ATTENTIONS)
 @pytest.mark.parametrize("trim_padding", [True, False])
-def test_extra_padding_changes_nothing(trim_padding):
-    module = make_module(trim_padding=trim_padding)
+def test_extra_padding_changes_nothing(trim_padding, attention):
+    module = make_module(trim_padding=trim_padding, gacm_attention=attention)
     obs = env_batch(n_robots=6, n_obstacles=3)
     assert obs["robots"].shape[1:] == (8, 5) and obs["obstacles"].shape[2] == 4
     reference = logits(module, obs)
@@ -227,9 +279,10 @@ def test_policy_trained_at_eight_robots_drives_sixteen():
 # ---------------------------------------------------------------- masking and K-hop reach
 
 
+@pytest.mark.parametrize("attention", ATTENTIONS)
 @pytest.mark.parametrize("shared", [True, False])
-def test_only_robots_within_k_hops_influence_robot_i(shared):
-    module = make_module(gacm_shared_weights=shared, gacm_rounds=3)
+def test_only_robots_within_k_hops_influence_robot_i(shared, attention):
+    module = make_module(gacm_shared_weights=shared, gacm_rounds=3, gacm_attention=attention)
     obs = chain_obs()
 
     def outputs(o: Obs) -> torch.Tensor:  # logits and s^l, which feeds the critic too
@@ -251,8 +304,9 @@ def test_only_robots_within_k_hops_influence_robot_i(shared):
     assert_close(perturbed(6), reference, "robot 6 is in another graph component")
 
 
-def test_rows_that_robot_mask_marks_zero_have_no_influence():
-    module = make_module(trim_padding=False)
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_rows_that_robot_mask_marks_zero_have_no_influence(attention):
+    module = make_module(trim_padding=False, gacm_attention=attention)
     obs = chain_obs()
     reference = logits(module, obs)
     changed = {k: v.clone() for k, v in obs.items()}
@@ -325,9 +379,10 @@ def test_obstacle_lstm_feeds_the_farthest_first_and_skips_padding():
         assert_close(out[r], h_n[0, 0], f"row {r} against a one-row LSTM over its real obstacles")
 
 
-def test_gacm_readout_of_one_row_equals_the_full_pass():
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_gacm_readout_of_one_row_equals_the_full_pass(attention):
     torch.manual_seed(0)
-    gacm = GACM(hidden_size=16, rounds=3, shared=False)
+    gacm = GACM(hidden_size=16, rounds=3, shared=False, attention=attention, attention_hidden=8)
     h = torch.randn(4, 6, 16)
     adjacency = (torch.rand(4, 6, 6) > 0.5).float()
     adjacency = torch.maximum(adjacency, adjacency.transpose(1, 2))
@@ -356,6 +411,10 @@ def test_model_config_keys_are_checked():
         module_spec({"gacm_rounds": 0})
     with pytest.raises(ValueError, match="gacm_sigma"):
         module_spec({"gacm_sigma": "sigmoid"})
+    with pytest.raises(ValueError, match=r"gacm_attention='gatv3' is not one of \('gat', 'gatv2'\)"):
+        module_spec({"gacm_attention": "gatv3"})
+    with pytest.raises(ValueError, match=r"attention_hidden=0 must be an integer in \[1, 4096\]"):
+        module_spec({"attention_hidden": 0})
     # Keys RLlib merges into every model_config are ignored (PPO adds vf_share_layers).
     make_module(vf_share_layers=False, fcnet_hiddens=[256, 256])
     spec = module_spec({"head_hidden": 64})
@@ -363,8 +422,9 @@ def test_model_config_keys_are_checked():
     assert spec.model_config["broadcast_hidden"] == 128, "missing keys take the paper's sizes"
 
 
-def test_checkpoint_round_trip(tmp_path):
-    module = make_module(gacm_rounds=2, gacm_shared_weights=False, head_hidden=64)
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_checkpoint_round_trip(tmp_path, attention):
+    module = make_module(gacm_rounds=2, gacm_shared_weights=False, head_hidden=64, gacm_attention=attention)
     obs = env_batch()
     module.save_to_path(tmp_path)
     restored = RLModule.from_checkpoint(tmp_path)
@@ -375,7 +435,8 @@ def test_checkpoint_round_trip(tmp_path):
     assert torch.equal(values[0], values[1])
 
 
-def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_sharing_team_views_is_exact_for_logits_values_and_gradients(attention):
     # n = 8 robots at 16 padding rows: the robots of one step share a view whenever they hear the whole team.
     obs = env_batch(n_robots=8, n_obstacles=3, episodes=4, steps=6, max_robots=16)
     view = torch.cat([obs[k].reshape(len(obs["target"]), -1) for k in OBS_KEYS if k != "self_index"], dim=1)
@@ -385,7 +446,7 @@ def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
     assert torch.equal(first, torch.sort(first).values)  # representatives in batch order
     results = {}
     for share in (True, False):
-        module = make_module(max_robots=16, share_team_views=share)
+        module = make_module(max_robots=16, share_team_views=share, gacm_attention=attention)
         out = module.forward_train({Columns.OBS: obs})
         values = module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS])
         (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
@@ -395,14 +456,15 @@ def test_sharing_team_views_is_exact_for_logits_values_and_gradients():
         assert_close(a, b, f"{what}: shared team views vs one pass per observation")
 
 
-def test_packing_real_rows_is_exact_for_logits_values_and_gradients():
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_packing_real_rows_is_exact_for_logits_values_and_gradients(attention):
     # 6 robots at 12 rows, the padding rows spread among the real ones, so trimming cannot drop them:
     # with packing only the real rows are encoded and updated, and nothing else may change.
     obs = env_batch(n_robots=6, n_obstacles=3, episodes=3, steps=6)
     obs = permute(pad(obs, 12, 4), torch.randperm(12, generator=torch.Generator().manual_seed(2)))
     results, encoded = {}, {}
     for pack in (True, False):
-        module = make_module(max_robots=12, pack_robot_rows=pack)
+        module = make_module(max_robots=12, pack_robot_rows=pack, gacm_attention=attention)
         sizes: list[int] = []
         module.encoder.register_forward_hook(lambda _m, inputs, _out, sizes=sizes: sizes.append(inputs[1].shape[0]))
         out = module.forward_train({Columns.OBS: obs})
@@ -434,9 +496,10 @@ def test_large_batches_without_autograd_are_computed_in_exact_chunks(monkeypatch
     assert_close(chunked, whole, "values in chunks of 7 vs one pass")
 
 
-def test_gacm_on_the_real_rows_alone_equals_the_dense_pass():
+@pytest.mark.parametrize("attention", ATTENTIONS)
+def test_gacm_on_the_real_rows_alone_equals_the_dense_pass(attention):
     torch.manual_seed(0)
-    gacm = GACM(hidden_size=16, rounds=3)
+    gacm = GACM(hidden_size=16, rounds=3, attention=attention, attention_hidden=8)
     h = torch.randn(3, 5, 16)
     adjacency = (torch.rand(3, 5, 5) > 0.4).float()
     robot_mask = torch.tensor([[1, 1, 0, 1, 0], [1, 1, 1, 1, 1], [0, 1, 0, 0, 1]]).float()

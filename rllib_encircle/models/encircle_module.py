@@ -25,7 +25,7 @@ from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 
 from rllib_encircle.models.encoders import ACTIVATIONS, TeamEncoder
-from rllib_encircle.models.gacm import GACM, SIGMAS
+from rllib_encircle.models.gacm import ATTENTIONS, GACM, SIGMAS
 from rllib_encircle.models.heads import ActorHead, CriticHead
 from rllib_encircle.sim.observe import OBS_KEYS
 
@@ -55,6 +55,11 @@ class EncircleModelConfig:
     """σ of eq. (4) on the aggregated message: elu (GAT's, the default), tanh, relu or silu."""
     attention_slope: float = 0.2
     """Negative slope of the LeakyReLU in the attention logits of eq. (4)."""
+    gacm_attention: str = "gat"
+    """The attention logits of GACM: ``gat``, the paper's eq. (4), or ``gatv2``, dynamic attention, with which a
+    robot can weigh its own neighbours above the rest (see :class:`~rllib_encircle.models.gacm.GACMLayer`)."""
+    attention_hidden: int = 32
+    """A, the width of the ``gatv2`` logits aᵀ LeakyReLU(U E^i + V E^j); unused with ``gat``."""
     head_hidden: int = 128
     """Hidden width of the two-layer actor and critic heads."""
     trim_padding: bool = True
@@ -78,7 +83,8 @@ class EncircleModelConfig:
     decisions hinge on gaps of a few centimetres, which metres as inputs make tiny. 1: the paper's."""
 
     def __post_init__(self) -> None:
-        sizes = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden", "head_hidden")
+        sizes: tuple[str, ...] = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden")
+        sizes += ("head_hidden", "attention_hidden")
         for name, high in [*((s, 4096) for s in sizes), ("gacm_rounds", 64)]:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
@@ -93,6 +99,8 @@ class EncircleModelConfig:
         scale = self.obstacle_position_scale
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1000.0:
             raise ValueError(f"obstacle_position_scale={scale!r} is out of range (0, 1000]")
+        if self.gacm_attention not in ATTENTIONS:
+            raise ValueError(f"gacm_attention={self.gacm_attention!r} is not one of {ATTENTIONS}")
         if self.gacm_sigma not in SIGMAS:
             raise ValueError(f"gacm_sigma={self.gacm_sigma!r} is not one of {SIGMAS}")
         if self.activation not in ACTIVATIONS:
@@ -287,6 +295,8 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             negative_slope=cfg.attention_slope,
             activation=cfg.activation,
             sigma=cfg.gacm_sigma,
+            attention=cfg.gacm_attention,
+            attention_hidden=cfg.attention_hidden,
         )
         embedding = cfg.process_hidden + cfg.broadcast_hidden  # s^l = [s̃^jn ‖ h̃]
         self.actor = ActorHead(embedding, cfg.head_hidden, int(self.action_space.n), cfg.activation)

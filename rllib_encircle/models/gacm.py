@@ -14,6 +14,9 @@ from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 from rllib_encircle.models.encoders import make_activation
 
 SIGMAS: tuple[str, ...] = ("elu", "tanh", "relu", "silu")
+ATTENTIONS: tuple[str, ...] = ("gat", "gatv2")
+"""Attention logits: ``gat``, the paper's eq. (4), LeakyReLU(aᵀ[E^i ‖ E^j]); ``gatv2``, aᵀ LeakyReLU(U E^i + V E^j)
+(Brody et al., "How attentive are graph attention networks?", ICLR 2022)."""
 
 
 def masked_softmax(scores: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -45,6 +48,11 @@ class GACMLayer(nn.Module):
     E^i = W h^i; α_ij = softmax over neighbours j of LeakyReLU(aᵀ[E^i ‖ E^j]) (0 off the graph);
     E_com^i = σ(Σ_j α_ij E^j); h̃^i = F([h^i ‖ E_com^i]).
 
+    The paper's logits are *static*: LeakyReLU(a₁·E^i + a₂·E^j) is increasing in a₂·E^j whatever i is, so
+    every robot ranks its neighbours alike, and no robot can weigh its own two bearing-neighbours above
+    the rest. ``attention="gatv2"`` makes them dynamic, aᵀ LeakyReLU(U E^i + V E^j) with U, V of
+    ``attention_hidden`` × H: the ranking of j can depend on i. The messages E^j and F are the same in both.
+
     σ defaults to ELU, the nonlinearity of the graph attention network the paper builds on (its
     ref. [18]). Only σ with σ(0) = 0 are offered: a robot without neighbours has an all-zero attention
     row, so its message sum is 0 and E_com = σ(0) = 0 as the paper asks, with no extra masking (sigmoid,
@@ -53,23 +61,37 @@ class GACMLayer(nn.Module):
     """
 
     def __init__(
-        self, hidden_size: int = 128, negative_slope: float = 0.2, activation: str = "tanh", sigma: str = "elu"
+        self,
+        hidden_size: int = 128,
+        negative_slope: float = 0.2,
+        activation: str = "tanh",
+        sigma: str = "elu",
+        attention: str = "gat",
+        attention_hidden: int = 32,
     ) -> None:
-        """Build W, a and F.
+        """Build W, the attention (a; or U, V and a) and F.
 
         Args:
             hidden_size: H, the size of h^i, E^i and h̃^i.
             negative_slope: LeakyReLU slope of the attention logits (0.2 as in GAT).
             activation: nonlinearity of F (see :func:`make_activation`).
             sigma: σ on the aggregated message, one of ``SIGMAS`` (all have σ(0) = 0).
+            attention: ``gat`` (the paper's static logits) or ``gatv2`` (dynamic), see ``ATTENTIONS``.
+            attention_hidden: A, the width of U E^i + V E^j with ``gatv2`` (unused with ``gat``).
         """
         super().__init__()
+        if attention not in ATTENTIONS:
+            raise ValueError(f"attention={attention!r} is not one of {ATTENTIONS}")
         self.hidden_size = hidden_size
         self.negative_slope = negative_slope
+        self.attention_kind = attention
         self.transform = nn.Linear(hidden_size, hidden_size, bias=False)  # W ∈ R^{H×H}
-        self.attention = nn.Parameter(torch.empty(2 * hidden_size))
-        bound = math.sqrt(6.0 / (2 * hidden_size + 1))  # Xavier-uniform for a (2H, 1) matrix, as in GAT
+        width = 2 * hidden_size if attention == "gat" else attention_hidden
+        self.attention = nn.Parameter(torch.empty(width))  # a: (2H,) with gat, (A,) with gatv2
+        bound = math.sqrt(6.0 / (width + 1))  # Xavier-uniform for a (width, 1) matrix, as in GAT
         nn.init.uniform_(self.attention, -bound, bound)
+        if attention == "gatv2":  # U and V as one (2A, H) map: [U E ‖ V E] in one product
+            self.pair = nn.Linear(hidden_size, 2 * attention_hidden, bias=False)
         self.update = nn.Linear(2 * hidden_size, hidden_size)  # F on [h^i ‖ E_com^i]
         self.activation = make_activation(activation)
         if sigma not in SIGMAS:
@@ -96,18 +118,24 @@ class GACMLayer(nn.Module):
         b, n, _ = edges.shape
         hid = self.hidden_size
         e = self.transform(h)  # (R, H)
-        # aᵀ[E^i ‖ E^j] = a[:H]·E^i + a[H:]·E^j: both halves for every row in one product, then broadcast
-        # to pairs, which avoids building the (B, N, N, 2H) concatenation.
-        scores = e @ self.attention.view(2, hid).T  # (R, 2)
+        # gat: aᵀ[E^i ‖ E^j] = a[:H]·E^i + a[H:]·E^j, both halves for every row in one product, then
+        # broadcast to pairs, which avoids building the (B, N, N, 2H) concatenation. gatv2: [U E ‖ V E].
+        scores = e @ self.attention.view(2, hid).T if self.attention_kind == "gat" else self.pair(e)  # (R, 2|2A)
         # Back to the dense (B, N) layout for the attention, which is cheap beside W and F: rows left
         # out hold zeros and have no edges, so they get weight 0 exactly.
+        width = scores.shape[1]
         if rows.numel() == b * n:  # every row computed (rows is then 0 .. B*N - 1): already dense
-            e_views, s_views = e.view(b, n, hid), scores.view(b, n, 2)
+            e_views, s_views = e.view(b, n, hid), scores.view(b, n, width)
         else:
             e_views = e.new_zeros(b * n, hid).index_copy(0, rows, e).view(b, n, hid)  # (B, N, H)
-            s_views = scores.new_zeros(b * n, 2).index_copy(0, rows, scores).view(b, n, 2)  # (B, N, 2)
-        logits = s_views[:, :, None, 0] + s_views[:, None, :, 1]  # (B, N_i, N_j)
-        alpha = masked_softmax(F.leaky_relu(logits, self.negative_slope), edges)  # eq. (4)
+            s_views = scores.new_zeros(b * n, width).index_copy(0, rows, scores).view(b, n, width)  # (B, N, 2|2A)
+        if self.attention_kind == "gat":
+            logits = F.leaky_relu(s_views[:, :, None, 0] + s_views[:, None, :, 1], self.negative_slope)  # (B, N, N)
+        else:
+            half = width // 2
+            pair = s_views[:, :, None, :half] + s_views[:, None, :, half:]  # (B, N_i, N_j, A): U E^i + V E^j
+            logits = F.leaky_relu(pair, self.negative_slope) @ self.attention  # (B, N_i, N_j)
+        alpha = masked_softmax(logits, edges)  # eq. (4)
         # A row without neighbours has alpha = 0 exactly, so the sum is 0 and sigma(0) = 0 gives E_com = 0.
         wanted = rows if out is None else rows[out]  # (Q,) flat indices
         h_q = h if out is None else h.index_select(0, out)  # (Q, H)
@@ -146,6 +174,8 @@ class GACM(nn.Module):
         negative_slope: float = 0.2,
         activation: str = "tanh",
         sigma: str = "elu",
+        attention: str = "gat",
+        attention_hidden: int = 32,
     ) -> None:
         """Build the round layers.
 
@@ -156,6 +186,8 @@ class GACM(nn.Module):
             negative_slope: LeakyReLU slope of the attention logits.
             activation: nonlinearity of each round's update F.
             sigma: σ of eq. (4)'s message (see :class:`GACMLayer`).
+            attention: the attention logits, ``gat`` (the paper's) or ``gatv2`` (see :class:`GACMLayer`).
+            attention_hidden: A, the width of the ``gatv2`` logits.
         """
         super().__init__()
         if rounds < 1:
@@ -163,7 +195,8 @@ class GACM(nn.Module):
         self.rounds = rounds
         self.shared = shared
         self.layers = nn.ModuleList(
-            GACMLayer(hidden_size, negative_slope, activation, sigma) for _ in range(1 if shared else rounds)
+            GACMLayer(hidden_size, negative_slope, activation, sigma, attention, attention_hidden)
+            for _ in range(1 if shared else rounds)
         )
 
     def forward(
