@@ -886,7 +886,7 @@ def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_
     assert all(teacher[k] == v for k, v in changed.items() if k.startswith("ppo."))  # Table II's teacher term
 
 
-@pytest.mark.parametrize("name", ["generalization_fine", "generalization_bisector"])
+@pytest.mark.parametrize("name", ["generalization_fine", "generalization_bisector", "generalization_bisector_gatv2"])
 def test_the_table_iii_configs_train_on_n_2_to_5_only(name: str) -> None:
     stages = load_config(ROOT / "tune_configs" / f"{name}.yaml").stage_envs()
     # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
@@ -916,3 +916,7 @@ def test_the_bisector_table_ii_config_is_moving_teacher_fine_with_the_count_free
     }
     stage = load_config(ROOT / "tune_configs" / "moving_teacher_bisector.yaml").stage_envs()[14]
     assert (stage.n_robots, stage.target_speed) == (2, 0.6)  # the first stage of v_T = 0.6
+
+
+def test_the_gatv2_generalization_config_changes_only_the_attention() -> None:
+    assert _changed("generalization_bisector", "generalization_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
