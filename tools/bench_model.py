@@ -1,10 +1,11 @@
 """Milliseconds per PPO minibatch of EncircleRLModule at n = 8, with and without its exact speed-ups.
 
 One minibatch is what the learner does 192 times per n = 8 update: ``forward_train`` and the value head on
-1,024 robot observations, a policy-gradient-like loss, backward and an Adam step. The variants differ only
-in the model options that change how the same outputs are computed (``EncircleModelConfig``'s
-``pack_robot_rows`` and ``share_team_views``), start from the same weights and run side by side in one
-process, alternating in rounds so that a noisy machine slows them alike. The learner's threads spin
+1,024 robot observations, a policy-gradient-like loss, backward and an Adam step. The first three variants
+differ only in the model options that change how the same outputs are computed (``EncircleModelConfig``'s
+``pack_robot_rows`` and ``share_team_views``) and start from the same weights; ``gatv2`` is the default with
+GACM's dynamic attention, another network (its own initial weights), timed for its cost. All run side by side
+in one process, alternating in rounds so that a noisy machine slows them alike. The learner's threads spin
 (``rllib_encircle.cpu_waiting``), as in a training.
 
 Two batches, 128 worlds of 8 robots each (all robots of a world step together, as our learner's
@@ -38,6 +39,7 @@ VARIANTS = {
     "packed": ({}, "default: shared views, real rows only"),
     "dense": ({"pack_robot_rows": False}, "shared views, every padding row too"),
     "unshared": ({"share_team_views": False, "pack_robot_rows": False}, "one dense pass per observation"),
+    "gatv2": ({"gacm_attention": "gatv2"}, "default, with GACM's dynamic attention (gacm_attention=gatv2)"),
 }
 """Model options of each variant (on top of the defaults) and what it computes."""
 DEFAULT_CHECKPOINT = str(Path(rllib_encircle.__file__).parent / "pretrained" / "imitation" / "stage06_n8_m2_v0.0")
@@ -100,7 +102,8 @@ def time_variants(batch: dict[str, Any], variants: list[str], minibatches: int, 
     modules = {v: EncircleRLModule(**spaces, model_config=VARIANTS[v][0]) for v in variants}
     weights = modules[variants[0]].state_dict()
     for module in modules.values():
-        module.load_state_dict(weights)
+        if module.state_dict().keys() == weights.keys():  # gatv2's attention has other weights: its own init
+            module.load_state_dict(weights)
     optimizers = {v: torch.optim.Adam(m.parameters(), lr=1e-4) for v, m in modules.items()}
     actions = torch.as_tensor(np.random.default_rng(0).integers(0, config.n_actions, size=len(batch["robots"])))
 
