@@ -75,6 +75,10 @@ DOCUMENTED_SUCCESS = {
     "generalization_bisector/stage02_n4_m2_v0.4": 1.000,
     "generalization_bisector/stage03_n5_m2_v0.4": 0.994,
     "generalization_bisector_n5_longer/stage03_n5_m2_v0.4": 1.000,
+    "generalization_bisector_gatv2/stage00_n2_m2_v0.4": 1.000,
+    "generalization_bisector_gatv2/stage01_n3_m2_v0.4": 1.000,
+    "generalization_bisector_gatv2/stage02_n4_m2_v0.4": 0.998,
+    "generalization_bisector_gatv2/stage03_n5_m2_v0.4": 0.998,
 }
 """S% of each shipped module on 500 episodes of its task, seed 0, evaluated as its stage passed (greedy, or
 sampled where config.json says ``"explore": true``): the figures of docs/RESULTS.md and
