@@ -920,3 +920,7 @@ def test_the_bisector_table_ii_config_is_moving_teacher_fine_with_the_count_free
 
 def test_the_gatv2_generalization_config_changes_only_the_attention() -> None:
     assert _changed("generalization_bisector", "generalization_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
+
+
+def test_the_gatv2_table_ii_config_changes_only_the_attention() -> None:
+    assert _changed("moving_teacher_bisector", "moving_teacher_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
