@@ -68,8 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
             "collision rate. Episodes are counted when they start, so the estimate is unbiased."
         ),
     )
-    _add_policy_arguments(ev)
-    _add_task_arguments(ev)
+    add_policy_arguments(ev)
+    add_task_arguments(ev)
     ev.add_argument(
         "--episodes",
         type=bounded(int, 1, MAX_EPISODES),
@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
             ".mcap.part to .mcap only once its episode is complete."
         ),
     )
-    _add_policy_arguments(ro)
+    add_policy_arguments(ro)
     ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
     ro.add_argument(
         "--episodes",
@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=5,
         help="episodes to record, one file each (default %(default)s)",
     )
-    _add_task_arguments(ro)
+    add_task_arguments(ro)
     ro.add_argument(
         "--run",
         dest="run_name",  # "run" holds the subcommand's function
@@ -162,8 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
-    """``--policy`` or ``--checkpoint``: which policy acts (read by :func:`_policy_of`)."""
+def add_policy_arguments(sub: argparse.ArgumentParser) -> None:
+    """``--policy`` or ``--checkpoint``: which policy acts (read by :func:`policy_of`)."""
     source = sub.add_mutually_exclusive_group()
     source.add_argument("--policy", choices=POLICY_NAMES, default=None, help="a built-in policy (default scripted)")
     source.add_argument(
@@ -189,10 +189,12 @@ def _add_policy_arguments(sub: argparse.ArgumentParser) -> None:
     )
 
 
-def _policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.ArgumentParser) -> tuple[Policy, str]:
+def policy_of(args: argparse.Namespace, config: EnvConfig, parser: argparse.ArgumentParser) -> tuple[Policy, str]:
     """The acting policy and its label (the checkpoint's absolute path or the built-in name)."""
     if args.sample and args.checkpoint is None:
         parser.error("argument --sample: only a trained policy (--checkpoint PATH) can be sampled")
+    if args.scripted_param and args.checkpoint is not None:
+        parser.error("argument --scripted-param: only the scripted policy has settings, not a --checkpoint")
     if args.checkpoint is not None:
         frame = trained_frame(args.checkpoint)
         if frame is not None and frame != config.frame:
@@ -231,8 +233,9 @@ def _actions_note(args: argparse.Namespace) -> str:
     return " (sampled actions)" if args.sample else ""
 
 
-def _add_task_arguments(sub: argparse.ArgumentParser) -> None:
-    """The task and seed options shared by ``eval`` and ``rollout`` (read by :func:`eval_config`)."""
+def add_task_arguments(sub: argparse.ArgumentParser) -> None:
+    """The task and seed options shared by ``eval``, ``rollout`` and the diagnostic tools (read by
+    :func:`eval_config`)."""
     sub.add_argument(
         "--robots",
         type=bounded(int, 2, MAX_TEAM),
@@ -390,7 +393,7 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             from rllib_encircle.render import render_trajectory
         except ImportError as err:  # the renderer is optional at this layer
             parser.error(f"argument --render: rendering is unavailable ({err})")
-    policy, label = _policy_of(args, config, parser)
+    policy, label = policy_of(args, config, parser)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
         result = evaluate(
@@ -442,7 +445,7 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         parser.error(str(err))
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         parser.error(f"argument --out: {args.out!r} exists and is not a folder")
-    policy, label = _policy_of(args, config, parser)
+    policy, label = policy_of(args, config, parser)
     if args.checkpoint is not None:
         kind = "checkpoint"
         folder, base = os.path.split(os.path.normpath(label))

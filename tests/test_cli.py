@@ -98,6 +98,15 @@ def test_scripted_settings_reach_the_policy(tmp_path: Path, capsys: pytest.Captu
         (["--scripted-param", "approach_rate=1/2"], ["--scripted-param", "a number, true, false or a word"]),
         (["--scripted-param", "slot_rule=odd"], ["--scripted-param.slot_rule", "['even', 'bisector']", "'odd'"]),
         (["--policy", "random", "--scripted-param", "approach_rate=8"], ["--scripted-param", "'random'"]),
+        (
+            [
+                "--checkpoint",
+                "rllib_encircle/pretrained/stationary/stage00_n2_m2_v0.0",
+                "--scripted-param",
+                "horizon=2",
+            ],
+            ["--scripted-param", "not a --checkpoint"],
+        ),
     ],
 )
 def test_bad_scripted_settings_give_a_one_line_error(

@@ -56,25 +56,16 @@ def test_the_table_iii_student_at_n7_stalls_on_the_circle_with_uneven_gaps() -> 
 
 def test_cli_report_and_its_errors() -> None:
     script = str(ROOT / "tools" / "failure_modes.py")
-    run = [
-        sys.executable,
-        script,
-        "scripted",
-        "--robots",
-        "3",
-        "--episodes",
-        "10",
-        "--scripted-param",
-        "slot_rule=bisector",
-    ]
+    run = [sys.executable, script, "--robots", "3", "--episodes", "10", "--scripted-param", "slot_rule=bisector"]
     out = subprocess.run(run, capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines()[1].startswith("S% ") and "of 10 episodes" in out.stdout
     for bad, words in [
-        (["no/such/dir"], "argument policy"),
-        ([str(TABLE_III_BEST), "--scripted-param", "slot_rule=bisector"], "only the scripted policy"),
-        (["scripted", "--scripted-param", "slot_rule=spiral"], "slot_rule"),
-        (["scripted", "--robots", "1"], "--robots"),
+        (["--checkpoint", "no/such/dir"], "argument --checkpoint"),
+        (["--checkpoint", str(TABLE_III_BEST), "--scripted-param", "slot_rule=bisector"], "only the scripted policy"),
+        (["--scripted-param", "slot_rule=spiral"], "slot_rule"),
+        (["--robots", "1"], "--robots"),
+        (["--episodes", "0"], "--episodes"),
     ]:
         done = subprocess.run([sys.executable, script, *bad], capture_output=True, text=True, cwd=ROOT)
         assert done.returncode == 2 and words in done.stderr and "Traceback" not in done.stderr, done.stderr

@@ -11,11 +11,12 @@ episodes that were never encircled, reports what blocked Definition 1 at the end
 - the median smallest and largest angular gap between bearing-adjacent robots at the end, beside the even
   gap 360 / n degrees.
 
+The policy and task options are ``encircle eval``'s.
+
 Usage:
-    python tools/failure_modes.py rllib_encircle/pretrained/generalization_bisector_n5_longer/stage03_n5_m2_v0.4 \\
-        --robots 7 --target-speed 0.4
-    python tools/failure_modes.py scripted --robots 7 --target-speed 0.4 --actions fine \\
-        --scripted-param slot_rule=bisector
+    python tools/failure_modes.py --checkpoint \\
+        rllib_encircle/pretrained/generalization_bisector_n5_longer/stage03_n5_m2_v0.4 --robots 7 --target-speed 0.4
+    python tools/failure_modes.py --robots 7 --target-speed 0.4 --actions fine --scripted-param slot_rule=bisector
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rllib_encircle.argtypes import bounded, setting
+from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.sim.config import EnvConfig
@@ -140,64 +141,21 @@ def format_modes(modes: FailureModes, config: EnvConfig) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from rllib_encircle.cli import add_policy_arguments, add_task_arguments, eval_config, policy_of
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("policy", help="an algorithm checkpoint or a module dir, or 'scripted'")
-    parser.add_argument("--robots", type=bounded(int, 2, 64), default=7, help="team size n (default %(default)s)")
-    parser.add_argument("--obstacles", type=bounded(int, 0, 64), default=2, help="obstacles m (default %(default)s)")
-    parser.add_argument(
-        "--target-speed", type=bounded(float, 0.0, 10.0), default=0.4, help="v_T in m/s (default %(default)s)"
-    )
-    parser.add_argument(
-        "--actions",
-        choices=("four", "noop", "fine"),
-        default=None,
-        help="action set (default: the checkpoint's; four for scripted)",
-    )
-    parser.add_argument(
-        "--scripted-param",
-        type=setting,
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="with scripted: one of its settings (repeatable), e.g. slot_rule=bisector",
-    )
+    add_policy_arguments(parser)  # encircle eval's --policy / --checkpoint / --scripted-param / --sample
+    add_task_arguments(parser)  # and its task: --robots, --obstacles, --target-speed, --actions, --seed, ...
     parser.add_argument(
         "--episodes", type=bounded(int, 1, 10**4), default=200, help="episodes, run side by side (default %(default)s)"
     )
-    parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="episode seed (default %(default)s)")
     args = parser.parse_args(argv)
-
-    from rllib_encircle.cli import task_config
-    from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
-
-    scripted = args.policy == "scripted"
-    if args.scripted_param and not scripted:
-        parser.error("argument --scripted-param: only the scripted policy has settings")
     try:
-        config = task_config(
-            args.robots,
-            args.obstacles,
-            args.target_speed,
-            frame="target" if scripted else None,
-            checkpoint=None if scripted else args.policy,
-            actions=args.actions,
-        )
+        config = eval_config(args)
     except ValueError as err:
         parser.error(str(err))
-    if scripted:
-        try:
-            params = ScriptedParams.from_dict(dict(args.scripted_param), "--scripted-param")
-        except ValueError as err:
-            parser.error(str(err))
-        policy: Policy = ScriptedPolicy(config, params)
-    else:
-        from rllib_encircle.policies.learned import load_policy
-
-        try:
-            policy = load_policy(args.policy)
-        except (FileNotFoundError, ValueError) as err:
-            parser.error(f"argument policy: {err}")
-    print(f"{args.policy}: n={args.robots} m={args.obstacles} v_T={args.target_speed}")
+    policy, label = policy_of(args, config, parser)
+    print(f"{label}: n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed}")
     print(format_modes(failure_modes(policy, config, args.episodes, args.seed), config))
     return 0
 
