@@ -62,6 +62,7 @@ DOCUMENTED_SUCCESS = {
     "moving_teacher_bisector/stage17_n5_m2_v0.6": 0.984,
     "moving_teacher_bisector/stage19_n7_m2_v0.6": 0.858,
     "moving_teacher_bisector/stage20_n8_m2_v0.6": 0.716,
+    "moving_teacher_bisector_gatv2/stage13_n8_m2_v0.4": 0.982,
     "moving_teacher_bisector_gatv2/stage18_n6_m2_v0.6": 0.948,
     "moving_teacher_bisector_gatv2/stage19_n7_m2_v0.6": 0.928,
     "moving_teacher_bisector_gatv2/stage20_n8_m2_v0.6": 0.894,
