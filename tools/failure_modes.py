@@ -31,7 +31,7 @@ from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.sim.geometry import team_geometry
+from rllib_encircle.sim.reward import EDGE_SLACK, encircle_spacing
 from rllib_encircle.sim.world import EncircleWorld
 
 CHECKED_STEPS = (10, 20, 30, 40)
@@ -68,12 +68,14 @@ def _median(values: np.ndarray) -> float:
     return float(np.median(values)) if values.size else float("nan")
 
 
+def _share(mask: np.ndarray) -> float:
+    return float(mask.mean()) if mask.size else float("nan")
+
+
 def _errors(world: EncircleWorld, config: EnvConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(B,) worst radius error, (B,) worst spacing error (m) and (B, N) bearing gaps (rad, NaN past the team)."""
-    state = world.state
-    geom = team_geometry(state, config)
-    n = state.n_active  # (B,)
-    spacing = 2.0 * config.encircle_radius * np.sin(np.pi / np.maximum(n, 2))  # (B,)
+    state, geom = world.state, world.geometry  # the geometry the step computed for its reward
+    spacing = encircle_spacing(state.n_active, config)  # (B,)
     radius_error = np.where(state.robot_active, np.abs(geom.target_dist - config.encircle_radius), 0.0).max(1)
     pair_error = np.where(geom.pair_valid, np.abs(np.nan_to_num(geom.pair_dist) - spacing[:, None]), 0.0)
     return radius_error, pair_error.max(1), np.where(geom.pair_valid, geom.gap, np.nan)
@@ -103,23 +105,17 @@ def failure_modes(policy: Policy, config: EnvConfig, episodes: int = 200, seed: 
             worst_at[step] = worst.copy()
         done |= result.terminated
     failed = ~done
-    tolerance_slack = 1e-9
-    n = config.n_robots
     gaps_deg = np.degrees(gaps[failed])  # (F, N)
     return FailureModes(
         episodes=episodes,
         success=float(done.mean()),
-        radius_ok=float((radius_error[failed] <= config.radius_tolerance + tolerance_slack).mean())
-        if failed.any()
-        else float("nan"),
-        spacing_ok=float((spacing_error[failed] <= config.spacing_tolerance + tolerance_slack).mean())
-        if failed.any()
-        else float("nan"),
+        radius_ok=_share(radius_error[failed] <= config.radius_tolerance + EDGE_SLACK),
+        spacing_ok=_share(spacing_error[failed] <= config.spacing_tolerance + EDGE_SLACK),
         worst_error={step: _median(values[failed]) for step, values in worst_at.items()},
         best_worst_error=_median(best[failed]),
         min_gap_deg=_median(np.nanmin(gaps_deg, axis=1)) if failed.any() else float("nan"),
         max_gap_deg=_median(np.nanmax(gaps_deg, axis=1)) if failed.any() else float("nan"),
-        even_gap_deg=360.0 / n,
+        even_gap_deg=360.0 / config.n_robots,
     )
 
 

@@ -129,12 +129,11 @@ class GACMLayer(nn.Module):
         else:
             e_views = e.new_zeros(b * n, hid).index_copy(0, rows, e).view(b, n, hid)  # (B, N, H)
             s_views = scores.new_zeros(b * n, width).index_copy(0, rows, scores).view(b, n, width)  # (B, N, 2|2A)
-        if self.attention_kind == "gat":
-            logits = F.leaky_relu(s_views[:, :, None, 0] + s_views[:, None, :, 1], self.negative_slope)  # (B, N, N)
-        else:
-            half = width // 2
-            pair = s_views[:, :, None, :half] + s_views[:, None, :, half:]  # (B, N_i, N_j, A): U E^i + V E^j
-            logits = F.leaky_relu(pair, self.negative_slope) @ self.attention  # (B, N_i, N_j)
+        half = width // 2  # 1 with gat (a[:H]·E^i + a[H:]·E^j), A with gatv2 (U E^i + V E^j)
+        pair = F.leaky_relu(
+            s_views[:, :, None, :half] + s_views[:, None, :, half:], self.negative_slope
+        )  # (B, N, N, 1|A)
+        logits = pair[..., 0] if self.attention_kind == "gat" else pair @ self.attention  # (B, N_i, N_j)
         alpha = masked_softmax(logits, edges)  # eq. (4)
         # A row without neighbours has alpha = 0 exactly, so the sum is 0 and sigma(0) = 0 gives E_com = 0.
         wanted = rows if out is None else rows[out]  # (Q,) flat indices

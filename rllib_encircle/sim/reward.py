@@ -95,12 +95,18 @@ def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> Re
     )
 
 
+def encircle_spacing(n: np.ndarray, config: EnvConfig) -> np.ndarray:
+    """(B,) d = 2 rho sin(pi / n), the distance of bearing-adjacent robots evenly spaced on the rho circle, for
+    (B,) team sizes n (n < 2 counts as 2)."""
+    return 2.0 * config.encircle_radius * np.sin(np.pi / np.maximum(n, 2))
+
+
 def encircled(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> np.ndarray:
     """(B,) bool, Definition 1 with tolerances: every robot within ``radius_tolerance`` of the rho
     circle and every bearing-adjacent pair within ``spacing_tolerance`` of d = 2 rho sin(pi/n)
     (both inclusive)."""
     n = state.n_active
-    spacing_target = 2.0 * config.encircle_radius * np.sin(np.pi / np.maximum(n, 2))
+    spacing_target = encircle_spacing(n, config)
     on_circle = np.abs(geom.target_dist - config.encircle_radius) <= config.radius_tolerance + EDGE_SLACK
     radius_ok = np.all(on_circle | ~state.robot_active, axis=1)
     spaced = np.abs(geom.pair_dist - spacing_target[:, None]) <= config.spacing_tolerance + EDGE_SLACK
