@@ -221,7 +221,8 @@ def test_cli_model_options_build_the_fresh_module(tmp_path: Path) -> None:
     bad = subprocess.run(
         [*run, "--out", str(tmp_path / "x"), "--model", "no_such_size=3"], capture_output=True, text=True, cwd=ROOT
     )
-    assert bad.returncode == 2 and "no_such_size" in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 2 and "--model: " in bad.stderr and "no_such_size" in bad.stderr
+    assert "Traceback" not in bad.stderr
     stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
     refused = subprocess.run(
         [*run, "--out", "x", "--model", "process_hidden=48", "--init", stage], capture_output=True, text=True, cwd=ROOT

@@ -192,8 +192,8 @@ def test_parameter_count_of_the_paper_sizes():
     assert sum(p.numel() for p in dynamic.gacm.parameters()) == counts["gacm"] - 256 + 32 + 2 * 32 * 128
 
 
-def _attention_weights(layer: GACMLayer, h: torch.Tensor) -> torch.Tensor:
-    """(N, N) alpha of one GACM layer on one fully connected team of N rows h (N, H), read by a hook."""
+def _attention_weights(layer: GACMLayer, h: torch.Tensor, monkeypatch: pytest.MonkeyPatch) -> torch.Tensor:
+    """(N, N) alpha of one GACM layer on one fully connected team of N rows h (N, H), read by a spy."""
     n = h.shape[0]
     edges = ~torch.eye(n, dtype=torch.bool)[None]
     seen: list[torch.Tensor] = []
@@ -203,11 +203,9 @@ def _attention_weights(layer: GACMLayer, h: torch.Tensor) -> torch.Tensor:
         seen.append(original(scores, mask))
         return seen[-1]
 
-    gacm_module.masked_softmax = spy
-    try:
+    with monkeypatch.context() as patch:
+        patch.setattr(gacm_module, "masked_softmax", spy)
         layer(h, torch.arange(n), edges)
-    finally:
-        gacm_module.masked_softmax = original
     return seen[0][0]
 
 
@@ -223,7 +221,7 @@ def _rankings_agree(alpha: torch.Tensor) -> bool:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_papers_attention_ranks_every_robots_neighbours_alike_and_gatv2_does_not(seed):
+def test_the_papers_attention_ranks_every_robots_neighbours_alike_and_gatv2_does_not(seed, monkeypatch):
     """GAT's logits LeakyReLU(a1.E^i + a2.E^j) increase with a2.E^j whatever i is: every robot orders the
     others alike, so none can weigh its own bearing-neighbours above the rest. GATv2's can differ."""
     torch.manual_seed(seed)
@@ -231,7 +229,7 @@ def test_the_papers_attention_ranks_every_robots_neighbours_alike_and_gatv2_does
     alphas = {}
     for kind in ATTENTIONS:
         torch.manual_seed(seed)
-        alphas[kind] = _attention_weights(GACMLayer(hidden_size=16, attention=kind, attention_hidden=8), h)
+        alphas[kind] = _attention_weights(GACMLayer(hidden_size=16, attention=kind, attention_hidden=8), h, monkeypatch)
         assert torch.allclose(alphas[kind].sum(1), torch.ones(6)) and (alphas[kind].diagonal() == 0).all()
     assert _rankings_agree(alphas["gat"]), "the paper's attention is static"
     assert not _rankings_agree(alphas["gatv2"]), "gatv2's queries order the other rows differently"

@@ -127,12 +127,17 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Validate the options into :class:`ImitationParams`, run :func:`imitate`, print where it went."""
+    from rllib_encircle.models.encircle_module import EncircleModelConfig
     from rllib_encircle.policies.scripted import ScriptedParams
     from rllib_encircle.sim.config import EnvConfig
     from rllib_encircle.training.imitation import ImitationParams, imitate, starting_policy
 
     try:
         ScriptedParams.from_dict(dict(args.scripted_param), "--scripted-param")  # errors name the option
+        try:
+            EncircleModelConfig.from_dict(dict(args.model))
+        except ValueError as err:
+            raise ValueError(f"--model: {err}") from None
         env = EnvConfig(
             n_robots=min(args.robots),
             n_obstacles=args.obstacles,
