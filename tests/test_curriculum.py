@@ -924,3 +924,17 @@ def test_the_gatv2_generalization_config_changes_only_the_attention() -> None:
 
 def test_the_gatv2_table_ii_config_changes_only_the_attention() -> None:
     assert _changed("moving_teacher_bisector", "moving_teacher_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
+
+
+def test_the_gatv2_n8_config_trains_the_last_stage_a_whole_budget_with_a_weaker_teacher() -> None:
+    assert _changed("moving_teacher_bisector_gatv2", "moving_teacher_bisector_gatv2_n8") == {
+        "ppo.teacher_coeff": 0.1,
+        "curriculum.consecutive": 1000,
+        "curriculum.max_updates": 60,
+        "curriculum.start_stage": 20,
+    }
+    config = load_config(ROOT / "tune_configs" / "moving_teacher_bisector_gatv2_n8.yaml")
+    evaluations = config.curriculum.max_updates // config.evaluation.interval
+    assert evaluations < config.curriculum.consecutive, "no run of passing evaluations fits the budget"
+    last = config.stage_envs()[20]
+    assert (last.n_robots, last.target_speed, len(config.stage_envs())) == (8, 0.6, 21)

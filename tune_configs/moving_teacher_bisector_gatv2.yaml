@@ -8,7 +8,10 @@
 #       --actions fine --episodes 150 --rounds 3 --epochs 4 --label-temperature 0.3 \
 #       --scripted-param slot_rule=bisector --model gacm_attention=gatv2
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2.yaml \
-#       --restore runs/imitation/moving_bisector_gatv2_v6
+#       --restore runs/imitation/moving_bisector_gatv2_v6 --start-stage 0
+# Result (docs/RESULTS.md, "Table II in one run"): from stage 0, all 21 stages passed at 10 updates each (210
+# updates, 863k env steps, 49 minutes); final test 90.6 % (paper 99.4). Without --start-stage the run begins
+# at stage 14, as the first run with this file did (from stage 18: n = 6, 7, 8 at v_T = 0.6 passed at 10, 10, 30).
 env:
   n_obstacles: 2
   frame: target
