@@ -6,6 +6,8 @@
 # n = 8 module of the stage-0 run of moving_teacher_bisector_gatv2.yaml:
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_s0/stage20_n8_m2_v0.6
+# Result (docs/RESULTS.md, "A weaker teacher term at n = 8"): evaluations 81-93 % for the 60 updates, final
+# test 89.8 % (the module it started from: 90.6 %): no gain.
 env:
   n_obstacles: 2
   frame: target
