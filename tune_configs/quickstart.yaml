@@ -1,7 +1,7 @@
 # Quick start: a two-stage curriculum, n = 2 then n = 3 robots, m = 2 obstacles, stationary target, with the
 # no-op action (as stationary_noop.yaml). The README's main job: 150-250 updates, 0.62-1.03 M env steps and
-# 12-25 minutes on a 2-core machine when it passes (the latest two: 155 and 250 updates, tests 88.0 and
-# 88.6 %). Three of the last ten runs stalled at n = 3 (stopped after 293, 260 and 201 updates), all before
+# 12-25 minutes on a 2-core machine when it passes (the latest two, in fresh clones: 255 and 175 updates,
+# tests 90.0 and 87.0 %). Three of the last ten runs stalled at n = 3 (stopped after 293, 260 and 201 updates), all before
 # the plateau rule's current form, which lowers the learning rate of such a stage (docs/RESULTS.md, "The
 # quick start's n = 3 plateau"). quickstart_fine.yaml adds short pushes.
 #   encircle train --config tune_configs/quickstart.yaml
