@@ -133,11 +133,11 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     from rllib_encircle.training.imitation import ImitationParams, imitate, starting_policy
 
     try:
+        EncircleModelConfig.from_dict(dict(args.model))
+    except ValueError as err:
+        parser.error(f"--model: {err}")
+    try:
         ScriptedParams.from_dict(dict(args.scripted_param), "--scripted-param")  # errors name the option
-        try:
-            EncircleModelConfig.from_dict(dict(args.model))
-        except ValueError as err:
-            raise ValueError(f"--model: {err}") from None
         env = EnvConfig(
             n_robots=min(args.robots),
             n_obstacles=args.obstacles,
