@@ -5,6 +5,8 @@ Subcommands:
         and report S%, MPR, MEL and the collision rate; optionally write JSON and draw the first episode.
     rollout: record episodes as MCAP files for Foxglove.
     train: train the shared policy with PPO, with checkpoints and per-iteration progress.
+    imitate: clone the scripted controller into a module (a warm start for train --restore).
+    sharpen: scale a module's logits (greedy actions unchanged, sampled ones sharper).
     rollout: run a policy (scripted, random or a checkpoint) for K episodes and write each one as an
         MCAP file for Foxglove (layout: foxglove/encircle_layout.json).
 """
@@ -29,6 +31,7 @@ from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signal
 from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig, Frame
 from rllib_encircle.training.command import add_train_arguments, run_from_args
 from rllib_encircle.training.imitation_command import add_imitate_arguments, run_imitate
+from rllib_encircle.training.sharpen import add_sharpen_arguments, run_sharpen
 
 if TYPE_CHECKING:
     from rllib_encircle.policies.learned import LearnedPolicy
@@ -159,6 +162,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_imitate_arguments(im)
     im.set_defaults(run=run_imitate, subparser=im)
+
+    sh = sub.add_parser(
+        "sharpen",
+        help="multiply a trained module's logits by a factor: greedy actions unchanged, sampling sharper",
+        description=(
+            "Read a trained module, multiply its actor's output layer by --factor and write it as a new module "
+            "dir. Every logit is multiplied, so greedy (argmax) actions do not change while sampled actions "
+            "follow the softmax at temperature 1 / factor. PPO learns from sampled episodes: where a soft "
+            "policy's sampled episodes mostly fail (large teams), 'encircle train --restore' of the sharpened "
+            "module learns from episodes close to the greedy policy's. No Ray."
+        ),
+    )
+    add_sharpen_arguments(sh)
+    sh.set_defaults(run=run_sharpen, subparser=sh)
     return parser
 
 

@@ -938,3 +938,16 @@ def test_the_gatv2_n8_config_trains_the_last_stage_a_whole_budget_with_a_weaker_
     assert evaluations < config.curriculum.consecutive, "no run of passing evaluations fits the budget"
     last = config.stage_envs()[20]
     assert (last.n_robots, last.target_speed, len(config.stage_envs())) == (8, 0.6, 21)
+
+
+def test_the_sharp_n8_config_is_the_n8_config_with_plain_ppo() -> None:
+    """The same stage and budget; no teacher term (so none of its settings) and no entropy bonus."""
+    n8, sharp = (
+        _leaves(load_config(ROOT / "tune_configs" / f"{name}.yaml").to_dict())
+        for name in ("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_sharp")
+    )
+    teacher = {k for k in n8 if k.startswith("ppo.teacher_") and k != "ppo.teacher_coeff"}
+    assert {k for k in teacher if k.startswith("ppo.teacher_params.")} == {"ppo.teacher_params.slot_rule"}
+    changed = {k: v for k, v in sharp.items() if n8.get(k) != v and k not in teacher}
+    assert changed == {"ppo.entropy_coeff": 0.0, "ppo.teacher_coeff": 0.0}
+    assert set(n8) - set(sharp) <= teacher
