@@ -113,6 +113,15 @@ def test_herd_gap_fixes_the_facing_gap_whatever_the_team_size() -> None:
         ScriptedParams(herd_gap=1.0)
 
 
+@pytest.mark.parametrize("name", ["robot_clearance", "obstacle_clearance", "approach_rate", "max_desired_speed"])
+def test_settings_the_planner_divides_by_must_be_positive(name: str) -> None:
+    with pytest.raises(ValueError, match=rf"scripted.{name}=0.0 is out of range \(0.0, inf"):
+        ScriptedParams(**{name: 0.0})
+    with pytest.raises(ValueError, match=rf"--scripted-param.{name}=0.0 is out of range \(0.0, inf"):
+        ScriptedParams.from_dict({name: 0.0}, "--scripted-param")
+    assert getattr(ScriptedParams(**{name: 0.01}), name) == 0.01
+
+
 def test_a_slow_target_is_encircled_better_unherded() -> None:
     config = EnvConfig(n_robots=5, n_obstacles=2, target_speed=0.2)
     unherded = evaluate(ScriptedPolicy(config), config, episodes=200, seed=4).success_rate

@@ -36,6 +36,9 @@ from rllib_encircle.sim.target import gap_heading
 TWO_PI = 2.0 * np.pi
 SLOT_RULES = ("even", "bisector")
 """Values of :attr:`ScriptedParams.slot_rule`."""
+POSITIVE_FIELDS = ("approach_rate", "max_desired_speed", "robot_clearance", "obstacle_clearance")
+"""Settings that must be > 0: the planner divides by them (a clearance of 0 made every plan cost NaN, and the
+controller then always took action 0)."""
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -229,8 +232,8 @@ class ScriptedParams:
     def check_field(spec: dataclasses.Field[Any], value: Any, name: str) -> None:
         """Switches must be bools, ``horizon`` an integer in [1, 5] (n_actions ** H sequences),
         ``phase_candidates`` one in [1, 1000], ``herd_gap`` a share in [0, 1) and ``slot_rule`` one of
-        :data:`SLOT_RULES`; every other gain or margin a finite number >= 0 (``approach_rate`` and
-        ``max_desired_speed`` > 0)."""
+        :data:`SLOT_RULES`; every other gain or margin a finite number >= 0 (those of :data:`POSITIVE_FIELDS`
+        > 0)."""
         if spec.type in ("bool", bool):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be a bool, got {value!r}")
@@ -244,7 +247,7 @@ class ScriptedParams:
             if value not in SLOT_RULES:
                 raise ValueError(f"{name} must be one of {list(SLOT_RULES)}, got {value!r}")
         else:
-            check_range(name, value, 0.0, low_open=spec.name in ("approach_rate", "max_desired_speed"))
+            check_range(name, value, 0.0, low_open=spec.name in POSITIVE_FIELDS)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "scripted") -> ScriptedParams:
