@@ -77,7 +77,7 @@ def test_cli_writes_a_module_that_eval_reads(tmp_path: Path, capsys: pytest.Capt
     ("argv", "message"),
     [
         (["--factor", "0"], "--factor=0.0 is out of range (0, 100]"),
-        (["--factor", "abc"], "--factor"),
+        (["--factor", "abc"], "--factor must be a number in (0, 100], got 'abc'"),
         (["--factor", "2", "--out", "SOURCE"], "is the source module dir"),
     ],
 )

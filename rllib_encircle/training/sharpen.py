@@ -36,7 +36,11 @@ def check_factor(factor: float) -> float:
 def factor_option(text: str) -> float:
     """argparse ``type`` of ``--factor``: a float in (0, MAX_FACTOR]."""
     try:
-        return check_factor(float(text))
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--factor must be a number in (0, {MAX_FACTOR:g}], got {text!r}") from None
+    try:
+        return check_factor(value)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err).replace("factor", "--factor", 1)) from None
 
