@@ -951,3 +951,16 @@ def test_the_sharp_n8_config_is_the_n8_config_with_plain_ppo() -> None:
     changed = {k: v for k, v in sharp.items() if n8.get(k) != v and k not in teacher}
     assert changed == {"ppo.entropy_coeff": 0.0, "ppo.teacher_coeff": 0.0}
     assert set(n8) - set(sharp) <= teacher
+
+
+def test_the_touch_n8_config_is_the_n8_config_with_the_full_term_of_a_teacher_that_touches_obstacles() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_touch") == {
+        "ppo.teacher_coeff": 0.5,
+        "ppo.teacher_params.obstacle_weight": 0.2,
+    }
+    assert (
+        _changed("moving_teacher_bisector_gatv2", "moving_teacher_bisector_gatv2_n8_touch")[
+            "ppo.teacher_params.obstacle_weight"
+        ]
+        == 0.2
+    )

@@ -69,6 +69,7 @@ DOCUMENTED_SUCCESS = {
     "moving_teacher_bisector_gatv2_s0/stage06_n8_m2_v0.2": 0.998,
     "moving_teacher_bisector_gatv2_s0/stage13_n8_m2_v0.4": 0.986,
     "moving_teacher_bisector_gatv2_s0/stage20_n8_m2_v0.6": 0.886,
+    "moving_teacher_bisector_gatv2_n8_touch/stage20_n8_m2_v0.6": 0.906,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
