@@ -953,14 +953,13 @@ def test_the_sharp_n8_config_is_the_n8_config_with_plain_ppo() -> None:
     assert set(n8) - set(sharp) <= teacher
 
 
-def test_the_touch_n8_config_is_the_n8_config_with_the_full_term_of_a_teacher_that_touches_obstacles() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_touch") == {
-        "ppo.teacher_coeff": 0.5,
+def test_the_full_n8_config_is_the_n8_config_with_the_one_run_teacher_term() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_full") == {
+        "ppo.teacher_coeff": 0.5
+    }
+
+
+def test_the_touch_n8_config_is_its_control_with_a_teacher_that_touches_obstacles_more() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8_full", "moving_teacher_bisector_gatv2_n8_touch") == {
         "ppo.teacher_params.obstacle_weight": 0.2,
     }
-    assert (
-        _changed("moving_teacher_bisector_gatv2", "moving_teacher_bisector_gatv2_n8_touch")[
-            "ppo.teacher_params.obstacle_weight"
-        ]
-        == 0.2
-    )
