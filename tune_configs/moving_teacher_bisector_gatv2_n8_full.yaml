@@ -3,7 +3,8 @@
 # Does the touch run's gain come from its teacher's new setting or from 60 more updates with the full term?
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_full.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_s0/stage20_n8_m2_v0.6
-# Result (docs/RESULTS.md, "PPO with that teacher at n = 8"): PENDING.
+# Result (docs/RESULTS.md, "PPO with the full teacher term at n = 8"): final test 93.8 %; seeds 0-7: 92.3 %, the
+# touch run 92.55 %: the same. The gain over the one-run module (89.0 %) is the updates, not the teacher setting.
 env:
   n_obstacles: 2
   frame: target

@@ -5,10 +5,12 @@
 # stage-0 run:
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_touch.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_s0/stage20_n8_m2_v0.6
-# Result (docs/RESULTS.md, "PPO with that teacher at n = 8"): evaluations 89-99 % (mean 93.8), final test 91.4 %
+# Result (docs/RESULTS.md, "PPO with the full teacher term at n = 8"): evaluations 89-99 % (mean 93.8), final test 91.4 %
 # (from 90.6), 92.45 % over seeds 0-3 (from 89.0); at or above the paper in 20 of Table II's 21 cells. Run again
 # from that module (--restore runs/n8_touch/trial_*/stages/stage20_n8_m2_v0.6): final test 92.8 %, 93.45 % over
 # seeds 0-3. Shipped: rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_touch/ and ..._n8_touch2/.
+# Its control, moving_teacher_bisector_gatv2_n8_full.yaml (the default teacher), did as well: 92.3 % against 92.55
+# over seeds 0-7. The 60 updates with the full term made the gain, not the teacher's setting.
 env:
   n_obstacles: 2
   frame: target
