@@ -3,7 +3,6 @@
 Subcommands:
     eval: run a policy (built-in or a trained checkpoint) for a number of episodes on the simulator
         and report S%, MPR, MEL and the collision rate; optionally write JSON and draw the first episode.
-    rollout: record episodes as MCAP files for Foxglove.
     train: train the shared policy with PPO, with checkpoints and per-iteration progress.
     imitate: clone the scripted controller into a module (a warm start for train --restore).
     sharpen: scale a module's logits (greedy actions unchanged, sampled ones sharper).
