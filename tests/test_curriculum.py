@@ -963,3 +963,11 @@ def test_the_touch_n8_config_is_its_control_with_a_teacher_that_touches_obstacle
     assert _changed("moving_teacher_bisector_gatv2_n8_full", "moving_teacher_bisector_gatv2_n8_touch") == {
         "ppo.teacher_params.obstacle_weight": 0.2,
     }
+
+
+def test_the_hard_n8_config_is_the_touch_config_with_hard_layouts_in_training() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8_touch", "moving_teacher_bisector_gatv2_n8_hard") == {
+        "curriculum.train_obstacle_on_circle": 0.4,
+    }
+    config = load_config(ROOT / "tune_configs" / "moving_teacher_bisector_gatv2_n8_hard.yaml")
+    assert all(env.obstacle_on_circle == 0.0 for env in config.stage_envs()), "evaluations stay on uniform layouts"
