@@ -36,7 +36,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import shutil
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -409,18 +408,17 @@ def save_stage_module(
     (:func:`~rllib_encircle.training.persist.persist_to_trial`), so a run killed right after the pass keeps
     it. Returns the folder, relative to the trial dir.
     """
+    from rllib_encircle.training.module_dir import write_module_dir
     from rllib_encircle.training.persist import persist_to_trial
 
     relative = Path(STAGES_DIR) / stage_module_name(stage, env)
-    target = Path(algorithm.logdir) / relative
-    tmp = target.with_name(f".{target.name}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    algorithm.get_module(module_id).save_to_path(str(tmp))
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
     stage_config = {"env": env.to_dict(), "stage": stage, "explore": explore, "passed": passed}
-    (tmp / STAGE_CONFIG).write_text(json.dumps(stage_config, indent=2) + "\n")
-    shutil.rmtree(target, ignore_errors=True)
-    tmp.rename(target)
+    target = write_module_dir(
+        algorithm.get_module(module_id),
+        Path(algorithm.logdir) / relative,
+        {STAGE_CONFIG: json.dumps(stage_config, indent=2) + "\n"},
+    )
     persist_to_trial(algorithm, target)
     return str(relative)
 

@@ -435,14 +435,10 @@ def _params_dict(params: ImitationParams) -> dict[str, Any]:
 def save_module(module: Any, env: EnvConfig, out_dir: str | Path, summary: dict[str, Any]) -> Path:
     """Write ``module`` as a module dir (RLlib's format) with ``config.json`` (the env, as a stage module
     has) and ``imitation.json`` (``summary``); written beside and renamed, so a kill leaves no half dir."""
-    import shutil
+    from rllib_encircle.training.module_dir import write_module_dir
 
-    target = Path(out_dir).resolve()  # RLlib's save_to_path reads a relative path as a URI and fails
-    tmp = target.with_name(f".{target.name}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    module.save_to_path(str(tmp))
-    (tmp / "config.json").write_text(json.dumps({"env": env.to_dict(), "explore": False}, indent=2) + "\n")
-    (tmp / "imitation.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    shutil.rmtree(target, ignore_errors=True)
-    tmp.rename(target)
-    return target
+    files = {
+        "config.json": json.dumps({"env": env.to_dict(), "explore": False}, indent=2) + "\n",
+        "imitation.json": json.dumps(summary, indent=2, allow_nan=False) + "\n",
+    }
+    return write_module_dir(module, out_dir, files)

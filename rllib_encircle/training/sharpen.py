@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +69,7 @@ def write_sharpened(source: str | Path, out: str | Path, factor: float) -> Path:
     """
     from rllib_encircle.policies.learned import find_module_dir
     from rllib_encircle.policies.safe_load import load_module
+    from rllib_encircle.training.module_dir import write_module_dir
 
     factor = check_factor(factor)
     module_dir = find_module_dir(source)
@@ -78,18 +78,12 @@ def write_sharpened(source: str | Path, out: str | Path, factor: float) -> Path:
         raise ValueError(f"--out {str(out)!r} is the source module dir; write the sharpened module elsewhere")
     module = load_module(module_dir)
     sharpen_actor(module, factor)
-    tmp = target.with_name(f".{target.name}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    module.save_to_path(str(tmp))
+    record = {"source": str(module_dir.resolve()), "factor": factor}
+    files = {SHARPEN_FILE: json.dumps(record, indent=2) + "\n"}
     config = module_dir / "config.json"
     if config.is_file():
-        shutil.copyfile(config, tmp / "config.json")
-    record = {"source": str(module_dir.resolve()), "factor": factor}
-    (tmp / SHARPEN_FILE).write_text(json.dumps(record, indent=2) + "\n")
-    shutil.rmtree(target, ignore_errors=True)
-    tmp.rename(target)
-    return target
+        files["config.json"] = config.read_text()
+    return write_module_dir(module, target, files)
 
 
 def add_sharpen_arguments(parser: argparse.ArgumentParser) -> None:

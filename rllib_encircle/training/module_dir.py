@@ -1,0 +1,55 @@
+"""Writing a module dir whole: the weights in RLlib's format plus the JSON files that describe them.
+
+A module dir is what ``encircle eval --checkpoint``, ``encircle train --restore`` and the shipped
+``pretrained/`` folders hold. Three commands write one (the curriculum's stage modules, ``encircle
+imitate`` and ``encircle sharpen``); each goes through :func:`write_module_dir`, so that an interrupted
+write never leaves a half dir under the final name.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+
+def write_module_dir(module: Any, target: str | Path, files: Mapping[str, str]) -> Path:
+    """Save ``module`` (an RLModule) to ``target`` with ``files`` (name -> text) beside its weights.
+
+    The dir is written under a temporary name next to ``target`` and then renamed into place. An existing
+    ``target`` is first renamed aside and removed only once the new dir stands, so at every moment the name
+    holds either the old dir or the new one, whole. Returns the absolute path written.
+
+    Raises:
+        ValueError: a file name that is not a plain name in the dir (a path, or empty).
+    """
+    for name in files:
+        if not name or Path(name).name != name or name in (".", ".."):
+            raise ValueError(f"module dir file name must be a plain file name, got {name!r}")
+    final = Path(target).resolve()  # RLlib's save_to_path reads a relative path as a URI and fails
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = final.with_name(f".{final.name}.tmp")
+    old = final.with_name(f".{final.name}.old")
+    _remove(tmp)
+    try:
+        module.save_to_path(str(tmp))
+        for name, text in files.items():
+            (tmp / name).write_text(text)
+    except BaseException:
+        _remove(tmp)  # a failed write leaves neither a half dir nor a stale temporary one
+        raise
+    _remove(old)
+    if final.exists() or final.is_symlink():
+        final.rename(old)
+    tmp.rename(final)
+    _remove(old)
+    return final
+
+
+def _remove(path: Path) -> None:
+    """Delete ``path`` if it is there: a dir with its contents, or a file or link."""
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
