@@ -971,3 +971,15 @@ def test_the_hard_n8_config_is_the_touch_config_with_hard_layouts_in_training() 
     }
     config = load_config(ROOT / "tune_configs" / "moving_teacher_bisector_gatv2_n8_hard.yaml")
     assert all(env.obstacle_on_circle == 0.0 for env in config.stage_envs()), "evaluations stay on uniform layouts"
+
+
+def test_the_strong_n8_config_is_the_touch_config_with_four_times_the_teacher_term() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8_touch", "moving_teacher_bisector_gatv2_n8_strong") == {
+        "ppo.teacher_coeff": 2.0,
+    }
+
+
+def test_the_stronger_n8_config_is_the_strong_config_with_four_times_its_teacher_term() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8_strong", "moving_teacher_bisector_gatv2_n8_stronger") == {
+        "ppo.teacher_coeff": 8.0,
+    }
