@@ -983,3 +983,9 @@ def test_the_stronger_n8_config_is_the_strong_config_with_four_times_its_teacher
     assert _changed("moving_teacher_bisector_gatv2_n8_strong", "moving_teacher_bisector_gatv2_n8_stronger") == {
         "ppo.teacher_coeff": 8.0,
     }
+
+
+def test_the_strong_t01_n8_config_is_the_strong_config_with_sharper_labels() -> None:
+    assert _changed("moving_teacher_bisector_gatv2_n8_strong", "moving_teacher_bisector_gatv2_n8_strong_t01") == {
+        "ppo.teacher_temperature": 0.1,
+    }
