@@ -953,39 +953,23 @@ def test_the_sharp_n8_config_is_the_n8_config_with_plain_ppo() -> None:
     assert set(n8) - set(sharp) <= teacher
 
 
-def test_the_full_n8_config_is_the_n8_config_with_the_one_run_teacher_term() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_full") == {
-        "ppo.teacher_coeff": 0.5
-    }
+N8_ONE_FIELD_CONFIGS = [
+    # (base, config, the one field it changes): each experiment at n = 8, v_T = 0.6 differs from its base in one
+    ("n8", "n8_full", {"ppo.teacher_coeff": 0.5}),  # the one-run config's teacher term
+    ("n8_full", "n8_touch", {"ppo.teacher_params.obstacle_weight": 0.2}),  # a teacher that touches obstacles more
+    ("n8_touch", "n8_hard", {"curriculum.train_obstacle_on_circle": 0.4}),  # hard layouts in training
+    ("n8_touch", "n8_strong", {"ppo.teacher_coeff": 2.0}),  # four times the teacher term
+    ("n8_strong", "n8_stronger", {"ppo.teacher_coeff": 8.0}),  # four times that again
+    ("n8_strong", "n8_strong_t01", {"ppo.teacher_temperature": 0.1}),  # sharper soft labels
+]
 
 
-def test_the_touch_n8_config_is_its_control_with_a_teacher_that_touches_obstacles_more() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8_full", "moving_teacher_bisector_gatv2_n8_touch") == {
-        "ppo.teacher_params.obstacle_weight": 0.2,
-    }
-
-
-def test_the_hard_n8_config_is_the_touch_config_with_hard_layouts_in_training() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8_touch", "moving_teacher_bisector_gatv2_n8_hard") == {
-        "curriculum.train_obstacle_on_circle": 0.4,
-    }
-    config = load_config(ROOT / "tune_configs" / "moving_teacher_bisector_gatv2_n8_hard.yaml")
-    assert all(env.obstacle_on_circle == 0.0 for env in config.stage_envs()), "evaluations stay on uniform layouts"
-
-
-def test_the_strong_n8_config_is_the_touch_config_with_four_times_the_teacher_term() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8_touch", "moving_teacher_bisector_gatv2_n8_strong") == {
-        "ppo.teacher_coeff": 2.0,
-    }
-
-
-def test_the_stronger_n8_config_is_the_strong_config_with_four_times_its_teacher_term() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8_strong", "moving_teacher_bisector_gatv2_n8_stronger") == {
-        "ppo.teacher_coeff": 8.0,
-    }
-
-
-def test_the_strong_t01_n8_config_is_the_strong_config_with_sharper_labels() -> None:
-    assert _changed("moving_teacher_bisector_gatv2_n8_strong", "moving_teacher_bisector_gatv2_n8_strong_t01") == {
-        "ppo.teacher_temperature": 0.1,
-    }
+@pytest.mark.parametrize(
+    ("base", "config", "change"), N8_ONE_FIELD_CONFIGS, ids=[c for _, c, _ in N8_ONE_FIELD_CONFIGS]
+)
+def test_each_n8_experiment_config_changes_one_field_of_its_base(base: str, config: str, change: dict) -> None:
+    prefix = "moving_teacher_bisector_gatv2_"
+    assert _changed(prefix + base, prefix + config) == change
+    loaded = load_config(ROOT / "tune_configs" / f"{prefix}{config}.yaml")
+    assert all(env.obstacle_on_circle == 0.0 for env in loaded.stage_envs()), "evaluations stay on uniform layouts"
+    assert loaded.curriculum.start_stage == 20 and loaded.curriculum.max_updates == 60
