@@ -1,10 +1,13 @@
 # moving_teacher_bisector_gatv2_n8_touch.yaml with 40 % of the training episodes in the hard layout: an obstacle
 # on the rho circle, where a slot would touch it (curriculum.train_obstacle_on_circle; evaluations and the final
 # test stay on the paper's uniform layouts). In the uniform layouts 23 % of the episodes are hard; the 120-update
-# touch module succeeds 85.4 % on them at n = 8, v_T = 0.6 and 97.1 % on the rest, its teacher 93.0 % and ~99.8 %.
+# touch module succeeds 87.1 % on them at n = 8, v_T = 0.6 and 97.1 % on the rest (85.4 % with every layout hard;
+# its teacher 93.0 %).
 # From that module:
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_hard.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_touch2/stage20_n8_m2_v0.6
+# Result (docs/RESULTS.md, "Where the 120-update module fails"): final test 90.8 %, 87.3 % over seeds 0-3 (from
+# 93.45), 78.8 % with every layout hard (from 85.4): worse on both kinds of layout. Not shipped.
 env:
   n_obstacles: 2
   frame: target

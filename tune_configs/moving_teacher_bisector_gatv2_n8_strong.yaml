@@ -4,6 +4,9 @@
 # more of the gap? From the 120-update touch module:
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_strong.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_touch2/stage20_n8_m2_v0.6
+# Result (docs/RESULTS.md, "Four times the teacher term"): final test 94.8 %, 94.75 % over seeds 0-7 (from 93.5);
+# shipped: rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_strong/stage20_n8_m2_v0.6. The same run
+# with --seed 1 gave 93.0 %, and the same config again from its module 93.45 %: a good draw, not a better method.
 env:
   n_obstacles: 2
   frame: target

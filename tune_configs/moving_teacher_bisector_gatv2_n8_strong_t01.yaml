@@ -1,9 +1,10 @@
 # moving_teacher_bisector_gatv2_n8_strong.yaml with sharper soft labels (ppo.teacher_temperature 0.1 instead of 0.3):
 # the term's target puts more of its weight on the controller's own action. The student copies its teacher on
 # ~64 % of robot steps at n = 8, v_T = 0.6; does a target nearer the argmax move its greedy actions closer? From
-# the strong run's module:
+# the strong run's module (shipped):
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_strong_t01.yaml \
-#       --restore runs/n8_strong/trial_*/stages/stage20_n8_m2_v0.6
+#       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_strong/stage20_n8_m2_v0.6
+# Result (docs/RESULTS.md, "Four times the teacher term"): final test 93.8 %, 93.8 % over seeds 0-7 (from 94.75).
 env:
   n_obstacles: 2
   frame: target

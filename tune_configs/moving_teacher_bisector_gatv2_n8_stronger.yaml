@@ -1,8 +1,9 @@
 # moving_teacher_bisector_gatv2_n8_strong.yaml with four times its teacher term again (ppo.teacher_coeff 8.0, 16
 # times the one-run config's 0.5): the dose response of the pull toward the teacher at n = 8, v_T = 0.6. From the
-# strong run's module:
+# strong run's module (shipped):
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_stronger.yaml \
-#       --restore runs/n8_strong/trial_*/stages/stage20_n8_m2_v0.6
+#       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_strong/stage20_n8_m2_v0.6
+# Result (docs/RESULTS.md, "Four times the teacher term"): final test 91.4 %, 93.7 % over seeds 0-7 (from 94.75).
 env:
   n_obstacles: 2
   frame: target

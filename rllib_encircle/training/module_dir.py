@@ -18,14 +18,15 @@ def write_module_dir(module: Any, target: str | Path, files: Mapping[str, str]) 
     """Save ``module`` (an RLModule) to ``target`` with ``files`` (name -> text) beside its weights.
 
     The dir is written under a temporary name next to ``target`` and then renamed into place. An existing
-    ``target`` is first renamed aside and removed only once the new dir stands, so at every moment the name
-    holds either the old dir or the new one, whole. Returns the absolute path written.
+    ``target`` is first renamed aside (``.NAME.old``) and removed only once the new dir stands: the name never
+    holds a half-written dir, and it is empty only between the two renames, while the old dir is still whole
+    beside it. Returns the absolute path written.
 
     Raises:
         ValueError: a file name that is not a plain name in the dir (a path, or empty).
     """
     for name in files:
-        if not name or Path(name).name != name or name in (".", ".."):
+        if name in ("", ".", "..") or Path(name).name != name:
             raise ValueError(f"module dir file name must be a plain file name, got {name!r}")
     final = Path(target).resolve()  # RLlib's save_to_path reads a relative path as a URI and fails
     final.parent.mkdir(parents=True, exist_ok=True)
