@@ -166,6 +166,7 @@ def test_the_long_fine_config_changes_only_the_budget_the_plateau_rule_and_the_s
             {"curriculum": {"max_updates": 5, "min_updates": 10}},
             ["curriculum.max_updates", "curriculum.min_updates (10)", "got 5"],
         ),
+        ({"curriculum": {"keep_best": "yes"}}, ["curriculum.keep_best", "bool", "'yes'"]),
         ({"trainer": {}}, ["trainer"]),
     ],
 )
@@ -235,6 +236,9 @@ def test_pass_rule_counts_evaluations_in_a_row_on_the_chosen_metric() -> None:
     spent = CurriculumState(stage=2, budget_spent=[{"stage": 1, "success": 0.7}], last_eval={"success": 0.8})
     assert CurriculumState.from_dict(spent.to_dict()) == spent
     assert (CurriculumState.from_dict(old).budget_spent, CurriculumState.from_dict(old).last_eval) == ([], None)
+    # And the stage's best-evaluated module (curriculum.keep_best): a resumed run compares with it.
+    kept = CurriculumState(stage_best={"iteration": 15, "figure": 0.93, "module_dir": "stages/best/x"})
+    assert CurriculumState.from_dict(kept.to_dict()) == kept and CurriculumState.from_dict(old).stage_best is None
 
 
 # Greedy success (%) of the n = 3 stage of a quick-start run that stalled (evaluations every 5 updates,
@@ -308,6 +312,7 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
         "plateau_lr_factor": 0.5,
         "plateau_min_lr": 2e-5,
         "train_obstacle_on_circle": 0.4,
+        "keep_best": True,
     }
     assert sorted(changed) == sorted(f.name for f in dataclasses.fields(CurriculumParams)), "a field is untested"
     defaults = CurriculumParams()
@@ -325,6 +330,7 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
         0.5,
     )
     assert (built[0].max_updates, built[0].min_updates, built[0].start_stage) == (40, 3, 1)
+    assert built[0].keep_best is True
 
 
 def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> None:
@@ -629,6 +635,64 @@ def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> 
     assert "2 of 2 stages run (done; 2 of them ended unpassed on their update budget" in table, table
     # stage 0's figure is that of its last evaluation (update 2), not missing
     assert "last eval @ 2 (budget" in table and "last eval @ 6 (budget" in table, table
+
+
+def test_keep_best_saves_the_best_evaluated_module_and_the_final_test_runs_it_too(tmp_path: Path) -> None:
+    """A trained n = 2 module at a learning rate of 0.001: its evaluations move from update to update. With
+    ``keep_best`` the module of the best one (of equal ones, the later) is in ``stages/best/``; evaluated again
+    on that round's episodes it gives the same figure, and the final test runs it beside the last module."""
+    from rllib_encircle.policies.learned import load_policy
+    from rllib_encircle.training.curriculum import CurriculumState, policy_figures
+    from rllib_encircle.training.recording import eval_round_seed
+
+    pretrained = ROOT / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_v0.0"
+    data = {
+        **TINY,
+        "ppo": {**TINY["ppo"], "lr": 1e-3},
+        "evaluation": {"interval": 1, "episodes": 20, "final_episodes": 30},
+        "curriculum": {"threshold": 1.0, "max_updates": 5, "keep_best": True, "stages": [{"n_robots": 2}]},
+        "stop": {**TINY["stop"], "iterations": 50},
+    }
+    config = _write_yaml(tmp_path / "best.yaml", data)
+    done = _train(["--config", str(config), "--out", str(tmp_path / "best"), "--restore", str(pretrained)])
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    trial = _trial_dir(tmp_path / "best")
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4, 5]
+    evals = [rows[i]["eval"]["success"] for i in range(1, 6)]
+    running = [max(j for j in range(1, i + 1) if evals[j - 1] == max(evals[:i])) for i in range(1, 6)]
+    assert [rows[i]["curriculum"]["best_module"]["iteration"] for i in range(1, 6)] == running, evals
+    best_it = running[-1]
+    kept_lines = [line for line in done.stdout.splitlines() if "best of stage, kept" in line]
+    assert len(kept_lines) == sum(evals[i - 1] >= max(evals[: i - 1], default=-1.0) for i in range(1, 6)), evals
+
+    best_dir = trial / "stages" / "best" / "stage00_n2_m2_v0.0"
+    saved = json.loads((best_dir / "config.json").read_text())
+    assert (saved["best"]["iteration"], saved["best"]["figure"], saved["passed"]) == (best_it, max(evals), None)
+    env = load_config(config).stage_envs()[0]
+    again = policy_figures(load_policy(best_dir), env, 20, eval_round_seed(load_config(config).seed, best_it))
+    assert again["success"] == evals[best_it - 1], "the kept module is the one that evaluation ran"
+    last = load_policy(trial / "stages" / "stage00_n2_m2_v0.0").module.state_dict()
+    kept = load_policy(best_dir).module.state_dict()
+    same = all(bool((last[k] == kept[k]).all()) for k in last)
+    assert same == (best_it == 5), "the best module is the last one only when the last evaluation is the best"
+
+    final = json.loads((trial / "final_test.json").read_text())["test"]
+    best = final["best_module"]
+    assert (best["episodes"], best["updates"], best["evaluation"]) == (30, best_it, max(evals))
+    assert Path(best["checkpoint"]) == best_dir and Path(final["checkpoint"]).name.startswith("checkpoint_")
+    if best_it == 5:
+        assert best["success"] == final["success"], "the same module on the same episodes"
+    assert "final test of the stage's best-evaluated module" in done.stdout
+    # The stage's record in the last checkpoint, and the results table, name it too.
+    import pickle
+
+    from rllib_encircle.training.algorithm import STATE_KEY
+
+    with open(sorted(trial.glob("checkpoint_*"))[-1] / "algorithm_state.pkl", "rb") as f:
+        state = CurriculumState.from_dict(pickle.load(f)[STATE_KEY])
+    assert state.budget_spent[0]["best"]["module_dir"] == "stages/best/stage00_n2_m2_v0.0"
+    assert f"best-evaluated module (its update {best_it})" in _results_table(tmp_path / "best")
 
 
 def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp_path: Path) -> None:
@@ -961,6 +1025,8 @@ N8_ONE_FIELD_CONFIGS = [
     ("n8_touch", "n8_strong", {"ppo.teacher_coeff": 2.0}),  # four times the teacher term
     ("n8_strong", "n8_stronger", {"ppo.teacher_coeff": 8.0}),  # four times that again
     ("n8_strong", "n8_strong_t01", {"ppo.teacher_temperature": 0.1}),  # sharper soft labels
+    # keep the best-evaluated module, with the evaluations that can tell modules apart: two fields, one change
+    ("n8_strong", "n8_best", {"curriculum.keep_best": True, "evaluation.episodes": 1000}),
 ]
 
 

@@ -204,6 +204,10 @@ def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper:
         greedy = test.get("greedy")
         both = bool(test.get("explore")) and isinstance(greedy, dict)
         rows = [("ours, sampled", test), ("ours, greedy", greedy)] if both else [("ours", test)]
+        best = test.get("best_module")
+        if isinstance(best, dict):  # curriculum.keep_best: the last stage's best-evaluated module, same episodes
+            label = f"ours, the stage's best-evaluated module (its update {best.get('updates', '?')})"
+            rows.append((label + (", sampled" if both else ""), best))
         for label, figures in rows:
             lines.append("| " + " | ".join([label, *task, *_test_cells(figures), total_un]) + " |")
     if paper != "none":

@@ -272,6 +272,13 @@ class CurriculumParams:
     blocks a slot of the rho circle, the layouts trained policies fail most. Evaluations and the final
     test keep ``env``'s value (default 0: the paper's uniform layouts), so a stage passes on the task
     the paper measures. None: training uses ``env``'s value too."""
+    keep_best: bool = False
+    """Also keep each stage's best-evaluated module (the ``metric`` of its evaluations; of equal figures the
+    later one), in ``<trial dir>/stages/best/``, and give the final test of the last stage's best module beside
+    that of the last one (``final_test.json``'s ``test.best_module``, the same episodes). A stage's training
+    still goes on from its last module. For a stage that spends its budget on a plateau, where one
+    evaluation's module may be points above the last; raise ``evaluation.episodes`` with it, as the best of
+    several 100-episode evaluations is mostly the luckiest draw. False: only the module a stage ends with."""
 
     def __post_init__(self) -> None:
         stages = self.stages
@@ -300,6 +307,8 @@ class CurriculumParams:
         _check("curriculum.plateau_floor", self.plateau_floor, 0.0, 1.0)
         _check("curriculum.plateau_lr_factor", self.plateau_lr_factor, 0.0, 1.0, low_open=True, high_open=True)
         _check("curriculum.plateau_min_lr", self.plateau_min_lr, 0.0, 1.0, low_open=True)
+        if not isinstance(self.keep_best, bool):
+            raise ValueError(f"curriculum.keep_best must be a bool (true or false), got {self.keep_best!r}")
         if self.train_obstacle_on_circle is not None:
             _check("curriculum.train_obstacle_on_circle", self.train_obstacle_on_circle, 0.0, 1.0)
         last = max(len(self.stages), 1) - 1
@@ -543,6 +552,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             threshold=cfg.curriculum.threshold,
             min_updates=cfg.curriculum.min_updates,
             max_updates=cfg.curriculum.max_updates,
+            keep_best=cfg.curriculum.keep_best,
             plateau=PlateauRule(
                 patience=cfg.curriculum.plateau_patience,
                 factor=cfg.curriculum.plateau_lr_factor,

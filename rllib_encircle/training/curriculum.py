@@ -12,14 +12,17 @@ budget, the curriculum is done and the run stops. With ``curriculum.plateau_pati
 evaluations stop improving trains on at a lower learning rate (:mod:`rllib_encircle.training.plateau`);
 ``lr`` is the rate of the next update and ``lr_lowered`` says this evaluation lowered it. With
 ``curriculum.rehearsal`` some training episodes replay earlier stages
-(:mod:`rllib_encircle.training.rehearsal`); a run may start at ``curriculum.start_stage``.
+(:mod:`rllib_encircle.training.rehearsal`); a run may start at ``curriculum.start_stage``. With
+``curriculum.keep_best`` every evaluation that is the stage's best so far also writes the module to
+``stages/best/`` (``best_module`` says which update that was).
 
 Per iteration the result gets (tools read these from Tune's ``result.json``)::
 
     result["curriculum"] = {"stage", "stages", "n_robots", "n_obstacles", "target_speed",
                             "updates_in_stage", "passed", "budget_spent", "max_updates", "done",
                             "threshold", "metric", "consecutive", "evals_in_row", "rehearsal",
-                            "lr", "lr_lowered", "plateau_patience", "evals_since_best"}
+                            "lr", "lr_lowered", "plateau_patience", "evals_since_best",
+                            "best_module"}
     result["eval"] = {"success", "collision_free_success", "collision_rate", "mpr", "mel",
                       "episode_length", "obstacle_on_circle_success", "episodes",
                       "time_s"}                                        # evaluation iterations only
@@ -71,6 +74,9 @@ class CurriculumState:
         best_eval: the stage's best evaluation figure (``curriculum.metric``) so far; None before its first.
         evals_since_best: the stage's evaluations since that best (or since the rate was last lowered).
         lr_drops: one record per lowering of the rate: stage, updates, iteration, lr, best.
+        stage_best: with ``curriculum.keep_best``, the stage's best evaluation so far and where its module is:
+            iteration, updates, figure (``curriculum.metric``), success, collision_free_success, module_dir;
+            None before its first evaluation (and without ``keep_best``).
     """
 
     stage: int = 0
@@ -84,6 +90,7 @@ class CurriculumState:
     best_eval: float | None = None
     evals_since_best: int = 0
     lr_drops: list[dict[str, Any]] = field(default_factory=list)
+    stage_best: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (goes into checkpoints)."""
@@ -104,6 +111,7 @@ class CurriculumState:
             best_eval=None if data.get("best_eval") is None else float(data["best_eval"]),
             evals_since_best=int(data.get("evals_since_best", 0)),
             lr_drops=[dict(d) for d in data.get("lr_drops", [])],
+            stage_best=None if data.get("stage_best") is None else dict(data["stage_best"]),
         )
 
     def count_plateau(self, figure: float) -> None:
@@ -245,6 +253,7 @@ class CurriculumCallback(RLlibCallback):
         explore: evaluate with actions sampled from the policy (False: greedy, the paper's rule).
         start_stage: the stage a fresh run starts in (a restored run keeps its own).
         rehearsal: probability that a training episode takes an earlier stage's task.
+        keep_best: also save the module of each evaluation that is the stage's best so far (``stages/best/``).
         plateau: when a stage's learning rate falls (:class:`~rllib_encircle.training.plateau.PlateauRule`);
             None: it never does.
     """
@@ -265,6 +274,7 @@ class CurriculumCallback(RLlibCallback):
         rehearsal: float = 0.0,
         max_updates: int = 0,
         plateau: PlateauRule | None = None,
+        keep_best: bool = False,
     ) -> None:
         super().__init__()
         if not stages:
@@ -282,6 +292,7 @@ class CurriculumCallback(RLlibCallback):
         self.consecutive = consecutive
         self.start_stage = start_stage
         self.rehearsal = rehearsal
+        self.keep_best = keep_best
         self.plateau = plateau or PlateauRule()
 
     def on_algorithm_init(self, *, algorithm: Any, **kwargs: Any) -> None:
@@ -310,6 +321,8 @@ class CurriculumCallback(RLlibCallback):
                 algorithm, self.module_id, env, self.eval_episodes, self.seed, iteration, explore=self.explore
             )
             result[EVAL_KEY] = figures
+            if self.keep_best:
+                self._keep_if_best(algorithm, state, stage, env, figures, iteration)
             passed = judge_evaluation(state, figures, self.threshold, self.metric, self.consecutive, self.min_updates)
             # A budget can run out on an update without an evaluation: keep the stage's latest figures.
             state.last_eval = {k: figures[k] for k in ("success", "collision_free_success")}
@@ -317,6 +330,8 @@ class CurriculumCallback(RLlibCallback):
                 lowered = self._count_plateau(algorithm, state, float(figures[self.metric]), iteration)
         budget_spent = not passed and not state.done and 0 < self.max_updates <= state.updates_in_stage
         last_stage = stage == len(self.stages) - 1
+        best = state.stage_best
+        kept = None if best is None else {k: best[k] for k in ("iteration", "updates", "figure")}
         result[CURRICULUM_KEY] = {
             "stage": stage,
             "stages": len(self.stages),
@@ -337,6 +352,7 @@ class CurriculumCallback(RLlibCallback):
             "lr_lowered": lowered,
             "plateau_patience": self.plateau.patience,
             "evals_since_best": state.evals_since_best,
+            "best_module": kept,
         }
         if passed or budget_spent:
             runners = result.get("env_runners", {})
@@ -350,6 +366,8 @@ class CurriculumCallback(RLlibCallback):
                 "collision_free_success": latest.get("collision_free_success"),
                 "time_s": float(result.get("time_total_s", 0.0) or 0.0),
             }
+            if self.keep_best:
+                record["best"] = None if state.stage_best is None else dict(state.stage_best)
             record["module_dir"] = save_stage_module(
                 algorithm, self.module_id, stage, env, explore=self.explore, passed=passed
             )
@@ -360,10 +378,30 @@ class CurriculumCallback(RLlibCallback):
             else:
                 state.stage, state.updates_in_stage = stage + 1, 0
                 push_stage(algorithm)
-                state.best_eval, state.evals_since_best = None, 0
+                state.best_eval, state.evals_since_best, state.stage_best = None, 0, None
                 if state.lr is not None:  # a new stage is a new task: back to ppo.lr
                     state.lr = None
                     set_learning_rate(algorithm, self.plateau.base_lr)
+
+    def _keep_if_best(
+        self, algorithm: Any, state: CurriculumState, stage: int, env: EnvConfig, figures: dict, iteration: int
+    ) -> None:
+        """Save the module to ``stages/best/`` when this evaluation's ``metric`` is the stage's best so far (or
+        equals it: the later module has trained longer on the same evidence); record it in ``state``."""
+        figure = float(figures[self.metric])
+        if state.stage_best is not None and figure < state.stage_best["figure"]:
+            return
+        best = {
+            "iteration": iteration,
+            "updates": state.updates_in_stage,
+            "figure": figure,
+            "success": figures["success"],
+            "collision_free_success": figures["collision_free_success"],
+        }
+        best["module_dir"] = save_stage_module(
+            algorithm, self.module_id, stage, env, explore=self.explore, passed=None, best=best
+        )
+        state.stage_best = best
 
     def _count_plateau(self, algorithm: Any, state: CurriculumState, figure: float, iteration: int) -> bool:
         """Count an unpassed evaluation toward a plateau; lower the learners' rate when it is one (True)."""
@@ -385,6 +423,8 @@ class CurriculumCallback(RLlibCallback):
 
 STAGES_DIR = "stages"
 """Folder of the trial dir that keeps the module of every passed stage."""
+BEST_DIR = "best"
+"""Folder of ``stages/`` that keeps each stage's best-evaluated module (``curriculum.keep_best``)."""
 STAGE_CONFIG = "config.json"
 """The stage's env config, written into its module folder (``encircle eval`` reads the frame there)."""
 
@@ -395,12 +435,21 @@ def stage_module_name(stage: int, env: EnvConfig) -> str:
 
 
 def save_stage_module(
-    algorithm: Any, module_id: str, stage: int, env: EnvConfig, explore: bool = False, passed: bool = True
+    algorithm: Any,
+    module_id: str,
+    stage: int,
+    env: EnvConfig,
+    explore: bool = False,
+    passed: bool | None = True,
+    best: dict[str, Any] | None = None,
 ) -> str:
     """Save the module that passed ``stage`` (or spent its budget) to ``<trial dir>/stages/<stage_module_name>``.
 
     Beside the weights, ``config.json`` holds ``{"env": the stage's task, "stage": stage, "explore": whether
     the evaluation that passed it sampled actions, "passed": False when the stage ended on its budget}``.
+    With ``best`` (the stage's best evaluation so far: iteration, updates, figure, ...) it is that evaluation's
+    module instead: it goes to ``stages/best/<stage_module_name>``, with ``best`` in its ``config.json`` and
+    ``passed`` None (the stage has not ended).
 
     These folders are what ``encircle eval --checkpoint`` and ``load_policy`` read (a module dir), and what
     the repository ships. The folder is written whole under a temporary name, then renamed. Under Tune it is
@@ -411,9 +460,12 @@ def save_stage_module(
     from rllib_encircle.training.module_dir import write_module_dir
     from rllib_encircle.training.persist import persist_to_trial
 
-    relative = Path(STAGES_DIR) / stage_module_name(stage, env)
+    folder = Path(STAGES_DIR) / BEST_DIR if best is not None else Path(STAGES_DIR)
+    relative = folder / stage_module_name(stage, env)
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
-    stage_config = {"env": env.to_dict(), "stage": stage, "explore": explore, "passed": passed}
+    stage_config: dict[str, Any] = {"env": env.to_dict(), "stage": stage, "explore": explore, "passed": passed}
+    if best is not None:
+        stage_config["best"] = best
     target = write_module_dir(
         algorithm.get_module(module_id),
         Path(algorithm.logdir) / relative,

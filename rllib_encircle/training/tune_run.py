@@ -7,9 +7,11 @@ Layout of a run, ``RUN_DIR = STORAGE/NAME``::
     trial_<id>/result.json      one JSON line per update (Tune's: the source of truth for the tools)
     trial_<id>/progress.csv     the same, flattened
     trial_<id>/checkpoint_*/    algorithm checkpoints, curriculum state included (the last two kept)
-    trial_<id>/final_test.json  {"test": {...}}: final test of the last checkpoint on its stage's task
+    trial_<id>/final_test.json  {"test": {...}}: final test of the last checkpoint on its stage's task (with
+                                ``curriculum.keep_best``, ``test.best_module``: that of the stage's best module)
     trial_<id>/episodes/        recorded greedy episodes (MCAP)
     trial_<id>/stages/          the module of every passed stage
+    trial_<id>/stages/best/     each stage's best-evaluated module (``curriculum.keep_best``)
     trial_<id>/wandb/           W&B files when ``--wandb`` runs offline
 
 The trainable writes ``episodes/`` and ``stages/`` into its working dir and copies each finished file or
@@ -98,6 +100,9 @@ class ConsoleProgress(tune.Callback):
             extra = f"  n={c['n_robots']} v={c['target_speed']:g} upd {c['updates_in_stage']}"
             if int(c.get("consecutive", 1)) > 1 and result.get("eval"):
                 extra += f"  in a row {c['evals_in_row']}/{c['consecutive']}"
+            best = c.get("best_module")
+            if best and result.get("eval") and best["iteration"] == int(result.get("training_iteration", -1)):
+                extra += "  best of stage, kept"
             if c.get("lr_lowered"):
                 extra += f"  lr -> {c['lr']:.1e} (no new best in {c['plateau_patience']} evaluations)"
             if curriculum.get("passed"):
@@ -282,7 +287,11 @@ def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> Tun
     checkpoint = Path(result.checkpoint.path) if result.checkpoint is not None else None
     final = None
     if checkpoint is not None and cfg.evaluation.final_episodes:
-        final = final_test(checkpoint, cfg, int((metrics.get(CURRICULUM_KEY) or {}).get("stage", 0)))
+        stage = int((metrics.get(CURRICULUM_KEY) or {}).get("stage", 0))
+        final = final_test(checkpoint, cfg, stage)
+        best = best_module_test(trial_dir, cfg, stage) if cfg.curriculum.keep_best else None
+        if best is not None:
+            final["best_module"] = best
         _write_json(trial_dir / FINAL_TEST_FILE, {"test": final})
         if verbose:
             print(
@@ -293,6 +302,12 @@ def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> Tun
             )
             if "greedy" in final:
                 print(f"final test, greedy: {_test_figures(final['greedy'])}", flush=True)
+            if best is not None:
+                print(
+                    f"final test of the stage's best-evaluated module (update {best['updates']} of the stage, "
+                    f"evaluation {100 * best['evaluation']:.1f} %, the same episodes): {_test_figures(best)}",
+                    flush=True,
+                )
     if verbose:
         print(f"run: {run_dir}\ntrial: {trial_dir}\ncheckpoint: {checkpoint}", flush=True)
     return TuneOutcome(run_dir, trial_dir, checkpoint, last, final)
@@ -327,6 +342,24 @@ def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str
         return {**policy_figures(greedy, env, episodes, seed), "explore": False, **where}
     sampled = policy_figures(SampledPolicy(greedy, seed=seed), env, episodes, seed)
     return {**sampled, "explore": True, "greedy": policy_figures(greedy, env, episodes, seed), **where}
+
+
+def best_module_test(trial_dir: Path, cfg: TrainConfig, stage: int) -> dict[str, Any] | None:
+    """:func:`final_test` of the stage's best-evaluated module (``stages/best/``, ``curriculum.keep_best``).
+
+    Returns:
+        Its figures, plus ``iteration`` and ``updates`` (when that evaluation ran) and ``evaluation`` (its
+        ``curriculum.metric`` there); None when the stage has no best module (no evaluation ran in it).
+    """
+    from rllib_encircle.training.curriculum import BEST_DIR, STAGE_CONFIG, STAGES_DIR, stage_module_name
+
+    envs = cfg.stage_envs()
+    folder = trial_dir / STAGES_DIR / BEST_DIR / stage_module_name(stage, envs[min(stage, len(envs) - 1)])
+    if not (folder / STAGE_CONFIG).is_file():
+        return None
+    best = json.loads((folder / STAGE_CONFIG).read_text(encoding="utf-8"))["best"]
+    figures = final_test(folder, cfg, stage)
+    return {**figures, "iteration": best["iteration"], "updates": best["updates"], "evaluation": best["figure"]}
 
 
 def _say_wandb_mode(mode: str, verbose: bool) -> None:
