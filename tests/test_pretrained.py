@@ -72,6 +72,7 @@ DOCUMENTED_SUCCESS = {
     "moving_teacher_bisector_gatv2_n8_touch/stage20_n8_m2_v0.6": 0.906,
     "moving_teacher_bisector_gatv2_n8_touch2/stage20_n8_m2_v0.6": 0.948,
     "moving_teacher_bisector_gatv2_n8_strong/stage20_n8_m2_v0.6": 0.942,
+    "moving_teacher_bisector_gatv2_n8_best/stage20_n8_m2_v0.6": 0.952,
     "generalization_imitation/stage00_n2_m2_v0.4": 1.000,
     "generalization_imitation/stage01_n3_m2_v0.4": 0.986,
     "generalization_imitation/stage02_n4_m2_v0.4": 0.980,
