@@ -6,6 +6,7 @@ Subcommands:
     train: train the shared policy with PPO, with checkpoints and per-iteration progress.
     imitate: clone the scripted controller into a module (a warm start for train --restore).
     sharpen: scale a module's logits (greedy actions unchanged, sampled ones sharper).
+    average: average the weights of several modules of one network into one module.
     rollout: run a policy (scripted, random or a checkpoint) for K episodes and write each one as an
         MCAP file for Foxglove (layout: foxglove/encircle_layout.json).
 """
@@ -28,6 +29,7 @@ from rllib_encircle.policies.base import POLICY_NAMES, Policy, make_policy
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig, Frame
+from rllib_encircle.training.average import add_average_arguments, run_average
 from rllib_encircle.training.command import add_train_arguments, run_from_args
 from rllib_encircle.training.imitation_command import add_imitate_arguments, run_imitate
 from rllib_encircle.training.sharpen import add_sharpen_arguments, run_sharpen
@@ -175,6 +177,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_sharpen_arguments(sh)
     sh.set_defaults(run=run_sharpen, subparser=sh)
+
+    av = sub.add_parser(
+        "average",
+        help="average the weights of several trained modules of one network into one module",
+        description=(
+            "Read two or more trained modules with the same network, frame and action set (e.g. the kept and "
+            "the last module of one run, curriculum.keep_best), average their weights tensor by tensor and "
+            "write the result as a new module dir, with the first one's config.json. 'encircle eval "
+            "--checkpoint' and 'encircle train --restore' read it. No Ray."
+        ),
+    )
+    add_average_arguments(av)
+    av.set_defaults(run=run_average, subparser=av)
     return parser
 
 
