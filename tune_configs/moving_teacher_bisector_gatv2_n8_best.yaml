@@ -8,7 +8,8 @@
 #   encircle train --config tune_configs/moving_teacher_bisector_gatv2_n8_best.yaml \
 #       --restore rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_strong/stage20_n8_m2_v0.6
 # Result (docs/RESULTS.md, "Keeping the best-evaluated module"): update 50's module kept (evaluation 94.8 %);
-# 95.0 % over 12,000 episodes of seeds 100-107 and 200-215 (the strong module 93.87, the run's last 93.99);
+# 95.0 % over 12,000 episodes of seeds 100-107 and 200-215 (the strong module 93.87, the run's last 93.99), 94.81
+# over 12,000 more (seeds 300-323);
 # shipped: rllib_encircle/pretrained/moving_teacher_bisector_gatv2_n8_best/stage20_n8_m2_v0.6. The same config
 # again from that module kept its last (update 60, evaluation 94.7 %): 93.67 % on those seeds.
 env:
