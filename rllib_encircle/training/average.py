@@ -18,8 +18,6 @@ from typing import Any
 
 AVERAGE_FILE = "average.json"
 """What the written module dir records of its making: the source dirs."""
-TASK_LAYOUT_FIELDS = ("frame", "noop_action", "fine_actions")
-"""Fields of a module's ``config.json`` env that must agree: what its observations and actions mean."""
 
 
 def average_state(states: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -58,15 +56,6 @@ def average_state(states: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _task_layout(module_dir: Path) -> dict[str, Any] | None:
-    """The frame and action set of ``module_dir``'s ``config.json`` env; None without one."""
-    config = module_dir / "config.json"
-    if not config.is_file():
-        return None
-    env = json.loads(config.read_text(encoding="utf-8")).get("env", {})
-    return {k: env.get(k) for k in TASK_LAYOUT_FIELDS}
-
-
 def write_averaged(sources: Sequence[str | Path], out: str | Path) -> Path:
     """Read the modules at ``sources`` (module dirs or algorithm checkpoints), average their weights and write the
     result as a module dir at ``out``, with ``average.json`` and the first source's ``config.json`` (less a kept
@@ -79,6 +68,7 @@ def write_averaged(sources: Sequence[str | Path], out: str | Path) -> Path:
             (the field named), or networks that differ (see :func:`average_state`).
         FileNotFoundError: a source does not exist.
     """
+    from rllib_encircle.cli import ACTION_FIELDS, trained_env
     from rllib_encircle.policies.learned import find_module_dir
     from rllib_encircle.policies.safe_load import load_module
     from rllib_encircle.training.module_dir import write_module_dir
@@ -89,14 +79,14 @@ def write_averaged(sources: Sequence[str | Path], out: str | Path) -> Path:
     target = Path(out).resolve()  # RLlib's save_to_path reads a relative path as a URI
     if target in dirs:
         raise ValueError(f"--out {str(out)!r} is one of the source module dirs; write the average elsewhere")
-    layouts = [_task_layout(d) for d in dirs]
-    known = [(d, layout) for d, layout in zip(dirs, layouts, strict=True) if layout is not None]
-    for d, layout in known[1:]:
-        for key in TASK_LAYOUT_FIELDS:
-            if layout[key] != known[0][1][key]:
+    # What the observations and actions mean must agree (the config.json beside each source, when it has one).
+    known = [(d, env) for d, env in zip(dirs, (trained_env(str(d)) for d in dirs), strict=True) if env]
+    for d, env in known[1:]:
+        for key in ("frame", *ACTION_FIELDS):
+            if env.get(key) != known[0][1].get(key):
                 raise ValueError(
-                    f"env.{key} differs between the modules: {known[0][1][key]!r} in {known[0][0]}, "
-                    f"{layout[key]!r} in {d}"
+                    f"env.{key} differs between the modules: {known[0][1].get(key)!r} in {known[0][0]}, "
+                    f"{env.get(key)!r} in {d}"
                 )
     modules = [load_module(d) for d in dirs]
     averaged = average_state([m.state_dict() for m in modules])

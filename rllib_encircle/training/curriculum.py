@@ -434,6 +434,13 @@ def stage_module_name(stage: int, env: EnvConfig) -> str:
     return f"stage{stage:02d}_n{env.n_robots}_m{env.n_obstacles}_v{env.target_speed:.1f}"
 
 
+def stage_module_path(stage: int, env: EnvConfig, best: bool = False) -> Path:
+    """Where, relative to the trial dir, the stage's module goes: ``stages/<name>``, or with ``best`` its
+    best-evaluated module's ``stages/best/<name>`` (``curriculum.keep_best``)."""
+    folder = Path(STAGES_DIR) / BEST_DIR if best else Path(STAGES_DIR)
+    return folder / stage_module_name(stage, env)
+
+
 def save_stage_module(
     algorithm: Any,
     module_id: str,
@@ -460,8 +467,7 @@ def save_stage_module(
     from rllib_encircle.training.module_dir import write_module_dir
     from rllib_encircle.training.persist import persist_to_trial
 
-    folder = Path(STAGES_DIR) / BEST_DIR if best is not None else Path(STAGES_DIR)
-    relative = folder / stage_module_name(stage, env)
+    relative = stage_module_path(stage, env, best=best is not None)
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
     stage_config: dict[str, Any] = {"env": env.to_dict(), "stage": stage, "explore": explore, "passed": passed}
     if best is not None:

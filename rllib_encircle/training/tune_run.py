@@ -351,10 +351,10 @@ def best_module_test(trial_dir: Path, cfg: TrainConfig, stage: int) -> dict[str,
         Its figures, plus ``iteration`` and ``updates`` (when that evaluation ran) and ``evaluation`` (its
         ``curriculum.metric`` there); None when the stage has no best module (no evaluation ran in it).
     """
-    from rllib_encircle.training.curriculum import BEST_DIR, STAGE_CONFIG, STAGES_DIR, stage_module_name
+    from rllib_encircle.training.curriculum import STAGE_CONFIG, stage_module_path
 
     envs = cfg.stage_envs()
-    folder = trial_dir / STAGES_DIR / BEST_DIR / stage_module_name(stage, envs[min(stage, len(envs) - 1)])
+    folder = trial_dir / stage_module_path(stage, envs[min(stage, len(envs) - 1)], best=True)
     if not (folder / STAGE_CONFIG).is_file():
         return None
     best = json.loads((folder / STAGE_CONFIG).read_text(encoding="utf-8"))["best"]
