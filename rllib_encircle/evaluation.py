@@ -44,7 +44,7 @@ class EvalResult:
         success_rate: fraction of episodes in which the target was encircled (S%).
         collision_free_success_rate: fraction encircled with no robot colliding at any step.
         mean_per_step_reward: per episode the mean of R_i over steps and robots, then the mean over
-            episodes (MPR).
+            episodes (MPR). R_i is the paper's reward, without ``encircle_bonus``.
         mean_episode_length: mean length in steps of the successful episodes (MEL); NaN if none.
         collision_rate: fraction of episodes with a collision at any step.
         episodes: E, the number of episodes run.
@@ -199,7 +199,8 @@ def evaluate(
             trajectory.append(world.state.select(0))
 
         active = world.state.robot_active
-        reward_sum += (result.reward * active).sum(1) / np.maximum(active.sum(1), 1)
+        paper_reward = result.terms.paper_total  # (B, N): MPR is the paper's reward, without a training bonus
+        reward_sum += (paper_reward * active).sum(1) / np.maximum(active.sum(1), 1)
         any_collision |= result.collided.any(axis=1)
         done = running & (result.terminated | result.truncated)  # (B,)
         if not done.any():

@@ -1027,6 +1027,8 @@ N8_ONE_FIELD_CONFIGS = [
     ("n8_strong", "n8_strong_t01", {"ppo.teacher_temperature": 0.1}),  # sharper soft labels
     # keep the best-evaluated module, with the evaluations that can tell modules apart: two fields, one change
     ("n8_strong", "n8_best", {"curriculum.keep_best": True, "evaluation.episodes": 1000}),
+    ("n8_best", "n8_bonus", {"env.encircle_bonus": 5.0}),  # a reward for the encirclement itself
+    ("n8_bonus", "n8_sharp_bonus", {"model.sample_temperature": 0.25}),  # robots sample near their greedy action
 ]
 
 

@@ -104,3 +104,27 @@ def test_padding_slots_change_nothing():
     padded, _ = terms_of(layout(robots, obstacles=[[0.7, 0.7]], max_robots=8, max_obstacles=4))
     np.testing.assert_allclose(padded.total[0, :3], small.total[0])
     assert (padded.total[0, 3:] == 0).all()
+
+
+@pytest.mark.parametrize("n", [2, 5, 8])
+def test_encircle_bonus_is_paid_to_every_robot_only_on_the_encircled_step(n):
+    cfg = EnvConfig(encircle_bonus=3.0)
+    ringed = layout(on_circle(n, phase=0.3), max_robots=8)
+    terms, done = terms_of(ringed, cfg)
+    assert done and terms.bonus[0] == 3.0
+    # every robot on its slot, no collision: the paper's terms are 0, so each active robot gets exactly the bonus
+    np.testing.assert_allclose(terms.total[0, :n], 3.0, atol=1e-12)
+    np.testing.assert_allclose(terms.total[0, n:], 0.0)  # padding slots get nothing
+    np.testing.assert_allclose(terms.paper_total[0, :n], 0.0, atol=1e-12)
+    # robot 1 of the two-robot layout above is 0.1 m off the circle: not encircled, no bonus
+    off, done = terms_of(layout([[0.24, 0.0], [-0.34, 0.0]]), cfg)
+    assert not done and off.bonus[0] == 0.0
+    np.testing.assert_allclose(off.total[0], [-0.15, -0.15])
+
+
+def test_the_paper_reward_has_no_bonus_and_a_negative_bonus_is_refused():
+    terms, done = terms_of(layout(on_circle(4, phase=0.3), max_robots=8))
+    assert done and terms.bonus[0] == 0.0
+    np.testing.assert_array_equal(terms.total, terms.paper_total)
+    with pytest.raises(ValueError, match=r"encircle_bonus=-1"):
+        EnvConfig(encircle_bonus=-1.0)

@@ -32,6 +32,9 @@ from rllib_encircle.sim.observe import OBS_KEYS
 # Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
 # ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
 # RLlib's default catalog models, not this one, so they are ignored rather than rejected.
+ACTOR_LOGITS = "actor_logits"
+"""``_forward_train`` output: the actor head's logits before ``sample_temperature`` (B, n_actions)."""
+
 RLLIB_MODEL_KEYS = frozenset(f.name for f in dataclasses.fields(DefaultModelConfig))
 
 
@@ -81,6 +84,10 @@ class EncircleModelConfig:
     obstacle_position_scale: float = 1.0
     """Factor on the obstacle positions the LSTM gets (after ``obstacles_relative``): the avoidance
     decisions hinge on gaps of a few centimetres, which metres as inputs make tiny. 1: the paper's."""
+    sample_temperature: float = 1.0
+    """tau: the action distribution is softmax(actor logits / tau), in exploration and in PPO's loss alike, so
+    below 1 the robots sample near their greedy action (which tau does not change) while the teacher term and
+    imitation still fit the actor's own logits (``ACTOR_LOGITS``). Weights load across any tau. 1: the paper's."""
 
     def __post_init__(self) -> None:
         sizes: tuple[str, ...] = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden")
@@ -99,6 +106,9 @@ class EncircleModelConfig:
         scale = self.obstacle_position_scale
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1000.0:
             raise ValueError(f"obstacle_position_scale={scale!r} is out of range (0, 1000]")
+        tau = self.sample_temperature
+        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 < tau <= 10.0:
+            raise ValueError(f"sample_temperature={tau!r} is out of range (0, 10]")
         if self.gacm_attention not in ATTENTIONS:
             raise ValueError(f"gacm_attention={self.gacm_attention!r} is not one of {ATTENTIONS}")
         if self.gacm_sigma not in SIGMAS:
@@ -128,10 +138,11 @@ class EncircleModelConfig:
         return dataclasses.asdict(self)
 
     def behaviour_differences(self, other: EncircleModelConfig) -> dict[str, tuple[Any, Any]]:
-        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``, ``pack_robot_rows``)
-        that differ: ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
+        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``, ``pack_robot_rows``) and
+        ``sample_temperature`` (a factor on the outputs, no weight of its own) that differ: ``{name: (self's,
+        other's)}``. Weights of one load into the other only when this is empty.
         """
-        exact = {"trim_padding", "share_team_views", "pack_robot_rows"}
+        exact = {"trim_padding", "share_team_views", "pack_robot_rows", "sample_temperature"}
         return {
             f.name: (getattr(self, f.name), getattr(other, f.name))
             for f in dataclasses.fields(self)
@@ -365,16 +376,28 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         h_all = self.gacm.forward_rows(h[:, 0], rows, adjacency, real)  # (R, 128) h̃(K)
         return torch.cat([s_jn[:, 0], h_all], dim=-1).index_select(0, position[read_of])  # (B, 32 + 128)
 
+    def _dist_inputs(self, actor_logits: torch.Tensor) -> torch.Tensor:
+        """(B, n_actions) the action distribution's logits: the actor's divided by ``sample_temperature``."""
+        tau = self.encircle_config.sample_temperature
+        return actor_logits if tau == 1.0 else actor_logits / tau
+
     @override(TorchRLModule)
     def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
-        """Inference and exploration: action logits (B, n_actions)."""
-        return {Columns.ACTION_DIST_INPUTS: self.actor(self._embeddings(batch))}
+        """Inference and exploration: action logits (B, n_actions), at ``sample_temperature``."""
+        return {Columns.ACTION_DIST_INPUTS: self._dist_inputs(self.actor(self._embeddings(batch)))}
 
     @override(TorchRLModule)
     def _forward_train(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
-        """Training: action logits (B, n_actions) and the embeddings s^l (B, 160) for the value head."""
+        """Training: action logits (B, n_actions) at ``sample_temperature``, the actor's own logits (B, n_actions,
+        ``ACTOR_LOGITS``: what the teacher term and imitation fit) and the embeddings s^l (B, 160) for the value
+        head."""
         embeddings = self._embeddings(batch)
-        return {Columns.ACTION_DIST_INPUTS: self.actor(embeddings), Columns.EMBEDDINGS: embeddings}
+        actor_logits = self.actor(embeddings)
+        return {
+            Columns.ACTION_DIST_INPUTS: self._dist_inputs(actor_logits),
+            ACTOR_LOGITS: actor_logits,
+            Columns.EMBEDDINGS: embeddings,
+        }
 
     @override(ValueFunctionAPI)
     def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:

@@ -122,6 +122,10 @@ class EnvConfig:
     """Definition 1 test: each bearing-adjacent pair within this of d = 2 rho sin(pi/n) (m), inclusive."""
     reward_clip: float = 2.0
     """Upper clip of the radius (6) and spacing (7) errors."""
+    encircle_bonus: float = 0.0
+    """Reward each robot gets on the step its team is encircled (Definition 1), when the episode terminates.
+    0 is the paper's reward, which has no success term: its radius and spacing terms shrink smoothly toward the
+    circle and say nothing of the 0.05 m tolerances that decide success. Not one of the paper's settings."""
     reward_variant: RewardVariant = "paper"
     """"paper": absolute errors over bearing-adjacent pairs; "paper_literal": the printed signed sums."""
     max_steps: int = 50
@@ -177,6 +181,7 @@ class EnvConfig:
         check_range("radius_tolerance", self.radius_tolerance, 0.0, 1.0, low_open=True)
         check_range("spacing_tolerance", self.spacing_tolerance, 0.0, 1.0, low_open=True)
         check_range("reward_clip", self.reward_clip, 0.0, 1e3, low_open=True)
+        check_range("encircle_bonus", self.encircle_bonus, 0.0, 100.0)
         check_range("max_steps", self.max_steps, 1, 100_000, integer=True)
         check_range("dt", self.dt, 0.0, 1.0, low_open=True)
         check_range("damping", self.damping, 0.0, 1.0)

@@ -23,6 +23,7 @@ class RewardTerms:
         collision: (B, N) R_i^c of eq. (5) (0 for inactive robots).
         radius: (B,) R^o of eq. (6), shared by the team.
         spacing: (B,) R^d of eq. (7), shared by the team.
+        bonus: (B,) ``encircle_bonus`` where the team is encircled, else 0 (all 0 with the paper's reward).
         min_gap: (B, N) d_min: smallest surface gap from robot i to another robot or an obstacle.
         active: (B, N) bool mask of robots in the team.
     """
@@ -32,10 +33,17 @@ class RewardTerms:
     spacing: np.ndarray
     min_gap: np.ndarray
     active: np.ndarray
+    bonus: np.ndarray
 
     @property
     def total(self) -> np.ndarray:
-        """(B, N) R_i = R_i^c + R^o + R^d, zero for inactive robots."""
+        """(B, N) R_i = R_i^c + R^o + R^d (+ the encirclement bonus), zero for inactive robots."""
+        shared = self.radius + self.spacing + self.bonus
+        return np.where(self.active, self.collision + shared[:, None], 0.0)
+
+    @property
+    def paper_total(self) -> np.ndarray:
+        """(B, N) R_i = R_i^c + R^o + R^d without the bonus: the paper's reward, which its MPR averages."""
         return np.where(self.active, self.collision + (self.radius + self.spacing)[:, None], 0.0)
 
     @property
@@ -86,12 +94,17 @@ def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> Re
         diff = np.where(both, geom.robot_dist - spacing_target[:, None, None], 0.0)
         spacing_err = diff.sum(axis=(1, 2)) / np.maximum(n * (n - 1), 1)  # eq. (7) as printed
     clip = config.reward_clip
+    if config.encircle_bonus > 0.0:
+        bonus = np.where(encircled(state, geom, config), config.encircle_bonus, 0.0)
+    else:
+        bonus = np.zeros(state.num_worlds)
     return RewardTerms(
         collision=collision,
         radius=-np.clip(radius_err, 0.0, clip),
         spacing=-np.clip(spacing_err, 0.0, clip),
         min_gap=d_min,
         active=active,
+        bonus=bonus,
     )
 
 

@@ -266,6 +266,8 @@ def fit(
     import torch
     import torch.nn.functional as F  # noqa: N812
 
+    from rllib_encircle.models.encircle_module import ACTOR_LOGITS
+
     module.train()
     tensors = {k: torch.from_numpy(v) for k, v in data.obs.items()}
     actions = torch.from_numpy(data.actions)
@@ -282,7 +284,7 @@ def fit(
             index = order[start : start + params.minibatch_size]
             batch = {"obs": {k: v[index] for k, v in tensors.items()}}
             out = module.forward_train(batch)
-            logits = out["action_dist_inputs"]  # (b, n_actions)
+            logits = out[ACTOR_LOGITS]  # (b, n_actions), before the module's sample_temperature
             values = module.compute_values(batch, embeddings=out["embeddings"])  # (b,)
             w = weights[index]  # (b,)
             if targets is None:
