@@ -29,12 +29,12 @@ from rllib_encircle.models.gacm import ATTENTIONS, GACM, SIGMAS
 from rllib_encircle.models.heads import ActorHead, CriticHead
 from rllib_encircle.sim.observe import OBS_KEYS
 
-# Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
-# ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
-# RLlib's default catalog models, not this one, so they are ignored rather than rejected.
 ACTOR_LOGITS = "actor_logits"
 """``_forward_train`` output: the actor head's logits before ``sample_temperature`` (B, n_actions)."""
 
+# Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
+# ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
+# RLlib's default catalog models, not this one, so they are ignored rather than rejected.
 RLLIB_MODEL_KEYS = frozenset(f.name for f in dataclasses.fields(DefaultModelConfig))
 
 

@@ -38,8 +38,7 @@ class RewardTerms:
     @property
     def total(self) -> np.ndarray:
         """(B, N) R_i = R_i^c + R^o + R^d (+ the encirclement bonus), zero for inactive robots."""
-        shared = self.radius + self.spacing + self.bonus
-        return np.where(self.active, self.collision + shared[:, None], 0.0)
+        return self.paper_total + np.where(self.active, self.bonus[:, None], 0.0)
 
     @property
     def paper_total(self) -> np.ndarray:

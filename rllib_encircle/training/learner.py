@@ -317,7 +317,7 @@ class EncirclePPOLearner(PPOTorchLearner):
         )
         if self.teacher is None or TEACHER_ACTIONS not in batch:
             return total
-        logits = fwd_out.get(ACTOR_LOGITS, fwd_out[Columns.ACTION_DIST_INPUTS])  # (B, n_actions), before tau
+        logits = fwd_out[ACTOR_LOGITS]  # (B, n_actions): the actor's own, before sample_temperature
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
         labelled = batch.get(TEACHER_LABELLED)  # (B,) bool, or None: every row
