@@ -24,7 +24,8 @@ from typing import Any
 
 import pytest
 
-from rllib_encircle.training.config import TrainConfig, build_ppo_config
+from rllib_encircle.training.config import TrainConfig
+from rllib_encircle.training.ppo_config import build_ppo_config
 
 BATCH = 200
 """Env steps per update (``ppo.train_batch_size_per_learner``)."""

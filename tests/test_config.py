@@ -27,7 +27,6 @@ def test_defaults_are_the_papers():
         ("max_steps", 0, r"max_steps=0"),
         ("damping", 1.5, r"damping=1.5 is out of range \[0.0, 1.0\]"),
         ("frame", "robot", r"frame='robot' is not one of \('world', 'target'\)"),
-        ("reward_variant", "x", r"reward_variant='x'"),
         ("obstacle_on_circle", 1.2, r"obstacle_on_circle=1.2 is out of range \[0.0, 1.0\]"),
         ("n_robots", 2.5, r"n_robots must be an integer"),
         ("fine_actions", 1, r"fine_actions must be a bool, got 1"),

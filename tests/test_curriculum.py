@@ -281,7 +281,7 @@ def test_the_plateau_rule_on_a_stalled_stage_and_on_stages_that_start_at_zero() 
 
 
 def test_the_pass_rule_reaches_the_callback() -> None:
-    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
 
     cfg = TrainConfig.from_dict({"curriculum": {"consecutive": 2, "metric": "collision_free_success"}})
@@ -295,7 +295,8 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
     """A run's config travels as ``to_dict`` (config.json, Tune's params): no field may be left behind."""
     import dataclasses
 
-    from rllib_encircle.training.config import CurriculumParams, build_ppo_config
+    from rllib_encircle.training.config import CurriculumParams
+    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
 
     changed = {
@@ -334,7 +335,7 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
 
 
 def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> None:
-    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
     from rllib_encircle.training.rehearsal import REHEARSAL_KEY
 
@@ -353,7 +354,7 @@ def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> No
 
 
 def test_training_only_hard_layouts_reach_the_training_env_config_but_not_the_evaluation() -> None:
-    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.ppo_config import build_ppo_config
 
     cfg = TrainConfig.from_dict(
         {"curriculum": {**TINY["curriculum"], "train_obstacle_on_circle": 0.4}, "evaluation": {"backend": "rllib"}}
@@ -399,7 +400,7 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
     import ray
     from ray.rllib.algorithms.algorithm import Algorithm
 
-    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.ppo_config import build_ppo_config
 
     data = {**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}}
     data["curriculum"] = {**TINY["curriculum"], "rehearsal": 0.5, "start_stage": 1}
@@ -469,7 +470,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
     from ray.rllib.algorithms.algorithm import Algorithm
 
     from rllib_encircle.training.algorithm import EncirclePPO
-    from rllib_encircle.training.config import build_ppo_config
+    from rllib_encircle.training.ppo_config import build_ppo_config
 
     cfg = TrainConfig.from_dict({**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}})
 

@@ -15,7 +15,7 @@ from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.policies.scripted import ScriptedPolicy
 from rllib_encircle.sim import EnvConfig
-from rllib_encircle.training.imitation import (
+from rllib_encircle.offline.imitation import (
     ImitationParams,
     build_module,
     collect,

@@ -14,9 +14,11 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 
 from rllib_encircle.envs import parallel_env
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.models import GACM, EncircleRLModule, ObstacleLSTM, masked_softmax, module_spec
+from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec
+from rllib_encircle.models.gacm import GACM, masked_softmax
+from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 from rllib_encircle.models import gacm as gacm_module
-from rllib_encircle.models.encircle_module import ACTOR_LOGITS, padding_extent, team_view_groups
+from rllib_encircle.models.encircle_module import padding_extent, team_view_groups
 from rllib_encircle.models.gacm import ATTENTIONS, GACMLayer
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
@@ -575,37 +577,3 @@ def test_obstacle_position_scale_multiplies_the_lstm_positions_only():
     assert_close(scaled[..., 0:2], plain[..., 0:2], "velocities")
     with pytest.raises(ValueError, match=r"obstacle_position_scale=0 is out of range"):
         make_module(obstacle_position_scale=0)
-
-
-def test_sample_temperature_divides_the_distribution_logits_and_keeps_the_greedy_action():
-    base = make_module(seed=4)
-    cool = make_module(seed=4, sample_temperature=0.25)
-    cool.load_state_dict(base.state_dict())  # no weight of its own: the same weights load
-    obs = env_batch()
-    plain = base.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
-    tempered = cool.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
-    torch.testing.assert_close(tempered, plain / 0.25)
-    assert torch.equal(tempered.argmax(-1), plain.argmax(-1)), "greedy actions do not depend on the temperature"
-    assert plain.argmax(-1).unique().numel() > 1, "sharp actor: several greedy actions, not one everywhere"
-    exploring = cool.forward_exploration({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
-    torch.testing.assert_close(exploring, plain / 0.25)
-    train = cool.forward_train({Columns.OBS: obs})
-    torch.testing.assert_close(train[Columns.ACTION_DIST_INPUTS], plain / 0.25)
-    torch.testing.assert_close(train[ACTOR_LOGITS], plain)  # what the teacher term and imitation fit
-    # sampling at 0.25 concentrates on the greedy action: its probability rises on every row
-    greedy = plain.argmax(-1, keepdim=True)
-    p_plain = plain.softmax(-1).gather(1, greedy)
-    p_cool = tempered.softmax(-1).gather(1, greedy)
-    assert (p_cool >= p_plain - 1e-6).all() and (p_cool > p_plain + 0.05).any()
-
-
-def test_sample_temperature_is_validated_and_does_not_block_a_restore():
-    with pytest.raises(ValueError, match=r"sample_temperature=0 is out of range \(0, 10\]"):
-        module_spec({"sample_temperature": 0})
-    with pytest.raises(ValueError, match=r"sample_temperature=11 is out of range"):
-        module_spec({"sample_temperature": 11})
-    base, cool = make_module().encircle_config, make_module(sample_temperature=0.5).encircle_config
-    assert base.sample_temperature == 1.0, "the paper's: sample from the logits as they are"
-    assert base.behaviour_differences(cool) == {}
-    wide = make_module(sample_temperature=0.5, head_hidden=64).encircle_config
-    assert base.behaviour_differences(wide) == {"head_hidden": (128, 64)}

@@ -57,20 +57,10 @@ def test_terms_are_clipped_at_two():
     assert terms.radius[0] == -2.0 and terms.spacing[0] == -2.0
 
 
-def test_absolute_errors_punish_a_team_inside_the_circle_but_the_literal_variant_does_not():
-    state = layout([[0.1, 0.0], [-0.1, 0.0]])  # inside the rho circle, 0.2 apart (d = 0.48)
-    paper, _ = terms_of(state)
-    literal, _ = terms_of(state, EnvConfig(n_robots=2, reward_variant="paper_literal"))
+def test_absolute_errors_punish_a_team_inside_the_circle():
+    # signed errors (eqs. (6), (7) as printed) would be negative here and clip to 0: no signal at all
+    paper, _ = terms_of(layout([[0.1, 0.0], [-0.1, 0.0]]))  # inside the rho circle, 0.2 apart (d = 0.48)
     assert paper.radius[0] == pytest.approx(-0.14) and paper.spacing[0] == pytest.approx(-0.28)
-    assert literal.radius[0] == 0.0 and literal.spacing[0] == 0.0  # clip(negative, 0, 2) = 0
-
-
-def test_literal_spacing_sums_all_pairs():
-    # n = 3 on a line at x = -0.5, 0, 0.5 (target below): pairs 0.5, 0.5, 1.0 (each counted twice over i != j)
-    cfg = EnvConfig(n_robots=3, reward_variant="paper_literal")
-    terms, _ = terms_of(layout([[-0.5, 0.0], [0.0, 0.0], [0.5, 0.0]], target=(0.0, -0.9)), cfg)
-    d = 0.48 * math.sin(math.pi / 3)
-    assert terms.spacing[0] == pytest.approx(-(4 * (0.5 - d) + 2 * (1.0 - d)) / 6)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 8])
@@ -106,25 +96,3 @@ def test_padding_slots_change_nothing():
     assert (padded.total[0, 3:] == 0).all()
 
 
-@pytest.mark.parametrize("n", [2, 5, 8])
-def test_encircle_bonus_is_paid_to_every_robot_only_on_the_encircled_step(n):
-    cfg = EnvConfig(encircle_bonus=3.0)
-    ringed = layout(on_circle(n, phase=0.3), max_robots=8)
-    terms, done = terms_of(ringed, cfg)
-    assert done and terms.bonus[0] == 3.0
-    # every robot on its slot, no collision: the paper's terms are 0, so each active robot gets exactly the bonus
-    np.testing.assert_allclose(terms.total[0, :n], 3.0, atol=1e-12)
-    np.testing.assert_allclose(terms.total[0, n:], 0.0)  # padding slots get nothing
-    np.testing.assert_allclose(terms.paper_total[0, :n], 0.0, atol=1e-12)
-    # robot 1 of the two-robot layout above is 0.1 m off the circle: not encircled, no bonus
-    off, done = terms_of(layout([[0.24, 0.0], [-0.34, 0.0]]), cfg)
-    assert not done and off.bonus[0] == 0.0
-    np.testing.assert_allclose(off.total[0], [-0.15, -0.15])
-
-
-def test_the_paper_reward_has_no_bonus_and_a_negative_bonus_is_refused():
-    terms, done = terms_of(layout(on_circle(4, phase=0.3), max_robots=8))
-    assert done and terms.bonus[0] == 0.0
-    np.testing.assert_array_equal(terms.total, terms.paper_total)
-    with pytest.raises(ValueError, match=r"encircle_bonus=-1"):
-        EnvConfig(encircle_bonus=-1.0)

@@ -16,11 +16,11 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.evaluation.postprocessing import Postprocessing
 
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.models.encircle_module import ACTOR_LOGITS
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, soft_targets
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
-from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.learner import (
     TEACHER_ACTIONS,
     TEACHER_LABELLED,
@@ -104,21 +104,6 @@ def test_teacher_term_adds_coeff_times_cross_entropy() -> None:
         loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=masked, fwd_out=fwd_out)
         ce_rows = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS], reduction="none")
         assert loss.item() == pytest.approx(coeff * ce_rows[mask].mean().item(), rel=1e-5, abs=1e-7)
-
-
-def test_at_a_sample_temperature_the_teacher_term_fits_the_actors_own_logits() -> None:
-    obs = _robot_obs(3)
-    learner = _learner(1.0, model={"sample_temperature": 0.25})
-    with torch.no_grad():  # logits of order 1 (the actor starts near uniform, where tau would barely show)
-        torch.nn.init.orthogonal_(learner.module[MODULE_ID].actor.net[-1].weight, gain=1.0)
-    batch, fwd_out = _ppo_batch(learner, obs)  # PPO's terms are 0 at the tempered logits
-    torch.testing.assert_close(fwd_out[Columns.ACTION_DIST_INPUTS], fwd_out[ACTOR_LOGITS] / 0.25)
-    config = learner.config.get_config_for_module(MODULE_ID)
-    loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=batch, fwd_out=fwd_out)
-    own = F.cross_entropy(fwd_out[ACTOR_LOGITS], batch[TEACHER_ACTIONS]).item()
-    tempered = F.cross_entropy(fwd_out[Columns.ACTION_DIST_INPUTS], batch[TEACHER_ACTIONS]).item()
-    assert loss.item() == pytest.approx(own, rel=1e-5, abs=1e-7)
-    assert abs(own - tempered) > 1e-3, "the two cross-entropies differ, so the test tells them apart"
 
 
 def test_without_teacher_the_loss_is_ppos() -> None:
@@ -253,8 +238,8 @@ def test_obstacle_weights_weigh_the_cross_entropy() -> None:
     labels = batch[TEACHER_ACTIONS]
     lean = torch.nn.functional.one_hot(labels, fwd_out[Columns.ACTION_DIST_INPUTS].shape[1]).float() * 3.0
     lean[1::2] = 0.0
-    leaning = fwd_out[ACTOR_LOGITS] + lean  # at sample_temperature 1 the distribution's logits are the actor's
-    fwd_out = {**fwd_out, ACTOR_LOGITS: leaning, Columns.ACTION_DIST_INPUTS: leaning}
+    leaning = fwd_out[Columns.ACTION_DIST_INPUTS] + lean
+    fwd_out = {**fwd_out, Columns.ACTION_DIST_INPUTS: leaning}
     weights = torch.ones(len(labels))
     weights[::4] = 10.0
     loss = learner.compute_loss_for_module(
@@ -288,8 +273,8 @@ def test_soft_teacher_term_is_the_cross_entropy_toward_the_plan_cost_targets() -
     assert (targets.max(-1).values < 0.99).any(), "some rows are near-ties: a soft target, not one-hot"
     # A fresh module is near uniform, where every target costs log 4: lean each row toward its label.
     lean = F.one_hot(batch[TEACHER_ACTIONS], targets.shape[1]).float() * 3.0
-    leaning = fwd_out[ACTOR_LOGITS] + lean  # at sample_temperature 1 the distribution's logits are the actor's
-    fwd_out = {**fwd_out, ACTOR_LOGITS: leaning, Columns.ACTION_DIST_INPUTS: leaning}
+    leaning = fwd_out[Columns.ACTION_DIST_INPUTS] + lean
+    fwd_out = {**fwd_out, Columns.ACTION_DIST_INPUTS: leaning}
     config = learner.config.get_config_for_module(MODULE_ID)
     soft = {**batch, TEACHER_TARGETS: targets}
     loss = learner.compute_loss_for_module(module_id=MODULE_ID, config=config, batch=soft, fwd_out=fwd_out)

@@ -17,7 +17,8 @@ import pytest
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training import callbacks as cb
-from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.ppo_config import build_ppo_config
 
 TINY = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from rllib_encircle.training.config import TrainConfig, build_ppo_config
+from rllib_encircle.training.config import TrainConfig
+from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.recording import EPISODE_SLOTS, RUN, EpisodeRecordingCallback, recording_due, stage_of
 
 K = 2

@@ -1,4 +1,4 @@
-"""Widening a trained module's actions (``rllib_encircle.training.widen``): four pushes continued with short ones.
+"""Widening a trained module's actions (``rllib_encircle.offline.widen``): four pushes continued with short ones.
 
 Checked on a shipped four-action module: the widened module's logits are the old ones at the old actions
 and their source rows lowered by the offset at the new ones, so its greedy actions do not change; then
@@ -18,8 +18,8 @@ import pytest
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.sim import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
-from rllib_encircle.training.imitation import starting_policy
-from rllib_encircle.training.widen import action_roles, roles_of_size, widen_actions
+from rllib_encircle.offline.imitation import starting_policy
+from rllib_encircle.offline.widen import action_roles, roles_of_size, widen_actions
 
 ROOT = Path(__file__).resolve().parents[1]
 FOUR = ROOT / "rllib_encircle/pretrained/moving_teacher/stage16_n4_m2_v0.6"

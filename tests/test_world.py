@@ -220,19 +220,3 @@ def test_escaping_target_moves_at_its_speed():
     inner = (np.abs(start) < 0.9).all(axis=1)  # away from the walls, nothing blocks a free step
     np.testing.assert_allclose(moved[inner], 0.4 * 0.1, rtol=1e-9)
     assert math.isclose(float(np.linalg.norm(w.state.target_vel[inner][0])), 0.4, rel_tol=1e-9)
-
-
-def test_encircle_bonus_reaches_every_robot_on_the_terminating_step_only():
-    cfg = EnvConfig(n_robots=4, n_obstacles=0, noop_action=True, encircle_bonus=2.5)
-    w = EncircleWorld(cfg, num_worlds=1)
-    w.load_state(layout(on_circle(4, phase=0.2), max_robots=8, max_obstacles=4))
-    r = w.step(np.full((1, 8), 4))  # no-op from rest: the team stays on the circle
-    assert r.terminated[0]
-    np.testing.assert_allclose(r.reward[0, :4], 2.5 + r.terms.paper_total[0, :4])
-    np.testing.assert_allclose(r.reward[0, :4], 2.5, atol=1e-9)  # on the slots, no contact: only the bonus
-    np.testing.assert_array_equal(r.reward[0, 4:], 0.0)
-    w.load_state(layout([[0.8, 0.8], [-0.8, -0.8], [0.8, -0.8], [-0.8, 0.8]], max_robots=8, max_obstacles=4))
-    r = w.step(np.full((1, 8), 4))  # far apart: not encircled, the paper's reward only
-    assert not r.terminated[0]
-    np.testing.assert_array_equal(r.reward[0], r.terms.paper_total[0])
-    assert (r.reward[0, :4] < 0).all()

@@ -61,7 +61,7 @@ class EncircleParallelEnv(ParallelEnv):
     - eq. (7) spacing: −clip(mean over bearing-adjacent pairs |‖p_h − p_ℓ‖ − d|, 0, 2),
       d = 2ρ sin(π/n), shared by the team.
 
-    ``reward_variant="paper_literal"`` uses the signed sums printed in eqs. (6) and (7) instead.
+    Eqs. (6) and (7) as printed sum signed errors, which cancel; we take absolute errors (docs/spec.md).
     Infos per robot: ``reward_terms`` {collision, radius, spacing}, ``encircled``, ``collided``.
 
     **Target.** Stationary when ``target_speed`` = 0; otherwise it escapes at that speed toward the

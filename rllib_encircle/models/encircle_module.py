@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -24,13 +23,11 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 
-from rllib_encircle.models.encoders import ACTIVATIONS, TeamEncoder
-from rllib_encircle.models.gacm import ATTENTIONS, GACM, SIGMAS
+from rllib_encircle.models.config import EncircleModelConfig
+from rllib_encircle.models.encoders import TeamEncoder
+from rllib_encircle.models.gacm import GACM
 from rllib_encircle.models.heads import ActorHead, CriticHead
 from rllib_encircle.sim.observe import OBS_KEYS
-
-ACTOR_LOGITS = "actor_logits"
-"""``_forward_train`` output: the actor head's logits before ``sample_temperature`` (B, n_actions)."""
 
 # Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
 # ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
@@ -38,116 +35,15 @@ ACTOR_LOGITS = "actor_logits"
 RLLIB_MODEL_KEYS = frozenset(f.name for f in dataclasses.fields(DefaultModelConfig))
 
 
-@dataclass(frozen=True)
-class EncircleModelConfig:
-    """Sizes of the policy network; defaults are the paper's (Sec. IV-B). Keys of ``model_config``."""
+def model_config_of(model_config: Mapping[str, Any] | DefaultModelConfig | None) -> EncircleModelConfig:
+    """Our :class:`EncircleModelConfig` from an RLlib ``model_config`` (RLlib's own keys are ignored).
 
-    target_hidden: int = 20
-    """Size of s̃^T, the Encoder FC's output on the target state s^T (4)."""
-    obstacle_hidden: int = 10
-    """Size of s̃^o, the obstacle LSTM's hidden state."""
-    process_hidden: int = 32
-    """Size of s̃^jn, the Process FC's output on [s_i^r, s̃^T, s̃^o]."""
-    broadcast_hidden: int = 128
-    """Size of h, the Broadcast FC's output, and the GACM width (W is this × this)."""
-    gacm_rounds: int = 3
-    """K, communication rounds (hops) of GACM; match the env's ``comm_hops``."""
-    gacm_shared_weights: bool = True
-    """One GACM layer reused for all K rounds (the paper names one W and one a) or one per round."""
-    gacm_sigma: str = "elu"
-    """σ of eq. (4) on the aggregated message: elu (GAT's, the default), tanh, relu or silu."""
-    attention_slope: float = 0.2
-    """Negative slope of the LeakyReLU in the attention logits of eq. (4)."""
-    gacm_attention: str = "gat"
-    """The attention logits of GACM: ``gat``, the paper's eq. (4), or ``gatv2``, dynamic attention, with which a
-    robot can weigh its own neighbours above the rest (see :class:`~rllib_encircle.models.gacm.GACMLayer`)."""
-    attention_hidden: int = 32
-    """A, the width of the ``gatv2`` logits aᵀ LeakyReLU(U E^i + V E^j); unused with ``gat``."""
-    head_hidden: int = 128
-    """Hidden width of the two-layer actor and critic heads."""
-    trim_padding: bool = True
-    """Drop trailing robot rows / obstacle slots that are padding in the whole batch before encoding.
-    Exact (padding has no influence) and up to N_max/n times cheaper for small teams; one device sync."""
-    share_team_views: bool = True
-    """Encode and run GACM once per distinct team view in the batch, then read every robot's row from it.
-    The n robots of one world step usually hear the whole team, so their views are identical up to
-    ``self_index``; exact (see :func:`team_view_groups`) and up to n times cheaper."""
-    pack_robot_rows: bool = True
-    """Encode and update (GACM's W and F) only the real robot rows of each team view, not its padding.
-    A robot that hears 3 teammates has 4 real rows of N_max; exact (padding has no influence)."""
-    activation: str = "tanh"
-    """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
-    obstacles_relative: bool = False
-    """Feed the obstacle LSTM each obstacle's position relative to the robot of its row (p_k - p_j)
-    instead of as observed (world or target frame). The observation stays the paper's; only the module's
-    input to the LSTM changes. False: the paper's encoding."""
-    obstacle_position_scale: float = 1.0
-    """Factor on the obstacle positions the LSTM gets (after ``obstacles_relative``): the avoidance
-    decisions hinge on gaps of a few centimetres, which metres as inputs make tiny. 1: the paper's."""
-    sample_temperature: float = 1.0
-    """tau: the action distribution is softmax(actor logits / tau), in exploration and in PPO's loss alike, so
-    below 1 the robots sample near their greedy action (which tau does not change) while the teacher term and
-    imitation still fit the actor's own logits (``ACTOR_LOGITS``). Weights load across any tau. 1: the paper's."""
-
-    def __post_init__(self) -> None:
-        sizes: tuple[str, ...] = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden")
-        sizes += ("head_hidden", "attention_hidden")
-        for name, high in [*((s, 4096) for s in sizes), ("gacm_rounds", 64)]:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
-                raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        flags = ("gacm_shared_weights", "trim_padding", "share_team_views", "pack_robot_rows", "obstacles_relative")
-        for name in flags:
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        slope = self.attention_slope
-        if isinstance(slope, bool) or not isinstance(slope, (int, float)) or not 0.0 <= slope < 1.0:
-            raise ValueError(f"attention_slope={self.attention_slope!r} is out of range [0, 1)")
-        scale = self.obstacle_position_scale
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1000.0:
-            raise ValueError(f"obstacle_position_scale={scale!r} is out of range (0, 1000]")
-        tau = self.sample_temperature
-        if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 < tau <= 10.0:
-            raise ValueError(f"sample_temperature={tau!r} is out of range (0, 10]")
-        if self.gacm_attention not in ATTENTIONS:
-            raise ValueError(f"gacm_attention={self.gacm_attention!r} is not one of {ATTENTIONS}")
-        if self.gacm_sigma not in SIGMAS:
-            raise ValueError(f"gacm_sigma={self.gacm_sigma!r} is not one of {SIGMAS}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"activation={self.activation!r} is not one of {sorted(ACTIVATIONS)}")
-
-    @classmethod
-    def from_dict(cls, model_config: Mapping[str, Any] | DefaultModelConfig | None) -> EncircleModelConfig:
-        """Read our keys from an RLlib ``model_config``; RLlib's own keys are ignored, others are errors.
-
-        Raises:
-            ValueError: an unknown key or a bad value.
-        """
-        if model_config is None:
-            model_config = {}
-        elif isinstance(model_config, DefaultModelConfig):
-            model_config = dataclasses.asdict(model_config)
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(k for k in model_config if k not in known and k not in RLLIB_MODEL_KEYS)
-        if unknown:
-            raise ValueError(f"unknown EncircleRLModule model_config keys: {unknown}; known: {sorted(known)}")
-        return cls(**{k: v for k, v in model_config.items() if k in known})
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict of every field (a full ``model_config``)."""
-        return dataclasses.asdict(self)
-
-    def behaviour_differences(self, other: EncircleModelConfig) -> dict[str, tuple[Any, Any]]:
-        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``, ``pack_robot_rows``) and
-        ``sample_temperature`` (a factor on the outputs, no weight of its own) that differ: ``{name: (self's,
-        other's)}``. Weights of one load into the other only when this is empty.
-        """
-        exact = {"trim_padding", "share_team_views", "pack_robot_rows", "sample_temperature"}
-        return {
-            f.name: (getattr(self, f.name), getattr(other, f.name))
-            for f in dataclasses.fields(self)
-            if f.name not in exact and getattr(self, f.name) != getattr(other, f.name)
-        }
+    Raises:
+        ValueError: an unknown key or a bad value.
+    """
+    if isinstance(model_config, DefaultModelConfig):
+        model_config = dataclasses.asdict(model_config)
+    return EncircleModelConfig.from_dict(model_config, ignore=RLLIB_MODEL_KEYS)
 
 
 def padding_extent(real: torch.Tensor, seen: torch.Tensor, me: torch.Tensor) -> tuple[int, int]:
@@ -278,7 +174,7 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
     @override(TorchRLModule)
     def setup(self) -> None:
         """Build the layers from ``self.model_config`` (see :class:`EncircleModelConfig`) and the spaces."""
-        cfg = EncircleModelConfig.from_dict(self.model_config)
+        cfg = model_config_of(self.model_config)
         self.encircle_config = cfg
         obs_space = self.observation_space
         if not isinstance(obs_space, spaces.Dict) or set(obs_space.spaces) != set(OBS_KEYS):
@@ -376,28 +272,16 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         h_all = self.gacm.forward_rows(h[:, 0], rows, adjacency, real)  # (R, 128) h̃(K)
         return torch.cat([s_jn[:, 0], h_all], dim=-1).index_select(0, position[read_of])  # (B, 32 + 128)
 
-    def _dist_inputs(self, actor_logits: torch.Tensor) -> torch.Tensor:
-        """(B, n_actions) the action distribution's logits: the actor's divided by ``sample_temperature``."""
-        tau = self.encircle_config.sample_temperature
-        return actor_logits if tau == 1.0 else actor_logits / tau
-
     @override(TorchRLModule)
     def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
-        """Inference and exploration: action logits (B, n_actions), at ``sample_temperature``."""
-        return {Columns.ACTION_DIST_INPUTS: self._dist_inputs(self.actor(self._embeddings(batch)))}
+        """Inference and exploration: action logits (B, n_actions)."""
+        return {Columns.ACTION_DIST_INPUTS: self.actor(self._embeddings(batch))}
 
     @override(TorchRLModule)
     def _forward_train(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
-        """Training: action logits (B, n_actions) at ``sample_temperature``, the actor's own logits (B, n_actions,
-        ``ACTOR_LOGITS``: what the teacher term and imitation fit) and the embeddings s^l (B, 160) for the value
-        head."""
+        """Training: action logits (B, n_actions) and the embeddings s^l (B, 160) for the value head."""
         embeddings = self._embeddings(batch)
-        actor_logits = self.actor(embeddings)
-        return {
-            Columns.ACTION_DIST_INPUTS: self._dist_inputs(actor_logits),
-            ACTOR_LOGITS: actor_logits,
-            Columns.EMBEDDINGS: embeddings,
-        }
+        return {Columns.ACTION_DIST_INPUTS: self.actor(embeddings), Columns.EMBEDDINGS: embeddings}
 
     @override(ValueFunctionAPI)
     def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
@@ -424,5 +308,5 @@ def module_spec(model_config: Mapping[str, Any] | None = None) -> RLModuleSpec:
         >>> module_spec({"gacm_rounds": 2}).model_config["gacm_rounds"]
         2
     """
-    config = EncircleModelConfig.from_dict(model_config)
+    config = model_config_of(model_config)
     return RLModuleSpec(module_class=EncircleRLModule, model_config=config.to_dict())

@@ -10,9 +10,11 @@ import torch
 from torch import nn
 from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 
+from rllib_encircle.models.config import ACTIVATION_NAMES
 from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "silu": nn.SiLU}
+assert tuple(ACTIVATIONS) == ACTIVATION_NAMES, "the config's names and the modules must agree"
 
 
 def make_activation(name: str) -> nn.Module:

@@ -11,10 +11,9 @@ import torch
 from torch import nn
 from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 
+from rllib_encircle.models.config import ATTENTIONS, SIGMAS
 from rllib_encircle.models.encoders import make_activation
 
-SIGMAS: tuple[str, ...] = ("elu", "tanh", "relu", "silu")
-ATTENTIONS: tuple[str, ...] = ("gat", "gatv2")
 """Attention logits: ``gat``, the paper's eq. (4), LeakyReLU(aᵀ[E^i ‖ E^j]); ``gatv2``, aᵀ LeakyReLU(U E^i + V E^j)
 (Brody et al., "How attentive are graph attention networks?", ICLR 2022)."""
 

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 from typing import Any, Literal, TypedDict
 
 Frame = Literal["world", "target"]
-RewardVariant = Literal["paper", "paper_literal"]
 
 FRAMES: tuple[str, ...] = ("world", "target")
-REWARD_VARIANTS: tuple[str, ...] = ("paper", "paper_literal")
 
 
 class ActionFlags(TypedDict):
@@ -122,12 +120,6 @@ class EnvConfig:
     """Definition 1 test: each bearing-adjacent pair within this of d = 2 rho sin(pi/n) (m), inclusive."""
     reward_clip: float = 2.0
     """Upper clip of the radius (6) and spacing (7) errors."""
-    encircle_bonus: float = 0.0
-    """Reward each robot gets on the step its team is encircled (Definition 1), when the episode terminates.
-    0 is the paper's reward, which has no success term: its radius and spacing terms shrink smoothly toward the
-    circle and say nothing of the 0.05 m tolerances that decide success. Not one of the paper's settings."""
-    reward_variant: RewardVariant = "paper"
-    """"paper": absolute errors over bearing-adjacent pairs; "paper_literal": the printed signed sums."""
     max_steps: int = 50
     """Episode time limit (steps); reaching it truncates, it does not terminate."""
     dt: float = 0.1
@@ -150,7 +142,7 @@ class EnvConfig:
     """Probability that a new episode's first obstacle is centred in the band where it blocks a slot of
     the rho circle (within robot_radius + obstacle_radius + radius_tolerance of it, at a uniform bearing);
     the others are uniform among the layouts where it fits. 0 is the paper's uniform layout. Such layouts
-    come up in about one episode in five by chance and are where trained policies fail most (docs/RESULTS.md)."""
+    come up in about one episode in five by chance and are where trained policies fail most."""
 
     def __post_init__(self) -> None:
         check_range("max_robots", self.max_robots, 2, 64, integer=True)
@@ -160,8 +152,6 @@ class EnvConfig:
         check_range("target_speed", self.target_speed, 0.0, 10.0)
         if self.frame not in FRAMES:
             raise ValueError(f"frame={self.frame!r} is not one of {FRAMES}")
-        if self.reward_variant not in REWARD_VARIANTS:
-            raise ValueError(f"reward_variant={self.reward_variant!r} is not one of {REWARD_VARIANTS}")
         if not isinstance(self.noop_action, bool):
             raise ValueError(f"noop_action must be a bool, got {self.noop_action!r}")
         if not isinstance(self.fine_actions, bool):
@@ -181,7 +171,6 @@ class EnvConfig:
         check_range("radius_tolerance", self.radius_tolerance, 0.0, 1.0, low_open=True)
         check_range("spacing_tolerance", self.spacing_tolerance, 0.0, 1.0, low_open=True)
         check_range("reward_clip", self.reward_clip, 0.0, 1e3, low_open=True)
-        check_range("encircle_bonus", self.encircle_bonus, 0.0, 100.0)
         check_range("max_steps", self.max_steps, 1, 100_000, integer=True)
         check_range("dt", self.dt, 0.0, 1.0, low_open=True)
         check_range("damping", self.damping, 0.0, 1.0)

@@ -23,7 +23,6 @@ class RewardTerms:
         collision: (B, N) R_i^c of eq. (5) (0 for inactive robots).
         radius: (B,) R^o of eq. (6), shared by the team.
         spacing: (B,) R^d of eq. (7), shared by the team.
-        bonus: (B,) ``encircle_bonus`` where the team is encircled, else 0 (all 0 with the paper's reward).
         min_gap: (B, N) d_min: smallest surface gap from robot i to another robot or an obstacle.
         active: (B, N) bool mask of robots in the team.
     """
@@ -33,16 +32,10 @@ class RewardTerms:
     spacing: np.ndarray
     min_gap: np.ndarray
     active: np.ndarray
-    bonus: np.ndarray
 
     @property
     def total(self) -> np.ndarray:
-        """(B, N) R_i = R_i^c + R^o + R^d (+ the encirclement bonus), zero for inactive robots."""
-        return self.paper_total + np.where(self.active, self.bonus[:, None], 0.0)
-
-    @property
-    def paper_total(self) -> np.ndarray:
-        """(B, N) R_i = R_i^c + R^o + R^d without the bonus: the paper's reward, which its MPR averages."""
+        """(B, N) R_i = R_i^c + R^o + R^d, zero for inactive robots."""
         return np.where(self.active, self.collision + (self.radius + self.spacing)[:, None], 0.0)
 
     @property
@@ -68,8 +61,8 @@ def _team_mean(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> RewardTerms:
     """All reward terms together, for B worlds.
 
-    ``reward_variant="paper"`` (default) uses absolute errors and bearing-adjacent pairs;
-    ``"paper_literal"`` keeps the signed sums printed in eqs. (6) and (7).
+    Eqs. (6) and (7) as printed sum signed errors over all pairs, which cancel (a team spread too wide on
+    one side and too tight on the other scores 0); we use absolute errors over bearing-adjacent pairs.
     """
     active = state.robot_active
     n = state.n_active  # (B,)
@@ -83,27 +76,16 @@ def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> Re
     collision = np.where(active, collision, 0.0)
     spacing_target = 2.0 * config.encircle_radius * np.sin(np.pi / np.maximum(n, 2))  # (B,) d
     radial = geom.target_dist - config.encircle_radius  # (B, N)
-    if config.reward_variant == "paper":
-        radius_err = _team_mean(np.abs(radial), active)  # eq. (6) with |.|
-        pair_err = np.abs(geom.pair_dist - spacing_target[:, None])
-        spacing_err = _team_mean(np.nan_to_num(pair_err), geom.pair_valid)  # eq. (7), adjacent pairs
-    else:
-        radius_err = _team_mean(radial, active)  # eq. (6) as printed
-        both = np.isfinite(geom.robot_dist)  # active pairs, i != j
-        diff = np.where(both, geom.robot_dist - spacing_target[:, None, None], 0.0)
-        spacing_err = diff.sum(axis=(1, 2)) / np.maximum(n * (n - 1), 1)  # eq. (7) as printed
+    radius_err = _team_mean(np.abs(radial), active)  # eq. (6) with |.|
+    pair_err = np.abs(geom.pair_dist - spacing_target[:, None])
+    spacing_err = _team_mean(np.nan_to_num(pair_err), geom.pair_valid)  # eq. (7), adjacent pairs
     clip = config.reward_clip
-    if config.encircle_bonus > 0.0:
-        bonus = np.where(encircled(state, geom, config), config.encircle_bonus, 0.0)
-    else:
-        bonus = np.zeros(state.num_worlds)
     return RewardTerms(
         collision=collision,
         radius=-np.clip(radius_err, 0.0, clip),
         spacing=-np.clip(spacing_err, 0.0, clip),
         min_gap=d_min,
         active=active,
-        bonus=bonus,
     )
 
 

@@ -1,28 +1,11 @@
-"""PPO training of the shared encirclement policy: config, metrics callback and the train loop.
+"""PPO training under Ray Tune: the typed config, the RLlib pieces (PPO config, curriculum, callbacks,
+learner) and the recipe runner behind ``encircle train``.
 
-``TrainConfig`` and ``build_ppo_config`` live in :mod:`rllib_encircle.training.config`; the metrics
-callback in :mod:`~rllib_encircle.training.callbacks`; ``train`` and the ``encircle train`` arguments in
-:mod:`~rllib_encircle.training.trainer`. Ray is imported only when a PPOConfig is built or training runs.
+- :mod:`~.config`: ``TrainConfig`` (plain Python; validating one imports neither torch nor Ray).
+- :mod:`~.recipe`: recipe files (``tune_configs/*.yaml``: ``extends``, ``phases``, ``--set`` overrides).
+- :mod:`~.ppo_config`: the one ``PPOConfig`` built from a ``TrainConfig``.
+- :mod:`~.curriculum`, :mod:`~.plateau`, :mod:`~.rehearsal`, :mod:`~.callbacks`, :mod:`~.recording`,
+  :mod:`~.learner`, :mod:`~.algorithm`: what RLlib runs.
+- :mod:`~.tune_run`: one phase under ``tune.Tuner`` (run, resume, final test); :mod:`~.recipe_run`: a
+  whole recipe, phase after phase.
 """
-
-from __future__ import annotations
-
-from rllib_encircle.training.config import (
-    MODULE_ID,
-    EvalParams,
-    PPOParams,
-    RunnerParams,
-    StopParams,
-    TrainConfig,
-    build_ppo_config,
-)
-
-__all__ = [
-    "MODULE_ID",
-    "EvalParams",
-    "PPOParams",
-    "RunnerParams",
-    "StopParams",
-    "TrainConfig",
-    "build_ppo_config",
-]

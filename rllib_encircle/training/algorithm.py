@@ -16,6 +16,7 @@ from typing import Any
 from ray.rllib.algorithms.ppo import PPO
 
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.training.config import MODULE_ID
 from rllib_encircle.training.curriculum import CurriculumState, push_stage
 from rllib_encircle.training.plateau import set_learning_rate
 
@@ -79,7 +80,6 @@ def load_module_weights(algorithm: Any, module_dir: str) -> None:
     warm starts of an n = 5 policy at 69 % began at 0, 25 or 50 % training success by chance. So the
     weights are pushed again here, waiting for every runner.
     """
-    from rllib_encircle.training.config import MODULE_ID
 
     component = f"rl_module/{MODULE_ID}"
     algorithm.restore_from_path(module_dir, component=f"learner_group/learner/{component}")

@@ -1,8 +1,9 @@
-"""The ``encircle train`` subcommand: options, the TrainConfig they describe, and the run under Tune.
+"""The ``encircle train`` subcommand: options, the recipe they describe, and its run.
 
-``--config FILE.yaml`` fills the whole :class:`TrainConfig` (unknown keys are errors); the task, stop and
-runner options given on the command line then override it. Without ``--config`` the options describe a
-one-stage run. Ray is imported only when training starts, so ``encircle --help`` stays fast.
+``--config RECIPE.yaml`` names the recipe (:mod:`rllib_encircle.training.recipe`); ``--set KEY=VALUE`` and the
+task, stop and runner options override its fields before the one parse, so every error names the field or
+the option. Without ``--config`` the options describe a one-stage run. Ray is imported only when training
+starts, so ``encircle --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
+from rllib_encircle.models.config import EncircleModelConfig
+from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.sim.config import FRAMES
 from rllib_encircle.training.config import (
     DEFAULT_ENV,
@@ -26,6 +29,22 @@ from rllib_encircle.training.config import (
     StopParams,
     TrainConfig,
 )
+from rllib_encircle.training.recipe import (
+    NONE,
+    PREVIOUS,
+    Recipe,
+    RecipeError,
+    TrainPhase,
+    check_restores,
+    load_recipe,
+    parse_overrides,
+    recipe_from_data,
+    resolve_restore,
+    with_first_restore,
+)
+
+RECIPE_FILE = "recipe.json"  # recipe_run.RECIPE_FILE; that module imports Ray, which loads only when training starts
+TUNE_CONFIG_FILE = "config.json"  # tune_run.CONFIG_FILE, likewise
 
 STOP_KEYS = {"success": float, "env_steps": int, "minutes": float, "iterations": int}
 """``--stop KEY=VALUE`` keys: success sets ``curriculum.threshold``, the others the ``stop`` section."""
@@ -49,9 +68,19 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     d = _Defaults()
     parser.add_argument(
         "--config",
-        metavar="YAML",
+        metavar="RECIPE",
         default=None,
-        help="training config (tune_configs/*.yaml): task, curriculum, network, PPO, runners, evaluation, stop",
+        help="a recipe (tune_configs/*.yaml): task, curriculum, network, PPO, runners, evaluation, stop, and its "
+        "phases (e.g. imitate, then train); all of them run, one after the other, in the run folder",
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override one field of the recipe, repeatable: ppo.lr=1e-4 (every train phase), "
+        "PHASE.ppo.lr=1e-4 (that phase only); VALUE is read as YAML. Errors name the field",
     )
     parser.add_argument(
         "--robots",
@@ -175,37 +204,6 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     return parser
 
 
-def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a training config file (YAML mapping of TrainConfig sections).
-
-    Raises:
-        ValueError: a missing file, a YAML error or a file that is not a mapping (one line, named).
-    """
-    import yaml
-
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as err:
-        raise ValueError(f"cannot read {path}: {err.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ValueError(f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path} must hold a mapping of config sections, got {type(data).__name__}")
-    return data
-
-
-def load_config(path: str | Path) -> TrainConfig:
-    """The validated TrainConfig of a YAML file; errors name the file and the field."""
-    try:
-        return TrainConfig.from_dict(load_yaml(path))
-    except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
-
-
 def parse_stop(items: list[str]) -> dict[str, float | int]:
     """``["minutes=30", "env_steps=1e6"]`` -> ``{"minutes": 30.0, "env_steps": 1000000}``.
 
@@ -230,75 +228,110 @@ def parse_stop(items: list[str]) -> dict[str, float | int]:
     return out
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The TrainConfig the options describe: ``--config`` (or the defaults), then the options given.
+OPTION_FIELDS = {
+    "env.n_robots": "--robots",
+    "env.max_robots": "--robots",
+    "env.n_obstacles": "--obstacles",
+    "env.max_obstacles": "--obstacles",
+    "env.target_speed": "--target-speed",
+    "env.frame": "--frame",
+    "env_runners.num_env_runners": "--num-env-runners",
+    "env_runners.num_cpus_per_env_runner": "--num-cpus-per-env-runner",
+    "evaluation.interval": "--eval-interval",
+    "record.enabled": "--no-record-episodes",
+    "record.episodes": "--record-episodes",
+    "seed": "--seed",
+    "curriculum.start_stage": "--start-stage",
+    "curriculum.threshold": "--stop",
+    "stop.env_steps": "--stop",
+    "stop.minutes": "--stop",
+    "stop.iterations": "--stop",
+}
+"""Fields the plain options set (as ``--set`` would), so that an error names the option the user typed."""
+
+
+def option_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--robots``, ``--stop``, ``--seed`` ... options as ``--set`` overrides (dotted keys).
 
     Raises:
-        ValueError: a bad file or a combination the configs reject (the message names the option or the
-            file's field), or a missing ``--restore`` path.
+        ValueError: a bad ``--stop`` item.
     """
-    data: dict[str, Any] = load_yaml(args.config) if args.config is not None else {}
-    where = f"{args.config}" if args.config is not None else "invalid training options"
-    try:
-        base = TrainConfig.from_dict(data)
-    except ValueError as err:
-        raise ValueError(f"{where}: {err}") from None
-    data = base.to_dict()
+    out: dict[str, Any] = {}
     task = {"n_robots": args.robots, "n_obstacles": args.obstacles, "target_speed": args.target_speed}
-    given = {k: v for k, v in task.items() if v is not None}
-    clash = sorted(k for stage in base.curriculum.stages for k in stage if k in given)
-    if clash:
-        raise ValueError(f"--robots/--obstacles/--target-speed set {sorted(set(clash))}, which the curriculum sets")
-    env = data["env"]
-    env.update(given)
-    if args.frame is not None:
-        env["frame"] = args.frame
-    env["max_robots"] = max(env["max_robots"], env["n_robots"])
-    env["max_obstacles"] = max(env["max_obstacles"], env["n_obstacles"])
-    if args.num_env_runners is not None:
-        data["env_runners"]["num_env_runners"] = args.num_env_runners
-    if args.num_cpus_per_env_runner is not None:
-        data["env_runners"]["num_cpus_per_env_runner"] = args.num_cpus_per_env_runner
-    if args.eval_interval is not None:
-        data["evaluation"]["interval"] = args.eval_interval
-    if args.record_enabled is not None:
-        data["record"]["enabled"] = args.record_enabled
-    if args.record_episodes is not None:
-        data["record"]["episodes"] = args.record_episodes
-    if args.seed is not None:
-        data["seed"] = args.seed
-    if args.start_stage is not None:
-        stages = len(base.curriculum.stages) or 1
-        if args.start_stage >= stages:
-            raise ValueError(
-                f"argument --start-stage: {args.start_stage} is out of range [0, {stages - 1}] ({stages} stages)"
-            )
-        data["curriculum"]["start_stage"] = args.start_stage
+    out.update({f"env.{k}": v for k, v in task.items() if v is not None})
+    if args.robots is not None and args.robots > DEFAULT_ENV.max_robots:
+        out["env.max_robots"] = args.robots
+    if args.obstacles is not None and args.obstacles > DEFAULT_ENV.max_obstacles:
+        out["env.max_obstacles"] = args.obstacles
+    plain = {
+        "env.frame": args.frame,
+        "env_runners.num_env_runners": args.num_env_runners,
+        "env_runners.num_cpus_per_env_runner": args.num_cpus_per_env_runner,
+        "evaluation.interval": args.eval_interval,
+        "record.enabled": args.record_enabled,
+        "record.episodes": args.record_episodes,
+        "seed": args.seed,
+        "curriculum.start_stage": args.start_stage,
+    }
+    out.update({k: v for k, v in plain.items() if v is not None})
     stop = parse_stop(args.stop)
     if "success" in stop:
-        data["curriculum"]["threshold"] = stop.pop("success")
-    data["stop"].update(stop)
-    if args.restore is not None:
-        from rllib_encircle.policies.learned import find_module_dir
+        out["curriculum.threshold"] = stop.pop("success")
+    out.update({f"stop.{k}": v for k, v in stop.items()})
+    return out
 
-        try:
-            find_module_dir(args.restore)  # fail before Ray starts
-        except (FileNotFoundError, ValueError) as err:
-            raise ValueError(f"argument --restore: {err}") from None
+
+def recipe_from_args(args: argparse.Namespace) -> Recipe:
+    """The recipe the options describe: ``--config`` (or the defaults, one train phase), with ``--set`` and the
+    plain options applied before the one parse.
+
+    Raises:
+        ValueError: a bad file, field or option (the message names it), or a missing ``--restore`` module.
+    """
+    sugar = option_overrides(args)
+    overrides = {**parse_overrides(args.overrides), **sugar}
     try:
-        cfg = TrainConfig.from_dict(data)
-    except ValueError as err:
-        raise ValueError(f"invalid training options: {err}") from None
+        if args.config is not None:
+            recipe = load_recipe(args.config, overrides)
+        else:
+            recipe = recipe_from_data({}, "the options", overrides)
+    except RecipeError as err:
+        message = str(err)
+        for key, option in OPTION_FIELDS.items():
+            if key in sugar:
+                message = message.replace(f"argument --set {key}:", f"argument {option}:")
+        raise ValueError(message) from None
+    given = {k.split(".", 1)[1] for k in sugar if k in ("env.n_robots", "env.n_obstacles", "env.target_speed")}
+    for phase in recipe.phases:
+        if isinstance(phase, TrainPhase):
+            clash = sorted({k for stage in phase.config.curriculum.stages for k in stage if k in given})
+            if clash:
+                raise ValueError(f"--robots/--obstacles/--target-speed set {clash}, which the curriculum sets")
+    single = len(recipe.phases) == 1 and isinstance(recipe.phases[0], TrainPhase)
+    for option, value in (("--restore", args.restore), ("--start-stage", args.start_stage)):
+        if value is not None and not single:
+            names = ", ".join(p.name for p in recipe.phases)
+            raise ValueError(
+                f"argument {option}: the recipe has the phases {names}, which set their own starts; "
+                "use --set PHASE.restore=PATH or --set PHASE.curriculum.start_stage=K"
+            )
     if args.restore is not None:
-        _check_restored_model(args.restore, cfg)
-    return cfg
+        recipe = with_first_restore(recipe, args.restore)
+    try:
+        check_restores(recipe)
+    except RecipeError as err:
+        raise ValueError(f"argument --restore: {err}" if args.restore is not None else str(err)) from None
+    first = recipe.phases[0]
+    if isinstance(first, TrainPhase) and first.restore not in (NONE, PREVIOUS):
+        _check_restored_model(resolve_restore(first.restore, None, first.name) or "", first.config)
+    return recipe
 
 
 def _check_restored_model(path: str, cfg: TrainConfig) -> None:
     """Raise unless the module at ``path`` was built with the run's network (same sizes and options) and has
     its tasks' number of actions."""
-    from rllib_encircle.models.encircle_module import EncircleModelConfig
-    from rllib_encircle.policies.learned import load_policy
+    # Ray loads with the module anyway; imported here so that `encircle --help` does not load it.
+    from rllib_encircle.models.encircle_module import model_config_of
 
     policy = load_policy(path)
     task = cfg.stage_envs()[0]
@@ -312,7 +345,7 @@ def _check_restored_model(path: str, cfg: TrainConfig) -> None:
             f"argument --restore: {path!r} has {policy.n_actions} actions, the config's tasks {task.n_actions} "
             f"(env.noop_action={task.noop_action}, env.fine_actions={task.fine_actions}){hint}"
         )
-    saved = EncircleModelConfig.from_dict(policy.module.model_config)
+    saved = model_config_of(policy.module.model_config)
     differ = saved.behaviour_differences(EncircleModelConfig.from_dict(cfg.model))
     if differ:
         shown = ", ".join(f"{k}={a!r} (the config: {b!r})" for k, (a, b) in differ.items())
@@ -336,13 +369,15 @@ def run_location(args: argparse.Namespace) -> tuple[Path, str]:
 
 
 def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | None = None) -> int:
-    """``encircle train``: a new run (or ``--resume``) under Tune; prints the run and trial folders.
+    """``encircle train``: a new recipe run (or ``--resume``); prints each phase, the table and the folders.
 
     Returns:
         0 on success; bad options exit through ``parser.error`` (status 2) with one line, or print one
         line to stderr and return 2 without a parser.
     """
+    # Ray loads only when training starts, so that `encircle --help` and the other subcommands start fast.
     from rllib_encircle.training import tune_run
+    from rllib_encircle.training.recipe_run import is_recipe_run, resume_recipe, run_recipe
 
     try:
         if args.resume is not None:
@@ -350,12 +385,12 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
             if extra:
                 raise ValueError(f"argument --resume: the run's own config is used; drop {', '.join(extra)}")
             run_dir = Path(args.resume)
-            if not (run_dir / tune_run.CONFIG_FILE).is_file():
-                raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {tune_run.CONFIG_FILE})")
+            if not is_recipe_run(run_dir) and not (run_dir / TUNE_CONFIG_FILE).is_file():
+                raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {RECIPE_FILE})")
         else:
-            cfg = config_from_args(args)
+            recipe = recipe_from_args(args)
             storage, name = run_location(args)
-            if (storage / name / tune_run.CONFIG_FILE).exists():
+            if (storage / name / RECIPE_FILE).exists() or (storage / name / TUNE_CONFIG_FILE).exists():
                 raise ValueError(f"{storage / name} already holds a run: resume it with --resume {storage / name}")
     except ValueError as err:
         if parser is not None:
@@ -364,10 +399,12 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
         return 2
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)  # so that `finally` stops Ray on kill
     try:
-        if args.resume is not None:
+        if args.resume is not None and is_recipe_run(args.resume):
+            resume_recipe(args.resume, use_wandb=args.wandb, address=args.address)
+        elif args.resume is not None:  # a single Tune run (tune_run.run) of its own
             tune_run.resume(args.resume, use_wandb=args.wandb, address=args.address)
         else:
-            tune_run.run(cfg, storage, name, use_wandb=args.wandb, address=args.address, restore=args.restore)
+            run_recipe(recipe, storage / name, use_wandb=args.wandb, address=args.address)
     finally:
         signal.signal(signal.SIGTERM, previous)
     return 0
@@ -377,6 +414,7 @@ def _new_run_options(args: argparse.Namespace) -> list[tuple[str, Any]]:
     """Options that describe a new run (not allowed with --resume)."""
     return [
         ("--config", args.config),
+        ("--set", args.overrides),
         ("--robots", args.robots),
         ("--obstacles", args.obstacles),
         ("--target-speed", args.target_speed),

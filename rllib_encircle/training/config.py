@@ -6,27 +6,23 @@ hyperparameters, the env runners, the evaluation, the episode recording and the 
 value is checked once, in ``__post_init__``; a bad value raises ``ValueError`` naming the field, the
 value and the allowed range. :meth:`TrainConfig.from_dict` fills it from a plain (YAML) dict and rejects unknown keys.
 
-:func:`build_ppo_config` is the only place a ``PPOConfig`` is built.
+Plain Python: validating a config imports neither torch nor Ray. The one ``PPOConfig`` built from it is
+:func:`rllib_encircle.training.ppo_config.build_ppo_config`'s.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
-import os
-from collections.abc import Mapping
+import itertools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.policies.scripted import ScriptedParams
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.config import check_range as _check
 
-if TYPE_CHECKING:  # Ray is imported only when a PPOConfig is built.
-    from ray.rllib.algorithms.ppo import PPOConfig
-
-EVAL_BACKENDS: tuple[str, ...] = ("sim", "rllib")
 MODULE_ID = "shared"
 """The single RLModule id every robot maps to (all parameters shared, paper Sec. III-D)."""
 MAX_RECORD_EPISODES = 100
@@ -66,10 +62,6 @@ class PPOParams:
     """RLlib clips the *squared* value error at this; RLlib's default 10 zeroes the value gradient of every
     sample whose return error exceeds sqrt(10) ~ 3.2, which our 50-step returns (-10 .. -60) always do at
     first, so it is effectively off by default."""
-    use_kl_loss: bool = False
-    """Add RLlib's adaptive KL penalty on top of the clipped objective (the paper uses the clip only)."""
-    kl_coeff: float = 0.2
-    """Initial KL coefficient when ``use_kl_loss``."""
     grad_clip: float = 0.5
     """Global gradient-norm clip."""
     train_batch_size_per_learner: int = 4096
@@ -77,14 +69,13 @@ class PPOParams:
     minibatch_size: int = 1024
     """SGD minibatch, in agent steps."""
     num_epochs: int = 6
-    """Passes over each train batch (learning is ~70% of an iteration at n = 8: tools/bench_train.py)."""
+    """Passes over each train batch."""
     teacher_coeff: float = 0.0
     """Weight of a cross-entropy term toward the scripted controller's action on every sampled robot
-    observation (DAgger inside PPO; ``training/learner.py``); 0: plain PPO. Costs the controller's
-    labelling of each batch: about 6 s per update at n = 8."""
+    observation (DAgger inside PPO; ``training/learner.py``); 0: plain PPO. The controller labels each batch."""
     teacher_obstacle_weight: float = 1.0
     """With the teacher term: weight of the robot observations where the obstacles change the controller's
-    action (5-7 % of them), against 1 for the rest; 1: all alike. Not 1: labelling costs twice as much."""
+    action, against 1 for the rest; 1: all alike. Not 1: labelling costs twice as much."""
     teacher_params: dict[str, Any] = field(default_factory=dict)
     """With the teacher term: overrides of the controller's settings
     (:class:`~rllib_encircle.policies.scripted.ScriptedParams`), e.g. ``{approach_rate: 8.0}``; empty: its
@@ -92,12 +83,12 @@ class PPOParams:
     teacher_temperature: float = 0.0
     """With the teacher term: 0, its target is the controller's action; above 0, the soft target
     ``softmax(-(c - min c) / T)`` over the controller's plan cost ``c`` of each first action, so near-ties
-    are not pulled toward one action (as ``encircle imitate --label-temperature``; 0.3-1)."""
+    are not pulled toward one action (as ``encircle imitate --label-temperature``)."""
     teacher_rows: int = 0
     """With the teacher term: the controller labels at most this many robot observations of each train batch,
     drawn at random, and the term averages over those; 0: all of them. The controller plans over every
-    three-step sequence of actions, so with nine actions (``env.fine_actions``) it labels ~14x slower than
-    with four (300-500 rows/s on one core): 4096 rows keep that at 8-14 s per update at any team size."""
+    three-step sequence of actions, so with nine actions (``env.fine_actions``) labelling is far slower than
+    with four: a bound keeps an update's cost fixed at any team size."""
 
     def __post_init__(self) -> None:
         _check("ppo.lr", self.lr, 0.0, 1.0, low_open=True)
@@ -108,9 +99,6 @@ class PPOParams:
         _check("ppo.entropy_coeff", self.entropy_coeff, 0.0, 10.0)
         _check("ppo.vf_loss_coeff", self.vf_loss_coeff, 0.0, 100.0)
         _check("ppo.vf_clip_param", self.vf_clip_param, 0.0, low_open=True)
-        if not isinstance(self.use_kl_loss, bool):
-            raise ValueError(f"ppo.use_kl_loss must be a bool, got {self.use_kl_loss!r}")
-        _check("ppo.kl_coeff", self.kl_coeff, 0.0, 100.0)
         _check("ppo.grad_clip", self.grad_clip, 0.0, low_open=True)
         _check("ppo.train_batch_size_per_learner", self.train_batch_size_per_learner, 1, 10**8, integer=True)
         _check("ppo.minibatch_size", self.minibatch_size, 1, 10**8, integer=True)
@@ -135,16 +123,14 @@ class RunnerParams:
     rollout_fragment_length: int | str = "auto"
     """Env steps per runner per sample call ("auto": the train batch split evenly)."""
     episodes_to_numpy: bool = True
-    """RLlib's numpy conversion of finished episodes inside the sampling loop. It costs ~15 % more
-    sampling time here, but the runners then ship a few arrays per episode instead of one small array
-    per key per agent step: pickling 2,048 env steps of n = 8 took 0.2 s instead of 3.4 s."""
+    """RLlib's numpy conversion of finished episodes inside the sampling loop: it costs some sampling time,
+    but the runners then ship a few arrays per episode instead of one small array per key per agent step."""
     restart_failed: bool = True
     """Restart an env runner that died (a lost node, a killed process); training goes on meanwhile with
     the healthy runners, which sample the whole batch."""
     restart_delay_s: float = 5.0
     """Seconds a runner whose code raised waits before it exits to be restarted (RLlib's default is 60). A
-    runner whose process or node died is restarted by Ray at once (tests/test_cluster.py: back within
-    ~30 s, training going on meanwhile)."""
+    runner whose process or node died is restarted by Ray at once, training going on meanwhile."""
 
     def __post_init__(self) -> None:
         _check("env_runners.num_env_runners", self.num_env_runners, 0, 256, integer=True)
@@ -161,12 +147,8 @@ class RunnerParams:
 
 @dataclass(frozen=True)
 class EvalParams:
-    """Greedy evaluation (paper: 100 episodes; the paper evaluates every 50 updates)."""
-
-    backend: str = "sim"
-    """"sim": the trainer runs ``rllib_encircle.evaluation.evaluate`` on the batched simulator with the
-    current module (100 episodes in ~1 s); "rllib": RLlib's own evaluation on env runners (results in
-    ``result["evaluation"]["env_runners"]``, ~20 s per 100 episodes on the driver here)."""
+    """Greedy evaluation on the batched simulator, in the trainer's process, with the current module
+    (``rllib_encircle.evaluation.evaluate``; paper: 100 episodes)."""
 
     interval: int = 5
     """Evaluate every this many training iterations (0: never)."""
@@ -175,23 +157,15 @@ class EvalParams:
     explore: bool = False
     """False: greedy (argmax) actions, as in the paper; True: actions sampled from the policy, as it acts
     in training. The curriculum's threshold reads this evaluation; the final test reports both."""
-    num_env_runners: int = 0
-    """Evaluation env runners; 0 evaluates on the driver and asks Ray for no extra CPU."""
-    num_envs_per_env_runner: int = 20
-    """Sub-envs of each evaluation runner ("rllib" backend)."""
     final_episodes: int = 500
     """Episodes of the final test on the simulator, with a new seed (paper: 500; 0: none)."""
 
     def __post_init__(self) -> None:
-        if self.backend not in EVAL_BACKENDS:
-            raise ValueError(f"evaluation.backend={self.backend!r} is not one of {EVAL_BACKENDS}")
         _check("evaluation.interval", self.interval, 0, 10**6, integer=True)
         _check("evaluation.final_episodes", self.final_episodes, 0, 10**6, integer=True)
         _check("evaluation.episodes", self.episodes, 1, 10**6, integer=True)
         if not isinstance(self.explore, bool):
             raise ValueError(f"evaluation.explore must be a bool, got {self.explore!r}")
-        _check("evaluation.num_env_runners", self.num_env_runners, 0, 256, integer=True)
-        _check("evaluation.num_envs_per_env_runner", self.num_envs_per_env_runner, 1, 4096, integer=True)
 
 
 @dataclass(frozen=True)
@@ -228,7 +202,9 @@ class CurriculumParams:
 
     stages: tuple[Mapping[str, Any], ...] = ()
     """Each stage's task as ``env`` fields (n_robots, n_obstacles, target_speed) over the ``env`` section;
-    empty: one stage, the ``env`` task itself."""
+    empty: one stage, the ``env`` task itself. A mapping of lists is the grid of all their combinations, the
+    first key outermost: ``{target_speed: [0.2, 0.4], n_robots: [2, 3]}`` is (0.2, 2), (0.2, 3), (0.4, 2),
+    (0.4, 3)."""
     threshold: float = 0.9
     """Greedy-evaluation success rate that passes a stage (the paper's 90%); the last stage passing ends
     the run."""
@@ -244,8 +220,8 @@ class CurriculumParams:
     ``collision_free_success`` (success with no collision at any step of the episode, so a stage cannot
     pass before the team has learned to avoid obstacles)."""
     consecutive: int = 1
-    """Evaluations in a row at or above the threshold that pass a stage (the paper: 1). With 2, a policy
-    at 84.2 % true success passes a 100-episode, 90 % bar with probability 0.45 % instead of 6.7 %."""
+    """Evaluations in a row at or above the threshold that pass a stage (the paper: 1); more keep a policy
+    below the bar from passing on one lucky draw."""
     rehearsal: float = 0.0
     """Probability that a training episode takes the task of an earlier stage instead of the current one
     (drawn uniformly among the earlier stages, per episode); 0: the paper's rule, every episode trains the
@@ -267,11 +243,6 @@ class CurriculumParams:
     """With ``plateau_patience``: the factor, in (0, 1), that each plateau multiplies the rate by."""
     plateau_min_lr: float = 1e-5
     """With ``plateau_patience``: the rate never falls below this."""
-    train_obstacle_on_circle: float | None = None
-    """``env.obstacle_on_circle`` for training episodes only: the share of them whose first obstacle
-    blocks a slot of the rho circle, the layouts trained policies fail most. Evaluations and the final
-    test keep ``env``'s value (default 0: the paper's uniform layouts), so a stage passes on the task
-    the paper measures. None: training uses ``env``'s value too."""
     keep_best: bool = False
     """Also keep each stage's best-evaluated module (the ``metric`` of its evaluations; of equal figures the
     later one), in ``<trial dir>/stages/best/``, and give the final test of the last stage's best module beside
@@ -282,8 +253,12 @@ class CurriculumParams:
 
     def __post_init__(self) -> None:
         stages = self.stages
+        if isinstance(stages, Mapping):
+            stages = stage_grid(stages)
         if isinstance(stages, (str, bytes)) or not isinstance(stages, (list, tuple)):
-            raise ValueError(f"curriculum.stages must be a list of mappings, got {type(stages).__name__}")
+            raise ValueError(
+                f"curriculum.stages must be a list of mappings or a mapping of lists, got {type(stages).__name__}"
+            )
         for i, stage in enumerate(stages):
             if not isinstance(stage, Mapping) or not stage:
                 raise ValueError(f"curriculum.stages[{i}] must be a non-empty mapping of task fields, got {stage!r}")
@@ -309,8 +284,6 @@ class CurriculumParams:
         _check("curriculum.plateau_min_lr", self.plateau_min_lr, 0.0, 1.0, low_open=True)
         if not isinstance(self.keep_best, bool):
             raise ValueError(f"curriculum.keep_best must be a bool (true or false), got {self.keep_best!r}")
-        if self.train_obstacle_on_circle is not None:
-            _check("curriculum.train_obstacle_on_circle", self.train_obstacle_on_circle, 0.0, 1.0)
         last = max(len(self.stages), 1) - 1
         if isinstance(self.start_stage, bool) or not isinstance(self.start_stage, int):
             raise ValueError(f"curriculum.start_stage must be an integer, got {self.start_stage!r}")
@@ -351,8 +324,6 @@ class StopParams:
 
 def _default_model() -> dict[str, Any]:
     """The paper's network sizes, as the module resolves them."""
-    from rllib_encircle.models.encircle_module import EncircleModelConfig
-
     return EncircleModelConfig().to_dict()
 
 
@@ -401,8 +372,7 @@ class TrainConfig:
     """torch intra-op threads in every env runner (small batches: 1 is fastest)."""
     learner_threads: int = 2
     """torch intra-op threads of the learner (the algorithm's process). PPO samples and learns in turn, so
-    the runners' cores are free while it learns. With the spinning waits a training gets
-    (``rllib_encircle.cpu_waiting``) an n = 8 minibatch took 39 ms on 2 threads and 57 ms on 1 here."""
+    the runners' cores are free while it learns."""
 
     def __post_init__(self) -> None:
         for name, cls in (
@@ -418,8 +388,6 @@ class TrainConfig:
                 raise ValueError(f"{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
         if not isinstance(self.model, Mapping):
             raise ValueError(f"model must be a mapping of model_config keys, got {type(self.model).__name__}")
-        from rllib_encircle.models.encircle_module import EncircleModelConfig
-
         try:
             resolved = EncircleModelConfig.from_dict(self.model).to_dict()
         except ValueError as err:
@@ -440,14 +408,10 @@ class TrainConfig:
                 f"model.gacm_rounds={self.model['gacm_rounds']} must equal env.comm_hops={self.env.comm_hops} "
                 "(K: the observation carries robots up to K hops away)"
             )
-        from rllib_encircle.training.curriculum import stage_envs
-
         stage_envs(self.env, self.curriculum.stages)  # every stage's task is valid for this env
 
     def stage_envs(self) -> list[EnvConfig]:
         """The env config of each curriculum stage (``[env]`` without stages)."""
-        from rllib_encircle.training.curriculum import stage_envs
-
         return stage_envs(self.env, self.curriculum.stages)
 
     @classmethod
@@ -508,167 +472,35 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
-def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None = None) -> PPOConfig:
-    """The ``PPOConfig`` of a training run: the one place it is built.
+def stage_envs(base: EnvConfig, stages: Sequence[Mapping[str, Any]]) -> list[EnvConfig]:
+    """The env config of each stage: ``base`` with the stage's fields; no stages: ``[base]``.
 
-    Multi-agent with one module id (:data:`MODULE_ID`) for every robot, ``EncircleRLModule`` from
-    ``module_spec(cfg.model)``, the metrics callback, and resources that fit 2 CPUs: the driver (which
-    also hosts the learner, ``num_learners=0``) takes 1 CPU, each env runner ``num_cpus_per_env_runner``,
-    and evaluation runs on the driver (``evaluation.num_env_runners=0``), so a Tune trial asks for
-    1 + 2 x 0.5 = 2 CPUs. With ``cfg.record.enabled`` (and evaluation on) the episode-recording
-    callback is added; otherwise it is not registered at all.
-
-    Args:
-        cfg: the validated training configuration.
-        trial_dir: where the recording callback writes ``episodes/``; None: ``algorithm.logdir`` (Tune's
-            trial working dir; see :mod:`rllib_encircle.training.recording`).
-
-    Returns:
-        A PPOConfig on the new API stack; ``.build_algo()`` builds the algorithm.
+    Raises:
+        ValueError: a stage field that is not a task field or is out of range (named by stage index).
     """
-    from ray.rllib.algorithms.ppo import PPOConfig
-    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
-
-    from rllib_encircle.models.encircle_module import module_spec
-    from rllib_encircle.training import rehearsal, scaled_env  # rehearsal registers the training env
-    from rllib_encircle.training.algorithm import EncirclePPO
-    from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
-    from rllib_encircle.training.curriculum import CurriculumCallback
-    from rllib_encircle.training.learner import EncirclePPOLearner
-    from rllib_encircle.training.plateau import PlateauRule
-
-    # Again on every build: Tune's registry lives in the Ray session, so a registration made at import is
-    # gone after ray.shutdown() + ray.init() in the same process (e.g. two test modules).
-    rehearsal.register()
-    ppo, runners, ev = cfg.ppo, cfg.env_runners, cfg.evaluation
-    callbacks: list[Any] = [
-        EncircleMetricsCallback,
-        functools.partial(TorchThreadsCallback, cfg.torch_threads, cfg.learner_threads),
-        functools.partial(
-            CurriculumCallback,
-            stages=cfg.stage_envs(),
-            start_stage=cfg.curriculum.start_stage,
-            rehearsal=cfg.curriculum.rehearsal,
-            threshold=cfg.curriculum.threshold,
-            min_updates=cfg.curriculum.min_updates,
-            max_updates=cfg.curriculum.max_updates,
-            keep_best=cfg.curriculum.keep_best,
-            plateau=PlateauRule(
-                patience=cfg.curriculum.plateau_patience,
-                factor=cfg.curriculum.plateau_lr_factor,
-                min_lr=cfg.curriculum.plateau_min_lr,
-                base_lr=ppo.lr,
-                floor=cfg.curriculum.plateau_floor,
-            ),
-            metric=cfg.curriculum.metric,
-            consecutive=cfg.curriculum.consecutive,
-            eval_interval=ev.interval if ev.backend == "sim" else 0,
-            eval_episodes=ev.episodes,
-            seed=cfg.seed,
-            module_id=MODULE_ID,
-            explore=ev.explore,
-        ),
-    ]
-    if cfg.record.enabled and ev.interval > 0:
-        from rllib_encircle.training.recording import EpisodeRecordingCallback
-
-        callbacks.append(
-            functools.partial(
-                EpisodeRecordingCallback,
-                env=cfg.stage_envs(),
-                episodes=cfg.record.episodes,
-                interval=cfg.record.interval,
-                eval_interval=ev.interval,
-                seed=cfg.seed,
-                module_id=MODULE_ID,
-                trial_dir=None if trial_dir is None else str(Path(trial_dir).resolve()),
-            )
-        )
-    # The runners' envs start at the first stage's task, not at the env section's: a curriculum whose
-    # first stage differs from it (moving.yaml starts at v_T = 0.2) must train that stage from update 1.
-    stages, start = cfg.stage_envs(), cfg.curriculum.start_stage
-    first_task = stages[start]
-    rehearse = {"tasks": [rehearsal.task_dict(env) for env in stages[:start]], "probability": cfg.curriculum.rehearsal}
-    env_config = {
-        **first_task.to_dict(),
-        scaled_env.REWARD_SCALE_KEY: ppo.reward_scale,
-        rehearsal.REHEARSAL_KEY: rehearse,
-    }
-    config = (
-        PPOConfig(algo_class=EncirclePPO)
-        .environment(rehearsal.TRAIN_ENV_ID, env_config={**env_config, **_training_layouts(cfg.curriculum)})
-        .framework("torch")
-        .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_map_to_shared, policies_to_train=[MODULE_ID])
-        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: module_spec(cfg.model)}))
-        .env_runners(
-            num_env_runners=runners.num_env_runners,
-            num_envs_per_env_runner=runners.num_envs_per_env_runner,
-            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,  # type: ignore[arg-type]  # hinted int, takes fractions
-            rollout_fragment_length=runners.rollout_fragment_length,
-            episodes_to_numpy=runners.episodes_to_numpy,
-        )
-        .fault_tolerance(
-            restart_failed_env_runners=runners.restart_failed,
-            delay_between_env_runner_restarts_s=runners.restart_delay_s,
-        )
-        .learners(
-            num_learners=0,
-            num_gpus_per_learner=0,
-            learner_class=EncirclePPOLearner,
-            learner_config_dict={
-                "teacher_coeff": ppo.teacher_coeff,
-                "teacher_env": first_task.to_dict(),
-                "teacher_obstacle_weight": ppo.teacher_obstacle_weight,
-                "teacher_params": dict(ppo.teacher_params),
-                "teacher_rows": ppo.teacher_rows,
-                "teacher_seed": cfg.seed,
-                "teacher_temperature": ppo.teacher_temperature,
-            },
-        )
-        .resources(num_cpus_for_main_process=1)
-        .training(
-            lr=ppo.lr,
-            gamma=ppo.gamma,
-            lambda_=ppo.lambda_,
-            clip_param=ppo.clip_param,
-            entropy_coeff=ppo.entropy_coeff,
-            vf_loss_coeff=ppo.vf_loss_coeff,
-            vf_clip_param=ppo.vf_clip_param,
-            use_kl_loss=ppo.use_kl_loss,
-            kl_coeff=ppo.kl_coeff,
-            grad_clip=ppo.grad_clip,
-            grad_clip_by="global_norm",
-            train_batch_size_per_learner=ppo.train_batch_size_per_learner,
-            minibatch_size=ppo.minibatch_size,
-            num_epochs=ppo.num_epochs,
-        )
-        .callbacks(callbacks)
-        .reporting(metrics_num_episodes_for_smoothing=cfg.metrics_window)
-        .debugging(seed=cfg.seed)
-    )
-    if ev.interval > 0 and ev.backend == "rllib":
-        config = config.evaluation(
-            evaluation_interval=ev.interval,
-            evaluation_duration=ev.episodes,
-            evaluation_duration_unit="episodes",
-            evaluation_num_env_runners=ev.num_env_runners,
-            evaluation_config={
-                "env_config": env_config,  # the stage's layouts, not the training-only ones
-                "explore": ev.explore,
-                "num_envs_per_env_runner": ev.num_envs_per_env_runner,
-                "metrics_num_episodes_for_smoothing": ev.episodes,
-            },
-        )
-    return config
+    if not stages:
+        return [base]
+    envs = []
+    for i, stage in enumerate(stages):
+        try:
+            envs.append(base.replace(**stage))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"curriculum.stages[{i}]: {err}") from None
+    return envs
 
 
-def _training_layouts(curriculum: CurriculumParams) -> dict[str, float]:
-    """The env fields that training episodes take over the stage's (evaluation keeps the stage's)."""
-    if curriculum.train_obstacle_on_circle is None:
-        return {}
-    return {"obstacle_on_circle": curriculum.train_obstacle_on_circle}
+def stage_grid(axes: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The stages of a grid: every combination of the axes' values, the first axis outermost.
 
+    Raises:
+        ValueError: an axis whose values are not a non-empty list (named).
 
-def _map_to_shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
-    """Every robot acts with the shared module (a named function, so configs pickle cleanly)."""
-    return MODULE_ID
+    Example:
+        >>> [(s["target_speed"], s["n_robots"]) for s in stage_grid({"target_speed": [0.2, 0.4], "n_robots": [2, 3]})]
+        [(0.2, 2), (0.2, 3), (0.4, 2), (0.4, 3)]
+    """
+    for key, values in axes.items():
+        if not isinstance(values, (list, tuple)) or not values:
+            raise ValueError(f"curriculum.stages.{key} must be a non-empty list of values, got {values!r}")
+    keys = list(axes)
+    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(axes[k] for k in keys))]

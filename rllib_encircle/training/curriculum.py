@@ -40,15 +40,20 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.offline.module_dir import write_module_dir
+from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.training.persist import persist_to_trial
 from rllib_encircle.training.plateau import PlateauRule, set_learning_rate
+from rllib_encircle.training.recording import eval_round_seed
+from rllib_encircle.training.rehearsal import task_dict
 
 CURRICULUM_KEY = "curriculum"
 EVAL_KEY = "eval"
@@ -170,23 +175,6 @@ def judge_plateau(state: CurriculumState, figure: float, rule: PlateauRule) -> f
     return lr
 
 
-def stage_envs(base: EnvConfig, stages: Sequence[Mapping[str, Any]]) -> list[EnvConfig]:
-    """The env config of each stage: ``base`` with the stage's fields; no stages: ``[base]``.
-
-    Raises:
-        ValueError: a stage field that is not a task field or is out of range (named by stage index).
-    """
-    if not stages:
-        return [base]
-    envs = []
-    for i, stage in enumerate(stages):
-        try:
-            envs.append(base.replace(**stage))
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"curriculum.stages[{i}]: {err}") from None
-    return envs
-
-
 def set_task_everywhere(
     algorithm: Any, env: EnvConfig, rehearse: list[EnvConfig] | None = None, rehearsal: float = 0.0
 ) -> int:
@@ -196,7 +184,6 @@ def set_task_everywhere(
     with probability ``rehearsal`` (see :mod:`rllib_encircle.training.rehearsal`); the evaluation group's
     run ``env`` only. Sub-envs take the change at their next reset. Returns the number of sub-envs updated.
     """
-    from rllib_encircle.training.rehearsal import task_dict
 
     task = task_dict(env)
     earlier = [task_dict(e) for e in rehearse or []]
@@ -464,8 +451,6 @@ def save_stage_module(
     (:func:`~rllib_encircle.training.persist.persist_to_trial`), so a run killed right after the pass keeps
     it. Returns the folder, relative to the trial dir.
     """
-    from rllib_encircle.training.module_dir import write_module_dir
-    from rllib_encircle.training.persist import persist_to_trial
 
     relative = stage_module_path(stage, env, best=best is not None)
     # The stage's task beside the weights: `encircle eval` takes the observation frame from it.
@@ -498,8 +483,6 @@ def evaluate_module(
     Returns:
         :func:`policy_figures`, plus ``explore``: whether actions were sampled (else greedy).
     """
-    from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy
-    from rllib_encircle.training.recording import eval_round_seed
 
     module = algorithm.get_module(module_id)  # synced after every update
     round_seed = eval_round_seed(seed, iteration)
@@ -522,8 +505,6 @@ def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dic
         episodes, time_s.
     """
     import numpy as np
-
-    from rllib_encircle.evaluation import evaluate
 
     t0 = time.perf_counter()
     res = evaluate(policy, env, episodes=episodes, seed=seed)

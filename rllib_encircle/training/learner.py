@@ -43,7 +43,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.schedules.scheduler import Scheduler
 
-from rllib_encircle.models.encircle_module import ACTOR_LOGITS, team_view_groups
+from rllib_encircle.models.encircle_module import team_view_groups
 from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, soft_targets
 from rllib_encircle.sim.config import EnvConfig
@@ -317,7 +317,7 @@ class EncirclePPOLearner(PPOTorchLearner):
         )
         if self.teacher is None or TEACHER_ACTIONS not in batch:
             return total
-        logits = fwd_out[ACTOR_LOGITS]  # (B, n_actions): the actor's own, before sample_temperature
+        logits = fwd_out[Columns.ACTION_DIST_INPUTS]  # (B, n_actions)
         labels = batch[TEACHER_ACTIONS].to(logits.device)  # (B,)
         mask = batch.get(Columns.LOSS_MASK)  # (B,) bool: False on RLlib's artificial bootstrap steps
         labelled = batch.get(TEACHER_LABELLED)  # (B,) bool, or None: every row

@@ -35,8 +35,11 @@ from typing import Any
 
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
+from rllib_encircle.policies.learned import LearnedPolicy
+from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training.config import MAX_RECORD_EPISODES
+from rllib_encircle.training.persist import persist_to_trial
 
 EPISODES_DIR = "episodes"
 """Folder of the recordings inside the trial dir."""
@@ -145,9 +148,6 @@ class EpisodeRecordingCallback(RLlibCallback):
         Returns:
             The files written, in order.
         """
-        from rllib_encircle.policies.learned import LearnedPolicy
-        from rllib_encircle.rollout import rollout_episodes
-        from rllib_encircle.training.persist import persist_to_trial
 
         folder = Path(self.trial_dir if self.trial_dir is not None else algorithm.logdir) / EPISODES_DIR
         module = algorithm.get_module(self.module_id)  # the driver's copy, synced after every update

@@ -27,24 +27,33 @@ with :func:`resume` from its last complete checkpoint, at the curriculum stage t
 from __future__ import annotations
 
 import json
+import netrc
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlparse
 
 from ray import tune
+from ray.air.integrations.wandb import WandbLoggerCallback
 
 from rllib_encircle import cpu_waiting
+from rllib_encircle.policies.learned import SampledPolicy, find_module_dir, load_policy
+from rllib_encircle.training import rehearsal
+from rllib_encircle.training.algorithm import EncirclePPO, WarmStartPPO
 from rllib_encircle.training.config import StopParams, TrainConfig
-from rllib_encircle.training.curriculum import CURRICULUM_KEY
-from rllib_encircle.training.trainer import FINAL_TEST_ROUND, format_row, summarize
+from rllib_encircle.training.curriculum import CURRICULUM_KEY, STAGE_CONFIG, policy_figures, stage_module_path
+from rllib_encircle.training.ppo_config import build_ppo_config
+from rllib_encircle.training.progress import FINAL_TEST_ROUND, format_row, summarize
+from rllib_encircle.training.recording import eval_round_seed
 
 CONFIG_FILE = "config.json"
 WARM_START_FILE = "warm_start.json"
 """Written when a run starts from other module weights (``restore``): resume rebuilds the same trainable."""
 FINAL_TEST_FILE = "final_test.json"
 WANDB_PROJECT = "rllib-encircle"
+"""The W&B project unless ``WANDB_PROJECT`` names another (``WANDB_ENTITY`` picks the team or user)."""
 KEEP_CHECKPOINTS = 2
 
 
@@ -123,20 +132,33 @@ def _tuner_pieces(cfg: TrainConfig, use_wandb: bool, name: str) -> tuple[Any, An
     """The Tune RunConfig pieces shared by a new run and a resumed one: stopper and callbacks."""
     callbacks: list[Any] = [ConsoleProgress()]
     if use_wandb:
-        from ray.air.integrations.wandb import WandbLoggerCallback
-
-        # The key is read by wandb from WANDB_API_KEY itself: never passed, logged or written here.
-        callbacks.append(WandbLoggerCallback(project=WANDB_PROJECT, group=name, log_config=True))
+        # The key is read by wandb itself (WANDB_API_KEY or `wandb login`): never passed, logged or written here.
+        project = os.environ.get("WANDB_PROJECT") or WANDB_PROJECT
+        entity = os.environ.get("WANDB_ENTITY") or None
+        callbacks.append(WandbLoggerCallback(project=project, entity=entity, group=name, log_config=True))
     return EncircleStopper(cfg.stop), callbacks
 
 
+def wandb_credentials() -> bool:
+    """True when wandb can log in: ``WANDB_API_KEY`` is set, or ``wandb login`` stored a key in the netrc file
+    (``NETRC`` or ``~/.netrc``) for the W&B host (``WANDB_BASE_URL``, default api.wandb.ai)."""
+    if os.environ.get("WANDB_API_KEY"):
+        return True
+    host = urlparse(os.environ.get("WANDB_BASE_URL") or "https://api.wandb.ai").hostname or "api.wandb.ai"
+    try:
+        entry = netrc.netrc(os.environ.get("NETRC")).authenticators(host)
+    except (OSError, netrc.NetrcParseError):
+        return False
+    return bool(entry and entry[2])
+
+
 def prepare_wandb() -> str:
-    """Choose W&B's mode before Ray starts (workers inherit it): online only with an API key.
+    """Choose W&B's mode before Ray starts (workers inherit it): online with credentials, else offline.
 
     Returns:
-        "online" or "offline".
+        "online" or "offline" (or the user's own ``WANDB_MODE``).
     """
-    if not os.environ.get("WANDB_API_KEY") and os.environ.get("WANDB_MODE") not in ("offline", "disabled"):
+    if not wandb_credentials() and os.environ.get("WANDB_MODE") not in ("offline", "disabled"):
         os.environ["WANDB_MODE"] = "offline"
     return os.environ.get("WANDB_MODE", "online")
 
@@ -175,7 +197,7 @@ def run(
         cfg: the training configuration.
         storage: Tune's storage path (a local folder).
         name: the experiment name (folder under ``storage``); it must not hold a run already.
-        use_wandb: log to W&B (offline without ``WANDB_API_KEY``).
+        use_wandb: log to W&B (offline without credentials: :func:`wandb_credentials`).
         address: a Ray cluster to join ("auto" or HOST:PORT); None starts Ray here.
         restore: module weights to start from (an algorithm checkpoint or module dir); the task is cfg's.
         verbose: one console line per update.
@@ -194,8 +216,6 @@ def run(
         _say_wandb_mode(prepare_wandb(), verbose)
     started = _init_ray(address)
     try:
-        from rllib_encircle.training.config import build_ppo_config
-
         ppo_config = build_ppo_config(cfg)
         trainable = _trainable(restore)
         stopper, callbacks = _tuner_pieces(cfg, use_wandb, name)
@@ -245,8 +265,6 @@ def resume(
         _say_wandb_mode(prepare_wandb(), verbose)
     started = _init_ray(address)
     try:
-        from rllib_encircle.training import rehearsal
-
         rehearsal.register()  # the env registry lives in the Ray session: register again before restoring
         warm = run_dir / WARM_START_FILE
         restore = json.loads(warm.read_text(encoding="utf-8"))["module_dir"] if warm.is_file() else None
@@ -263,16 +281,12 @@ def resume(
 
 def _trainable(restore: str | Path | None) -> Any:
     """EncirclePPO, or WarmStartPPO bound to the module weights of ``restore``."""
-    from rllib_encircle.training.algorithm import EncirclePPO, WarmStartPPO
-
     if restore is None:
         return EncirclePPO
     return tune.with_parameters(WarmStartPPO, warm_start=str(_module_dir(restore)))
 
 
 def _module_dir(restore: str | Path) -> Path:
-    from rllib_encircle.policies.learned import find_module_dir
-
     return find_module_dir(restore).resolve()
 
 
@@ -327,10 +341,6 @@ def final_test(checkpoint: str | Path, cfg: TrainConfig, stage: int) -> dict[str
     greedy unless ``evaluation.explore``; then they are sampled, and ``greedy`` holds the greedy figures
     of the same episodes, the paper's rule.
     """
-    from rllib_encircle.policies.learned import SampledPolicy, load_policy
-    from rllib_encircle.training.curriculum import policy_figures
-    from rllib_encircle.training.recording import eval_round_seed
-
     envs = cfg.stage_envs()
     env = envs[min(stage, len(envs) - 1)]
     seed = eval_round_seed(cfg.seed, FINAL_TEST_ROUND)
@@ -351,8 +361,6 @@ def best_module_test(trial_dir: Path, cfg: TrainConfig, stage: int) -> dict[str,
         Its figures, plus ``iteration`` and ``updates`` (when that evaluation ran) and ``evaluation`` (its
         ``curriculum.metric`` there); None when the stage has no best module (no evaluation ran in it).
     """
-    from rllib_encircle.training.curriculum import STAGE_CONFIG, stage_module_path
-
     envs = cfg.stage_envs()
     folder = trial_dir / stage_module_path(stage, envs[min(stage, len(envs) - 1)], best=True)
     if not (folder / STAGE_CONFIG).is_file():
@@ -365,7 +373,8 @@ def best_module_test(trial_dir: Path, cfg: TrainConfig, stage: int) -> dict[str,
 def _say_wandb_mode(mode: str, verbose: bool) -> None:
     if verbose and mode == "offline":
         print(
-            "W&B: no WANDB_API_KEY, logging offline; the run files go to TRIAL_DIR/wandb/offline-run-* "
+            "W&B: no credentials (WANDB_API_KEY or `wandb login`), logging offline; the run files go to "
+            "TRIAL_DIR/wandb/offline-run-* "
             "(upload them later with `wandb sync DIR`)",
             file=sys.stderr,
             flush=True,

@@ -1,0 +1,20 @@
+# Paper Table III, our best route: a clone of the count-free (bisector) controller on n = 2 ... 5 at
+# v_T = 0.4, then PPO with it as a soft teacher; tested without fine-tuning on n = 3 ... 7, m = 2, 3, 4
+# (encircle results grid --checkpoint MODULE --paper table3). The protocol is the paper's: the clone, PPO
+# and the teacher see n = 2 ... 5 only.
+#   encircle train --config tune_configs/table3_best.yaml --out runs/table3_best
+extends: [table3_paper.yaml, parts/teacher_route.yaml]
+title: Paper Table III, our best route (bisector clone, teacher term, GATv2)
+curriculum:
+  max_updates: 40      # an unpassed stage ends after 40 updates and the run goes on (not a pass)
+phases:
+  - name: clone
+    imitate:
+      team_sizes: [2, 3, 4, 5]
+      episodes: 300
+      rounds: 3
+      epochs: 4
+      label_temperature: 0.3
+      teacher_params: {slot_rule: bisector}
+  - name: train
+    train: {}
