@@ -1,7 +1,7 @@
 # rllib-encircle on the official Ray image of the Ray version pinned in pyproject.toml.
 #
 #   docker build -t rllib-encircle .                          # CPU image (CPU-only torch)
-#   docker run --rm rllib-encircle eval --policy scripted --robots 4
+#   docker run --rm --shm-size=2g rllib-encircle eval --policy scripted --robots 8 --obstacles 2
 #
 # GPU image: a CUDA tag of the same Ray release and torch from PyPI (its Linux wheels bundle CUDA):
 #   docker build -t rllib-encircle:gpu --build-arg RAY_TAG=2.60.1-py311-gpu \
@@ -29,15 +29,23 @@ USER 1000:100
 ENV PYTHONUNBUFFERED=1
 WORKDIR /home/ray/rllib-encircle
 
-# torch first, in its own layer: the ray image has no torch, and `pip install .` below must find
-# `torch>=2.5` already satisfied instead of resolving it from PyPI.
+# torch first, in its own layer: the ray image has no torch, and the installs below must find
+# `torch>=2.5` already satisfied instead of resolving it (a CUDA build) from PyPI.
 RUN pip install --no-cache-dir --index-url "${TORCH_INDEX}" "torch==${TORCH_VERSION}"
 
-# ray[rllib,tune]==2.60.1 is already in the image, so pip adds only the remaining dependencies.
-# Owned by ray: setuptools writes build/ and *.egg-info into the source tree.
-COPY --chown=1000:100 pyproject.toml README.md ./
+# The other dependencies in their own layer, read from pyproject.toml alone, so that editing the source
+# does not reinstall them. ray[rllib,tune]==2.60.1 is already in the image, so pip adds only the rest.
+COPY --chown=1000:100 pyproject.toml ./
+RUN python -c "import tomllib; print('\n'.join(tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']))" \
+        > /tmp/requirements.txt \
+    && pip install --no-cache-dir -r /tmp/requirements.txt \
+    && rm /tmp/requirements.txt
+
+# Then the package itself, without touching the dependencies. Owned by ray: setuptools writes build/ and
+# *.egg-info into the source tree.
+COPY --chown=1000:100 README.md ./
 COPY --chown=1000:100 rllib_encircle/ rllib_encircle/
-RUN pip install --no-cache-dir . && encircle --help > /dev/null
+RUN pip install --no-cache-dir --no-deps . && encircle --help > /dev/null
 
 # Run from this folder: `encircle train --config tune_configs/NAME.yaml` takes a relative path.
 COPY --chown=1000:100 tune_configs/ tune_configs/

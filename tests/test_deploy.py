@@ -17,7 +17,7 @@ import shutil
 import subprocess
 import sys
 from collections.abc import Iterator
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import jsonschema
@@ -260,6 +260,21 @@ def option(argv: list[str], name: str) -> str:
     return argv[argv.index(name) + 1]
 
 
+def run_folder(argv: list[str]) -> str:
+    """The run folder of an ``encircle train`` command: ``--resume`` or ``--out`` RUN_DIR, else ``--storage``."""
+    for name in ("--resume", "--out"):
+        if name in argv:
+            return option(argv, name)
+    return option(argv, "--storage")
+
+
+def storage_root(argv: list[str]) -> str:
+    """The folder that must be shared by all nodes: ``--storage``, or the folder above ``--out`` RUN_DIR."""
+    if "--out" in argv:
+        return str(PurePosixPath(option(argv, "--out")).parent)
+    return option(argv, "--storage")
+
+
 def test_rayjob_entrypoint_config_storage_and_capacity(
     rayjob: dict[str, Any], rayjob_docs: list[dict[str, Any]]
 ) -> None:
@@ -268,13 +283,13 @@ def test_rayjob_entrypoint_config_storage_and_capacity(
     config = option(argv, "--config")
     assert config.startswith("tune_configs/"), f"expected a file of tune_configs/, got {config}"
     assert (ROOT / config).is_file(), f"the RayJob trains with {config}, which is not in the repository"
-    # Tune checkpoints from whichever node runs the trial: --storage must be the same claim on every pod.
-    storage = option(argv, "--storage")
+    # Tune checkpoints from whichever node runs the trial: the run folder must be on the same claim on every pod.
+    storage = storage_root(argv)
     claims = {d["metadata"]["name"]: d for d in rayjob_docs if d.get("kind") == "PersistentVolumeClaim"}
     for name, group in pod_groups(rayjob).items():
         pod = group["template"]["spec"]
         mounts = {m["mountPath"]: m["name"] for m in pod["containers"][0].get("volumeMounts", [])}
-        assert storage in mounts, f"{name}: --storage {storage} is not mounted ({mounts}); Tune needs it on every node"
+        assert storage in mounts, f"{name}: the run folder's {storage} is not mounted ({mounts}); Tune needs it on every node"
         volume = next(v for v in pod["volumes"] if v["name"] == mounts[storage])
         claim = volume.get("persistentVolumeClaim", {}).get("claimName")
         assert claim in claims, f"{name}: {storage} should be a claim of this file ({list(claims)}), got {volume}"
@@ -326,9 +341,9 @@ def test_cluster_launcher_config(cluster: dict[str, Any], rayjob: dict[str, Any]
     assert '--entrypoint=""' in docker.get("run_options", []), 'expected --entrypoint="" in docker.run_options'
     # Tune's storage must be shared: the container's run folder is a host mount (EFS on every node).
     volumes = dict(opt.split()[1].split(":")[:2] for opt in docker.get("run_options", []) if opt.startswith("-v "))
-    storage = option(entrypoint_argv(rayjob), "--storage")
+    storage = storage_root(entrypoint_argv(rayjob))
     hosts = [src for src, dst in volumes.items() if dst == storage]
-    assert hosts, f"expected a run_options volume at {storage} (the RayJob's --storage), got {volumes}"
+    assert hosts, f"expected a run_options volume at {storage} (the RayJob's run storage), got {volumes}"
     assert hosts[0] in " ".join(cluster["initialization_commands"]), f"{hosts[0]} is not mounted on the hosts"
     types = cluster["available_node_types"]
     assert cluster["head_node_type"] in types, f"head_node_type {cluster['head_node_type']} is not a node type"
@@ -352,7 +367,7 @@ def test_documented_commands_parse(rayjob: dict[str, Any], ray_pin: str) -> None
     from rllib_encircle.cli import build_parser
 
     commands = documented_commands()
-    shared = option(entrypoint_argv(rayjob), "--storage")
+    shared = storage_root(entrypoint_argv(rayjob))
     assert len(commands) >= 4, f"expected the eval, train and resume commands in {CLUSTER_DOC.name}, got {commands}"
     commands.append(entrypoint_argv(rayjob))
     parser = build_parser()
@@ -366,7 +381,7 @@ def test_documented_commands_parse(rayjob: dict[str, Any], ray_pin: str) -> None
         if "--config" in argv:
             assert (ROOT / option(argv, "--config")).is_file(), f"`encircle {shlex.join(argv)}`: no such config"
         if "--address" in argv:  # on a cluster: runs live in the shared storage folder
-            folder = option(argv, "--resume") if "--resume" in argv else option(argv, "--storage")
+            folder = run_folder(argv)
             assert folder.startswith(shared), f"`encircle {shlex.join(argv)}` should use the shared {shared}"
     text = CLUSTER_DOC.read_text(encoding="utf-8")
     assert f'"ray[default]=={ray_pin}"' in text, f"docs should install the cluster launcher at Ray {ray_pin}"
