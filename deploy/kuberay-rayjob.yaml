@@ -27,7 +27,7 @@ metadata:
 spec:
   # Runs on the head pod, in the image's working dir /home/ray/rllib-encircle (tune_configs/ is there);
   # the run goes to /mnt/runs/NAME (see `encircle train --help`). Add --wandb to log to W&B.
-  entrypoint: encircle train --config tune_configs/stationary.yaml --storage /mnt/runs --address auto --num-env-runners 9 --num-cpus-per-env-runner 1
+  entrypoint: encircle train --config tune_configs/table1_best.yaml --out /mnt/runs/table1_best --address auto --num-env-runners 9 --num-cpus-per-env-runner 1
   shutdownAfterJobFinishes: true
   # Keep the finished cluster 10 minutes for a look at the dashboard and logs, then delete it.
   ttlSecondsAfterFinished: 600
@@ -81,10 +81,16 @@ spec:
               volumeMounts:
                 - name: runs
                   mountPath: /mnt/runs
+                - name: dshm # Ray's object store lives in /dev/shm; the container default (64 MiB) is too small
+                  mountPath: /dev/shm
           volumes:
             - name: runs
               persistentVolumeClaim:
                 claimName: encircle-runs
+            - name: dshm
+              emptyDir:
+                medium: Memory
+                sizeLimit: 2Gi
     workerGroupSpecs:
       - groupName: cpu
         replicas: 2
@@ -116,10 +122,16 @@ spec:
                 volumeMounts:
                   - name: runs
                     mountPath: /mnt/runs
+                  - name: dshm
+                    mountPath: /dev/shm
             volumes:
               - name: runs
                 persistentVolumeClaim:
                   claimName: encircle-runs
+              - name: dshm
+                emptyDir:
+                  medium: Memory
+                  sizeLimit: 2Gi
 ---
 # The run storage mounted at /mnt/runs on every pod. ReadWriteMany: the head and the workers mount it at
 # once. Set storageClassName to your cluster's RWX class if it is not the default one.

@@ -1,5 +1,6 @@
-"""The curriculum: config files, stage advance on real env runners, its state in checkpoints, and real Tune
-runs through ``encircle train`` (a run, a run killed with SIGKILL and resumed, W&B offline).
+"""The curriculum: config errors, stage advance on real env runners, its state in checkpoints, and real Tune
+runs through ``encircle train`` (a run, a run killed with SIGKILL and resumed, W&B offline). The recipe
+files themselves are tests/test_recipes.py's.
 
 Every run is tiny (200 env steps per update) with a threshold of 0, so each evaluation passes its stage:
 the stage sequence is then known in advance and the tests can check it update by update.
@@ -18,8 +19,8 @@ from pathlib import Path
 import pytest
 
 from rllib_encircle.training import callbacks as cb
-from rllib_encircle.training.command import load_config
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.recipe import load_recipe
 from rllib_encircle.training.recording import EPISODE_SLOTS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +56,19 @@ def _results(trial_dir: Path) -> dict[int, dict]:
     return rows
 
 
+def load_config(path: Path) -> TrainConfig:
+    """The config of a one-phase recipe file."""
+    (phase,) = load_recipe(path).phases
+    return phase.config
+
+
+def _phase_dir(run_dir: Path) -> Path:
+    """The Tune run of a one-phase recipe run (its phase is named "train")."""
+    return run_dir / "train"
+
+
 def _trial_dir(run_dir: Path) -> Path:
+    run_dir = _phase_dir(run_dir)
     trials = sorted(p for p in run_dir.glob("trial_*") if p.is_dir())
     assert len(trials) == 1, f"expected one trial in {run_dir}, got {trials}"
     return trials[0]
@@ -72,77 +85,7 @@ def _train(args: list[str], **kwargs) -> subprocess.CompletedProcess:
     )
 
 
-# --------------------------------------------------------------------------------------- config files
-
-
-@pytest.mark.parametrize("path", sorted((ROOT / "tune_configs").glob("*.yaml")), ids=lambda p: p.name)
-def test_every_tune_config_loads_and_validates(path: Path) -> None:
-    cfg = load_config(path)
-    envs = cfg.stage_envs()
-    assert len(envs) >= 2, "every shipped config is a curriculum"
-    assert all(e.n_robots <= cfg.env.max_robots for e in envs)
-    assert TrainConfig.from_dict(cfg.to_dict()) == cfg, "round trip through a dict"
-
-
-def test_shipped_curricula_follow_the_paper() -> None:
-    stationary = load_config(ROOT / "tune_configs" / "stationary.yaml").stage_envs()
-    assert [e.n_robots for e in stationary] == list(range(2, 9))
-    assert {(e.n_obstacles, e.target_speed) for e in stationary} == {(2, 0.0)}
-    moving = load_config(ROOT / "tune_configs" / "moving.yaml").stage_envs()
-    assert [(e.target_speed, e.n_robots) for e in moving] == [(v, n) for v in (0.2, 0.4, 0.6) for n in range(2, 9)]
-    general = load_config(ROOT / "tune_configs" / "generalization.yaml").stage_envs()
-    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in general] == [(n, 2, 0.4) for n in range(2, 6)]
-    quick = load_config(ROOT / "tune_configs" / "quickstart.yaml").stage_envs()
-    assert [e.n_robots for e in quick] == [2, 3]
-
-
-def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
-    out: dict[str, object] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(_leaves(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
-@pytest.mark.parametrize(
-    ("name", "changed"),
-    [
-        ("stationary_noop.yaml", {"env.noop_action": True}),
-        ("stationary_sampled.yaml", {"evaluation.explore": True}),
-        ("stationary_rehearsal.yaml", {"evaluation.explore": True, "curriculum.rehearsal": 0.4}),
-        (
-            "stationary_rehearsal_lowlr.yaml",
-            {"evaluation.explore": True, "curriculum.rehearsal": 0.4, "ppo.lr": 0.0001},
-        ),
-    ],
-)
-def test_improved_table_i_configs_change_one_field(name: str, changed: dict[str, object]) -> None:
-    faithful = _leaves(load_config(ROOT / "tune_configs" / "stationary.yaml").to_dict())
-    improved = _leaves(load_config(ROOT / "tune_configs" / name).to_dict())
-    diff = {k: v for k, v in improved.items() if faithful.get(k) != v}
-    assert diff == changed
-
-
-def test_the_fine_action_quick_start_changes_one_field() -> None:
-    quick = _leaves(load_config(ROOT / "tune_configs" / "quickstart.yaml").to_dict())
-    fine = _leaves(load_config(ROOT / "tune_configs" / "quickstart_fine.yaml").to_dict())
-    assert {k: v for k, v in fine.items() if quick.get(k) != v} == {"env.fine_actions": True}
-    assert load_config(ROOT / "tune_configs" / "quickstart_fine.yaml").env.n_actions == 9
-
-
-def test_the_long_fine_config_changes_only_the_budget_the_plateau_rule_and_the_start() -> None:
-    fine = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine.yaml").to_dict())
-    long = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine_long.yaml").to_dict())
-    assert {k: v for k, v in long.items() if fine.get(k) != v} == {
-        "curriculum.max_updates": 80,
-        "curriculum.plateau_patience": 4,
-        "curriculum.plateau_floor": 0.5,
-        "curriculum.start_stage": 18,
-    }
-    stages = load_config(ROOT / "tune_configs" / "moving_teacher_fine_long.yaml").stage_envs()
-    assert [(e.n_robots, e.target_speed) for e in stages[18:]] == [(6, 0.6), (7, 0.6), (8, 0.6)]
+# --------------------------------------------------------------------------------------- config errors
 
 
 @pytest.mark.parametrize(
@@ -186,7 +129,7 @@ def test_cli_rejects_bad_files_before_ray_starts(tmp_path: Path) -> None:
         assert done.returncode == 2, done.stderr
         last = done.stderr.strip().splitlines()[-1]
         assert "Traceback" not in done.stderr and last.startswith("encircle train: error: ") and ".yaml" in last
-    assert not list(tmp_path.glob("*/config.json")), "nothing may be written for a bad config"
+    assert not list(tmp_path.rglob("*.json")), "nothing may be written for a bad config"
 
 
 # ------------------------------------------------------------------------- stage advance, checkpoints
@@ -281,8 +224,8 @@ def test_the_plateau_rule_on_a_stalled_stage_and_on_stages_that_start_at_zero() 
 
 
 def test_the_pass_rule_reaches_the_callback() -> None:
-    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
+    from rllib_encircle.training.ppo_config import build_ppo_config
 
     cfg = TrainConfig.from_dict({"curriculum": {"consecutive": 2, "metric": "collision_free_success"}})
     built = [c() for c in build_ppo_config(cfg).callbacks_class if getattr(c, "func", None) is CurriculumCallback]
@@ -296,8 +239,8 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
     import dataclasses
 
     from rllib_encircle.training.config import CurriculumParams
-    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
+    from rllib_encircle.training.ppo_config import build_ppo_config
 
     changed = {
         "stages": [{"n_robots": 2}, {"n_robots": 3}],
@@ -312,7 +255,6 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
         "plateau_floor": 0.5,
         "plateau_lr_factor": 0.5,
         "plateau_min_lr": 2e-5,
-        "train_obstacle_on_circle": 0.4,
         "keep_best": True,
     }
     assert sorted(changed) == sorted(f.name for f in dataclasses.fields(CurriculumParams)), "a field is untested"
@@ -335,8 +277,8 @@ def test_every_curriculum_field_survives_the_trials_config_and_reaches_the_callb
 
 
 def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> None:
-    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.curriculum import CurriculumCallback
+    from rllib_encircle.training.ppo_config import build_ppo_config
     from rllib_encircle.training.rehearsal import REHEARSAL_KEY
 
     cfg = TrainConfig.from_dict({"curriculum": {**TINY["curriculum"], "rehearsal": 0.3, "start_stage": 2}})
@@ -353,45 +295,17 @@ def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> No
     assert plain.env_config[REHEARSAL_KEY] == {"tasks": [], "probability": 0.0}
 
 
-def test_training_only_hard_layouts_reach_the_training_env_config_but_not_the_evaluation() -> None:
-    from rllib_encircle.training.ppo_config import build_ppo_config
-
-    cfg = TrainConfig.from_dict(
-        {"curriculum": {**TINY["curriculum"], "train_obstacle_on_circle": 0.4}, "evaluation": {"backend": "rllib"}}
-    )
-    ppo = build_ppo_config(cfg)
-    assert ppo.env_config["obstacle_on_circle"] == 0.4
-    assert ppo.evaluation_config["env_config"]["obstacle_on_circle"] == 0.0, "evaluations keep uniform layouts"
-    assert all(env.obstacle_on_circle == 0.0 for env in cfg.stage_envs()), "so does the simulator evaluation"
-    assert TrainConfig.from_dict(cfg.to_dict()) == cfg
-    plain = build_ppo_config(TrainConfig.from_dict({"curriculum": TINY["curriculum"]}))
-    assert plain.env_config["obstacle_on_circle"] == 0.0
-    with pytest.raises(ValueError, match=r"curriculum.train_obstacle_on_circle=1.5 is out of range \[0.0, 1.0\]"):
-        TrainConfig.from_dict({"curriculum": {"train_obstacle_on_circle": 1.5}})
-    # The env RLlib builds from that env_config places the obstacles so: with p = 1 every episode is hard.
-    from rllib_encircle.sim.geometry import obstacle_on_circle
-    from rllib_encircle.training.rehearsal import RehearsingEnv
-
-    always = build_ppo_config(TrainConfig.from_dict({"curriculum": {"train_obstacle_on_circle": 1.0}}))
-    env = RehearsingEnv(always.env_config)
-    hard = []
-    for episode in range(20):
-        env.reset(seed=episode)
-        hard.append(bool(obstacle_on_circle(env.world.state, env.config)[0]))
-    assert all(hard)
-
-
 def test_start_stage_option(tmp_path: Path) -> None:
     import argparse
 
-    from rllib_encircle.training.command import add_train_arguments, config_from_args
+    from rllib_encircle.training.command import add_train_arguments, recipe_from_args
 
     parser = add_train_arguments(argparse.ArgumentParser())
     config = _write_yaml(tmp_path / "three.yaml", {"curriculum": TINY["curriculum"]})
     args = parser.parse_args(["--config", str(config), "--start-stage", "2"])
-    assert config_from_args(args).curriculum.start_stage == 2
-    with pytest.raises(ValueError, match=r"argument --start-stage: 3 is out of range \[0, 2\] \(3 stages\)"):
-        config_from_args(parser.parse_args(["--config", str(config), "--start-stage", "3"]))
+    assert recipe_from_args(args).phases[0].config.curriculum.start_stage == 2
+    with pytest.raises(ValueError, match=r"argument --start-stage: curriculum.start_stage=3 is out of range \[0, 2\]"):
+        recipe_from_args(parser.parse_args(["--config", str(config), "--start-stage", "3"]))
     done = _train(["--resume", str(tmp_path), "--start-stage", "1"])
     assert done.returncode == 2 and "drop --start-stage" in done.stderr, done.stderr
 
@@ -456,11 +370,11 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
 
 
 def test_the_console_shows_the_stages_own_success_under_rehearsal() -> None:
-    from rllib_encircle.training.trainer import format_row
+    from rllib_encircle.training.progress import format_row
 
     row = {"iteration": 3, "env_steps": 12000, "env_steps_per_s": 500.0, "time_s": 60.0, "curriculum_stage": 3}
     row.update(train_success=0.4, train_collision_free_success=0.2, train_mpr=-0.4, train_episode_length=40.0)
-    assert "train S%= 40.0 CF%= 20.0" in format_row({**row, "train_rehearsed": 0.0})
+    assert "train CF%= 20.0 S%= 40.0" in format_row({**row, "train_rehearsed": 0.0}), "collision-free first"
     line = format_row({**row, "train_rehearsed": 0.41, "train_stage_success": 0.62})
     assert "stage S%= 62.0 rehearsed  41.0%" in line and "train S%" not in line
 
@@ -550,9 +464,9 @@ def _tune_run(tmp_path: Path, data: dict, name: str) -> tuple[subprocess.Complet
 
 
 def _results_table(run_dir: Path) -> str:
-    """``tools/results_table.py RUN_DIR``'s output (it must succeed)."""
+    """``encircle results RUN_DIR``'s output (it must succeed)."""
     table = subprocess.run(
-        [sys.executable, "tools/results_table.py", str(run_dir)], capture_output=True, text=True, cwd=ROOT
+        [sys.executable, "-m", "rllib_encircle.cli", "results", str(run_dir)], capture_output=True, text=True, cwd=ROOT
     )
     assert table.returncode == 0, table.stdout + table.stderr
     return table.stdout
@@ -573,7 +487,7 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     final = json.loads((trial / "final_test.json").read_text())["test"]
     assert (final["episodes"], final["n_robots"], final["stage"]) == (10, 4, 2)
     assert final["explore"] is False and "greedy" not in final
-    assert TrainConfig.from_dict(json.loads((run_dir / "config.json").read_text())) == load_config(config)
+    assert TrainConfig.from_dict(json.loads((_phase_dir(run_dir) / "config.json").read_text())) == load_config(config)
     from rllib_encircle.policies.learned import load_policy
 
     stages = sorted(p.name for p in (trial / "stages").iterdir())
@@ -646,7 +560,7 @@ def test_keep_best_saves_the_best_evaluated_module_and_the_final_test_runs_it_to
     from rllib_encircle.training.curriculum import CurriculumState, policy_figures
     from rllib_encircle.training.recording import eval_round_seed
 
-    pretrained = ROOT / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_v0.0"
+    pretrained = ROOT / "rllib_encircle" / "pretrained" / "table1_paper"
     data = {
         **TINY,
         "ppo": {**TINY["ppo"], "lr": 1e-3},
@@ -812,7 +726,7 @@ def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
     try:
 
         def three_done() -> bool:
-            trials = list(run_dir.glob("trial_*/result.json"))
+            trials = list(_phase_dir(run_dir).glob("trial_*/result.json"))
             return bool(trials) and len(trials[0].read_text().splitlines()) >= 3
 
         _wait_for(three_done, 300, "3 updates", proc)
@@ -870,8 +784,8 @@ def test_a_killed_run_keeps_the_stage_modules_and_episodes_it_wrote(tmp_path: Pa
     try:
 
         def stage_and_episode_written() -> bool:
-            return bool(list(run_dir.glob(f"trial_*/stages/{stage}/config.json"))) and bool(
-                list(run_dir.glob(f"trial_*/episodes/train_s000_e{2 * EPISODE_SLOTS:08d}.mcap"))
+            return bool(list(_phase_dir(run_dir).glob(f"trial_*/stages/{stage}/config.json"))) and bool(
+                list(_phase_dir(run_dir).glob(f"trial_*/episodes/train_s000_e{2 * EPISODE_SLOTS:08d}.mcap"))
             )
 
         _wait_for(stage_and_episode_written, 200, "stage 0's module and update 2's episode in the trial dir", proc)
@@ -911,7 +825,7 @@ def test_wandb_offline_without_a_key_and_no_secret_on_disk(tmp_path: Path) -> No
 def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
     from rllib_encircle.policies.learned import load_policy
 
-    pretrained = ROOT / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_v0.0"
+    pretrained = ROOT / "rllib_encircle" / "pretrained" / "table1_paper"
     one = {**TINY, "stop": {**TINY["stop"], "iterations": 1}, "ppo": {**TINY["ppo"], "lr": 1e-12}}
     one["curriculum"] = {"threshold": 1.0, "stages": [{"n_robots": 3}]}
     config = _write_yaml(tmp_path / "warm.yaml", one)
@@ -923,122 +837,4 @@ def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
     # one update at lr 1e-12 leaves the loaded weights as they were (a fresh module would differ entirely)
     for key, value in source.items():
         assert (trained[key] - value).abs().max() < 1e-6, key
-    assert json.loads((tmp_path / "warm" / "warm_start.json").read_text())["module_dir"] == str(pretrained)
-
-
-def _changed(base: str, name: str) -> dict[str, object]:
-    """The fields (dotted leaves) in which ``tune_configs/NAME.yaml`` differs from ``BASE.yaml``, with its
-    values; a field ``name`` drops is an error."""
-    old = _leaves(load_config(ROOT / "tune_configs" / f"{base}.yaml").to_dict())
-    new = _leaves(load_config(ROOT / "tune_configs" / f"{name}.yaml").to_dict())
-    assert set(old) <= set(new), f"{name}.yaml drops fields of {base}.yaml"
-    return {k: v for k, v in new.items() if old.get(k) != v}
-
-
-def test_the_fine_generalization_config_adds_only_short_pushes_the_teacher_term_and_a_budget() -> None:
-    changed = _changed("generalization_imitation", "generalization_fine")
-    teacher = _leaves(load_config(ROOT / "tune_configs" / "moving_teacher_fine.yaml").to_dict())
-    assert changed == {
-        "env.noop_action": True,
-        "env.fine_actions": True,
-        "ppo.teacher_coeff": 0.5,
-        "ppo.teacher_temperature": 0.3,
-        "ppo.teacher_rows": 4096,
-        "curriculum.max_updates": 40,
-        "curriculum.plateau_patience": 4,
-        "curriculum.plateau_floor": 0.5,
-    }
-    assert all(teacher[k] == v for k, v in changed.items() if k.startswith("ppo."))  # Table II's teacher term
-
-
-@pytest.mark.parametrize("name", ["generalization_fine", "generalization_bisector", "generalization_bisector_gatv2"])
-def test_the_table_iii_configs_train_on_n_2_to_5_only(name: str) -> None:
-    stages = load_config(ROOT / "tune_configs" / f"{name}.yaml").stage_envs()
-    # Table III's protocol: training sees n = 2 ... 5 at v_T = 0.4, m = 2 only.
-    assert [(e.n_robots, e.n_obstacles, e.target_speed) for e in stages] == [(n, 2, 0.4) for n in range(2, 6)]
-
-
-def test_the_bisector_generalization_config_changes_only_the_teachers_slot_rule() -> None:
-    assert _changed("generalization_fine", "generalization_bisector") == {"ppo.teacher_params.slot_rule": "bisector"}
-
-
-@pytest.mark.parametrize("base", ["generalization_fine", "generalization_bisector"])
-def test_the_longer_n5_config_starts_at_n5_and_cannot_pass(base: str) -> None:
-    assert _changed(base, f"{base}_n5_longer") == {"curriculum.consecutive": 1000, "curriculum.start_stage": 3}
-    longer_config = load_config(ROOT / "tune_configs" / f"{base}_n5_longer.yaml")
-    evaluations = longer_config.curriculum.max_updates // longer_config.evaluation.interval
-    assert evaluations < longer_config.curriculum.consecutive, "no run of passing evaluations fits the budget"
-    assert longer_config.stage_envs()[3].n_robots == 5
-
-
-def test_the_bisector_table_ii_config_is_moving_teacher_fine_with_the_count_free_teacher_from_v06() -> None:
-    assert _changed("moving_teacher_fine", "moving_teacher_bisector") == {
-        "ppo.teacher_params.slot_rule": "bisector",
-        "curriculum.max_updates": 30,
-        "curriculum.plateau_patience": 4,
-        "curriculum.plateau_floor": 0.5,
-        "curriculum.start_stage": 14,
-    }
-    stage = load_config(ROOT / "tune_configs" / "moving_teacher_bisector.yaml").stage_envs()[14]
-    assert (stage.n_robots, stage.target_speed) == (2, 0.6)  # the first stage of v_T = 0.6
-
-
-def test_the_gatv2_generalization_config_changes_only_the_attention() -> None:
-    assert _changed("generalization_bisector", "generalization_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
-
-
-def test_the_gatv2_table_ii_config_changes_only_the_attention() -> None:
-    assert _changed("moving_teacher_bisector", "moving_teacher_bisector_gatv2") == {"model.gacm_attention": "gatv2"}
-
-
-def test_the_gatv2_n8_config_trains_the_last_stage_a_whole_budget_with_a_weaker_teacher() -> None:
-    assert _changed("moving_teacher_bisector_gatv2", "moving_teacher_bisector_gatv2_n8") == {
-        "ppo.teacher_coeff": 0.1,
-        "curriculum.consecutive": 1000,
-        "curriculum.max_updates": 60,
-        "curriculum.start_stage": 20,
-    }
-    config = load_config(ROOT / "tune_configs" / "moving_teacher_bisector_gatv2_n8.yaml")
-    evaluations = config.curriculum.max_updates // config.evaluation.interval
-    assert evaluations < config.curriculum.consecutive, "no run of passing evaluations fits the budget"
-    last = config.stage_envs()[20]
-    assert (last.n_robots, last.target_speed, len(config.stage_envs())) == (8, 0.6, 21)
-
-
-def test_the_sharp_n8_config_is_the_n8_config_with_plain_ppo() -> None:
-    """The same stage and budget; no teacher term (so none of its settings) and no entropy bonus."""
-    n8, sharp = (
-        _leaves(load_config(ROOT / "tune_configs" / f"{name}.yaml").to_dict())
-        for name in ("moving_teacher_bisector_gatv2_n8", "moving_teacher_bisector_gatv2_n8_sharp")
-    )
-    teacher = {k for k in n8 if k.startswith("ppo.teacher_") and k != "ppo.teacher_coeff"}
-    assert {k for k in teacher if k.startswith("ppo.teacher_params.")} == {"ppo.teacher_params.slot_rule"}
-    changed = {k: v for k, v in sharp.items() if n8.get(k) != v and k not in teacher}
-    assert changed == {"ppo.entropy_coeff": 0.0, "ppo.teacher_coeff": 0.0}
-    assert set(n8) - set(sharp) <= teacher
-
-
-N8_ONE_FIELD_CONFIGS = [
-    # (base, config, the one field it changes): each experiment at n = 8, v_T = 0.6 differs from its base in one
-    ("n8", "n8_full", {"ppo.teacher_coeff": 0.5}),  # the one-run config's teacher term
-    ("n8_full", "n8_touch", {"ppo.teacher_params.obstacle_weight": 0.2}),  # a teacher that touches obstacles more
-    ("n8_touch", "n8_hard", {"curriculum.train_obstacle_on_circle": 0.4}),  # hard layouts in training
-    ("n8_touch", "n8_strong", {"ppo.teacher_coeff": 2.0}),  # four times the teacher term
-    ("n8_strong", "n8_stronger", {"ppo.teacher_coeff": 8.0}),  # four times that again
-    ("n8_strong", "n8_strong_t01", {"ppo.teacher_temperature": 0.1}),  # sharper soft labels
-    # keep the best-evaluated module, with the evaluations that can tell modules apart: two fields, one change
-    ("n8_strong", "n8_best", {"curriculum.keep_best": True, "evaluation.episodes": 1000}),
-    ("n8_best", "n8_bonus", {"env.encircle_bonus": 5.0}),  # a reward for the encirclement itself
-    ("n8_bonus", "n8_sharp_bonus", {"model.sample_temperature": 0.25}),  # robots sample near their greedy action
-]
-
-
-@pytest.mark.parametrize(
-    ("base", "config", "change"), N8_ONE_FIELD_CONFIGS, ids=[c for _, c, _ in N8_ONE_FIELD_CONFIGS]
-)
-def test_each_n8_experiment_config_changes_one_field_of_its_base(base: str, config: str, change: dict) -> None:
-    prefix = "moving_teacher_bisector_gatv2_"
-    assert _changed(prefix + base, prefix + config) == change
-    loaded = load_config(ROOT / "tune_configs" / f"{prefix}{config}.yaml")
-    assert all(env.obstacle_on_circle == 0.0 for env in loaded.stage_envs()), "evaluations stay on uniform layouts"
-    assert loaded.curriculum.start_stage == 20 and loaded.curriculum.max_updates == 60
+    assert json.loads((_phase_dir(tmp_path / "warm") / "warm_start.json").read_text())["module_dir"] == str(pretrained)

@@ -86,7 +86,7 @@ def test_below_the_speed_limit_robots_come_to_rest_on_a_0_2_m_lattice(pushes, me
     # whatever the timing, as long as the speed stays under 1 m/s. Three pushes in a row hit the clip
     # (0.5, 0.875, 1.156 -> 1.0), and only then does the rest position leave the lattice: 0.05 + 0.0875
     # + 0.1 + 0.3 (coasting at 1.0 m/s) = 0.5375. A team that must hold every robot within 0.05 m of
-    # its slot therefore passes through the slots rather than parking on them (docs/RESULTS.md).
+    # its slot therefore passes through the slots rather than parking on them (docs/results.md).
     assert _rest_displacement(pushes) == pytest.approx(metres, abs=1e-6)
 
 

@@ -20,7 +20,6 @@ from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, sof
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
-from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.learner import (
     TEACHER_ACTIONS,
     TEACHER_LABELLED,
@@ -31,6 +30,7 @@ from rllib_encircle.training.learner import (
     teacher_actions,
     teacher_costs,
 )
+from rllib_encircle.training.ppo_config import build_ppo_config
 
 
 def _robot_obs(n_robots: int, worlds: int = 20, seed: int = 5) -> dict[str, np.ndarray]:
@@ -174,7 +174,6 @@ def teacher_run(request: pytest.FixtureRequest) -> dict:
     on 300 fixed robot observations before and after.
     """
     ray = pytest.importorskip("ray")
-    from rllib_encircle.training.trainer import build_algo
 
     cfg = TrainConfig.from_dict(
         {
@@ -197,7 +196,7 @@ def teacher_run(request: pytest.FixtureRequest) -> dict:
     labels = ScriptedPolicy(cfg.stage_envs()[0]).compute_actions(obs)
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        algo = build_algo(cfg)
+        algo = build_ppo_config(cfg).build_algo()
         try:
             before = _agreement(algo.get_module(MODULE_ID), obs, labels)
             results = [algo.train()["learners"][MODULE_ID] for _ in range(3)]

@@ -1,7 +1,8 @@
 """Training layer: TrainConfig validation, the PPOConfig, and a real tiny RLlib run end to end.
 
-The end-to-end fixture starts Ray (2 CPUs), trains 2 tiny iterations with greedy evaluation, continues
-the checkpoint on n = 3 in a second algorithm, shuts Ray down, and then loads the checkpoint without Ray.
+The end-to-end fixture starts Ray (2 CPUs), trains 2 tiny iterations of the algorithm ``build_ppo_config``
+builds (greedy evaluation on the simulator every update), saves it, continues its module on n = 3 in a
+second algorithm, shuts Ray down, and then loads the checkpoint without Ray.
 """
 
 from __future__ import annotations
@@ -23,13 +24,7 @@ from rllib_encircle.training.ppo_config import build_ppo_config
 TINY = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
     "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
-    "evaluation": {
-        "backend": "rllib",
-        "interval": 1,
-        "episodes": 4,
-        "num_envs_per_env_runner": 2,
-        "final_episodes": 20,
-    },
+    "evaluation": {"interval": 1, "episodes": 4, "final_episodes": 20},
     "stop": {"env_steps": None, "minutes": None, "iterations": 2},
     "checkpoint_interval": 1,
     "metrics_window": 20,
@@ -48,7 +43,7 @@ TRAIN_KEYS = (cb.SUCCESS, cb.COLLISION_FREE_SUCCESS, cb.COLLISION, cb.MPR, cb.EP
         ({"ppo": {"minibatch_size": 1.5}}, "ppo.minibatch_size"),
         ({"env_runners": {"num_env_runners": -1}}, "env_runners.num_env_runners"),
         ({"evaluation": {"episodes": 0}}, "evaluation.episodes"),
-        ({"evaluation": {"backend": "tune"}}, "evaluation.backend"),
+        ({"evaluation": {"explore": "yes"}}, "evaluation.explore"),
         ({"ppo": {"reward_scale": 0.0}}, "ppo.reward_scale"),
         ({"curriculum": {"threshold": 1.5}}, "curriculum.threshold"),
         ({"curriculum": {"stages": [{"n_robots": 9}]}}, "curriculum.stages[0]"),
@@ -81,10 +76,7 @@ def test_default_ppo_config_fits_two_cpus() -> None:
     assert config.num_env_runners == 2, f"expected 2 env runners, got {config.num_env_runners}"
     assert config.num_cpus_per_env_runner == 0.5, f"expected 0.5 CPU per runner, got {config.num_cpus_per_env_runner}"
     assert config.num_learners == 0 and config.num_cpus_for_main_process == 1
-    rllib_eval = build_ppo_config(TrainConfig.from_dict({"evaluation": {"backend": "rllib"}}))
-    assert rllib_eval.evaluation_num_env_runners == 0 and rllib_eval.evaluation_interval == 5
-    assert rllib_eval.evaluation_config["explore"] is False
-    assert config.evaluation_interval is None, "the default (sim) evaluation runs in the trainer, not in RLlib"
+    assert config.evaluation_interval is None, "the evaluation runs on the simulator in the trainer, not in RLlib"
     assert config.clip_param == 0.2
     assert set(config.policies) == {MODULE_ID}
     assert {config.policy_mapping_fn(f"robot_{i}", None) for i in range(8)} == {MODULE_ID}
@@ -100,8 +92,16 @@ def test_default_ppo_config_fits_two_cpus() -> None:
 # ------------------------------------------------------------------------------------- command line
 
 
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The config of the one train phase the options describe."""
+    from rllib_encircle.training.command import recipe_from_args
+
+    (phase,) = recipe_from_args(args).phases
+    return phase.config
+
+
 def test_train_arguments_build_the_config(tmp_path: Path) -> None:
-    from rllib_encircle.training.command import add_train_arguments, config_from_args
+    from rllib_encircle.training.command import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     argv = ["--robots", "3", "--frame", "target", "--stop", "success=0.8", "--stop", "env_steps=1e5"]
@@ -117,19 +117,40 @@ def test_train_arguments_build_the_config(tmp_path: Path) -> None:
         config_from_args(bad)
 
 
-def test_restore_of_a_module_built_otherwise_is_refused(tmp_path: Path) -> None:
-    """Weights of a module built with other options load without error and then act differently: refused."""
-    from rllib_encircle.training.command import add_train_arguments, config_from_args
+def test_set_overrides_are_applied_before_the_one_parse_and_errors_name_the_field(tmp_path: Path) -> None:
+    from rllib_encircle.training.command import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
-    stage = "rllib_encircle/pretrained/moving_teacher/stage07_n2_m2_v0.4"
+    (tmp_path / "r.yaml").write_text("ppo:\n  lr: 1e-3\n  gamma: 0.9\n")
+    cfg = config_from_args(parser.parse_args(["--config", str(tmp_path / "r.yaml"), "--set", "ppo.lr=1e-4"]))
+    assert (cfg.ppo.lr, cfg.ppo.gamma) == (1e-4, 0.9), "the file's 1e-3 is a number and --set wins over it"
+    with pytest.raises(ValueError, match=r"^argument --set ppo\.lr: ppo\.lr=-1 is out of range"):
+        config_from_args(parser.parse_args(["--config", str(tmp_path / "r.yaml"), "--set", "ppo.lr=-1"]))
+    (tmp_path / "bad.yaml").write_text("ppo:\n  lr: -1\n")
+    with pytest.raises(ValueError, match=r"bad\.yaml: ppo\.lr=-1 is out of range"):
+        config_from_args(parser.parse_args(["--config", str(tmp_path / "bad.yaml")]))
+    with pytest.raises(ValueError, match=r"^argument --set seed: seed=-2 is out of range"):
+        config_from_args(parser.parse_args(["--set", "ppo.lr=1e-4", "--set", "seed=-2"]))
+    with pytest.raises(ValueError, match=r"^argument --stop: stop\.minutes=-1"):
+        config_from_args(parser.parse_args(["--stop", "minutes=-1"]))
+    with pytest.raises(ValueError, match=r"^argument --set: 'ppo' must be KEY=VALUE"):
+        config_from_args(parser.parse_args(["--set", "ppo"]))
+
+
+def test_restore_of_a_module_built_otherwise_is_refused(tmp_path: Path) -> None:
+    """Weights of a module built with other options load without error and then act differently: refused."""
+    from rllib_encircle.training.command import add_train_arguments
+
+    parser = add_train_arguments(argparse.ArgumentParser())
+    stage = "rllib_encircle/pretrained/table1_paper"
     (tmp_path / "relative.yaml").write_text("model:\n  obstacles_relative: true\n")
     same = config_from_args(parser.parse_args(["--restore", stage, "--out", str(tmp_path / "a")]))
     assert same.model.get("obstacles_relative", False) is False
     other = ["--config", str(tmp_path / "relative.yaml"), "--restore", stage, "--out", str(tmp_path / "b")]
     with pytest.raises(ValueError, match=r"--restore: .* was built with obstacles_relative=False \(the config: True\)"):
         config_from_args(parser.parse_args(other))
-    fine = ["--config", "tune_configs/moving_teacher_fine.yaml", "--restore", stage, "--out", str(tmp_path / "c")]
+    (tmp_path / "fine.yaml").write_text("env:\n  noop_action: true\n  fine_actions: true\n")
+    fine = ["--config", str(tmp_path / "fine.yaml"), "--restore", stage, "--out", str(tmp_path / "c")]
     with pytest.raises(
         ValueError, match=r"has 4 actions, the config's tasks 9 .*encircle imitate --init .* --actions fine"
     ):
@@ -153,18 +174,25 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
     ray = pytest.importorskip("ray")
     import torch
 
-    from rllib_encircle.training.trainer import build_algo, restore_module_weights, sim_evaluate, train
+    from rllib_encircle.policies.learned import find_module_dir
+    from rllib_encircle.training.algorithm import load_module_weights
+    from rllib_encircle.training.curriculum import evaluate_module
 
     out = tmp_path_factory.mktemp("run")
     cfg = TrainConfig.from_dict(TINY)
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        outcome = train(cfg, out, verbose=False)
+        first = build_ppo_config(cfg).build_algo()
+        try:
+            results = [first.train() for _ in range(2)]
+            checkpoint = Path(first.save_to_path(str(out / "checkpoint")))
+        finally:
+            first.stop()
         cfg3 = cfg.replace(env=cfg.env.replace(n_robots=3))
-        algo = build_algo(cfg3)
+        algo = build_ppo_config(cfg3).build_algo()
         try:
             fresh = {k: v.clone() for k, v in algo.get_module(MODULE_ID).state_dict().items()}
-            restore_module_weights(algo, outcome.checkpoint)
+            load_module_weights(algo, str(find_module_dir(checkpoint)))
             module = algo.get_module(MODULE_ID)
             restored = module.state_dict()
             # What the runners sample the next update with: RLlib's own sync after a restore is
@@ -179,7 +207,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
             with torch.no_grad():
                 logits = module.forward_inference({"obs": {k: torch.as_tensor(v) for k, v in obs.items()}})
             expected = logits["action_dist_inputs"].argmax(-1).numpy()
-            sim_eval = sim_evaluate(algo, cfg3.env, episodes=10, seed=0, iteration=1)
+            sim_eval = evaluate_module(algo, MODULE_ID, cfg3.env, episodes=10, seed=0, iteration=1)
             runner_n = algo.env_runner_group.foreach_env_runner(
                 lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
             )
@@ -188,8 +216,8 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
     finally:
         ray.shutdown()
     return {
-        "out": out,
-        "outcome": outcome,
+        "results": results,
+        "checkpoint": checkpoint,
         "changed": changed,
         "obs": obs,
         "expected": expected,
@@ -200,40 +228,28 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
 
 
 def test_custom_metrics_reach_train_and_eval_results(trained: dict) -> None:
-    result = trained["outcome"].result
+    result = trained["results"][-1]
     for key in TRAIN_KEYS:
         assert key in result["env_runners"], (
             f"expected {key} in result['env_runners'], got {sorted(result['env_runners'])}"
         )
-        assert key in result["evaluation"]["env_runners"], f"expected {key} in evaluation results"
     assert result["env_runners"][cb.N_ROBOTS] == 2.0
     assert result["env_runners"][cb.N_OBSTACLES] == 2.0
-    assert 0.0 <= result["evaluation"]["env_runners"][cb.SUCCESS] <= 1.0
     assert -10.0 < result["env_runners"][cb.MPR] < 0.0, "MPR is a per-robot, per-step reward (negative, small)"
-
-
-def test_results_jsonl_and_checkpoints(trained: dict) -> None:
-    out: Path = trained["out"]
-    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
-    assert [r["iteration"] for r in rows] == [1, 2]
-    assert all(r["train_success"] is not None and r["eval_success"] is not None for r in rows), rows
-    assert rows[-1]["env_steps"] >= 400
-    checkpoint = trained["outcome"].checkpoint
-    assert checkpoint.name == "checkpoint_000002" and checkpoint.is_dir()
-    assert (out / "latest_checkpoint.txt").read_text().strip() == checkpoint.name
-    assert not list(out.glob(".tmp_*")), "no half-written checkpoint may remain"
+    for r in trained["results"]:  # the simulator's greedy evaluation, every update (evaluation.interval 1)
+        assert r["eval"]["episodes"] == 4 and 0.0 <= r["eval"]["success"] <= 1.0, r["eval"]
+        assert r["eval"]["collision_free_success"] <= r["eval"]["success"]
+    assert [r["training_iteration"] for r in trained["results"]] == [1, 2]
+    checkpoint = trained["checkpoint"]
     assert (checkpoint / "learner_group" / "learner" / "rl_module" / MODULE_ID).is_dir()
-    assert TrainConfig.from_dict(json.loads((out / "config.json").read_text())) == TrainConfig.from_dict(TINY)
-    final = json.loads((out / "final_test.json").read_text())
-    assert final["test_episodes"] == 20 and 0.0 <= final["test_success"] <= 1.0, final
 
 
 def test_sim_evaluation_of_the_current_module(trained: dict) -> None:
     figures = trained["sim_eval"]
-    assert figures["eval_episodes"] == 10
-    for key in ("eval_success", "eval_collision_free_success", "eval_collision_rate", "eval_mpr"):
+    assert figures["episodes"] == 10
+    for key in ("success", "collision_free_success", "collision_rate", "mpr"):
         assert figures[key] is not None, f"expected {key} in {figures}"
-    assert figures["eval_collision_free_success"] <= figures["eval_success"]
+    assert figures["collision_free_success"] <= figures["success"]
 
 
 def test_restore_continues_on_a_new_task(trained: dict) -> None:
@@ -250,7 +266,7 @@ def test_load_policy_without_ray_matches_trained_module(trained: dict) -> None:
     from rllib_encircle.policies.learned import load_policy
 
     assert not ray.is_initialized()
-    checkpoint = trained["outcome"].checkpoint
+    checkpoint = trained["checkpoint"]
     policy = load_policy(checkpoint)
     assert isinstance(policy, Policy) and isinstance(policy.module, EncircleRLModule)
     actions = policy.compute_actions(trained["obs"])

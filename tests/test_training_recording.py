@@ -1,13 +1,12 @@
 """Episode recording during training: the config, the options, and two short real runs (recording on and off).
 
-The real runs use ``train()`` (Ray on 2 CPUs, no remote env runners, a tiny batch, the "sim" evaluation
-every iteration) and read the files back with the episode-log reader and validator.
+The real runs build the algorithm with ``build_ppo_config`` (Ray on 2 CPUs, no remote env runners, a tiny
+batch, the simulator's evaluation every iteration) and read the files back with the episode-log reader and validator.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import pytest
@@ -21,7 +20,7 @@ ITERATIONS = 2
 TINY = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
     "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
-    "evaluation": {"backend": "sim", "interval": 1, "episodes": 4, "final_episodes": 0},
+    "evaluation": {"interval": 1, "episodes": 4, "final_episodes": 0},
     "stop": {"env_steps": None, "minutes": None, "iterations": ITERATIONS},
     "record": {"enabled": True, "episodes": K, "interval": 1},
     "checkpoint_interval": 0,
@@ -68,8 +67,16 @@ def test_due_rounds_and_stage() -> None:
     assert stage_of({}) == 0 and stage_of({"curriculum/stage": 3}) == 3 and stage_of({"curriculum": {"stage": 2}}) == 2
 
 
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The config of the one train phase the options describe."""
+    from rllib_encircle.training.command import recipe_from_args
+
+    (phase,) = recipe_from_args(args).phases
+    return phase.config
+
+
 def test_record_options() -> None:
-    from rllib_encircle.training.command import add_train_arguments, config_from_args
+    from rllib_encircle.training.command import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     assert config_from_args(parser.parse_args(["--out", "x"])).record == TrainConfig().record
@@ -87,18 +94,20 @@ def test_record_options() -> None:
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Train ITERATIONS tiny iterations with recording on, then off, in one Ray session; stop Ray."""
     ray = pytest.importorskip("ray")
-    from rllib_encircle.training.trainer import train
 
     out = {"on": tmp_path_factory.mktemp("record_on"), "off": tmp_path_factory.mktemp("record_off")}
+    configs = {"on": TrainConfig.from_dict(TINY), "off": TrainConfig.from_dict({**TINY, "record": {"enabled": False}})}
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        train(TrainConfig.from_dict(TINY), out["on"], verbose=False)
-        train(TrainConfig.from_dict({**TINY, "record": {"enabled": False}}), out["off"], verbose=False)
+        for name, cfg in configs.items():
+            algo = build_ppo_config(cfg, trial_dir=out[name]).build_algo()
+            try:
+                for _ in range(ITERATIONS):
+                    algo.train()
+            finally:
+                algo.stop()
     finally:
         ray.shutdown()
-    for name, folder in out.items():  # timings are printed (run with -s), never asserted
-        rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
-        print(f"recording {name}: iteration_s {[r['iteration_s'] for r in rows]}")
     return out
 
 

@@ -89,7 +89,7 @@ class EnvConfig:
     """Add four short pushes (+x, -x, +y, -y at ``fine_action_scale`` of ``action_force``) after the
     other actions. A full push moves a robot at rest exactly 0.2 m before damping stops it, so a team
     at rest sits on a 0.2 m lattice, four times the 0.05 m tolerances; a quarter push moves it 0.05 m
-    (docs/RESULTS.md, "Why: a robot cannot park on its slot")."""
+    (docs/results.md, "Why: a robot cannot park on its slot")."""
     fine_action_scale: float = 0.25
     """Force of a short push as a fraction of ``action_force``, in (0, 1); used with ``fine_actions``."""
     comm_range: float = 1.0

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
 from rllib_encircle.evaluation import evaluate
@@ -504,8 +505,6 @@ def policy_figures(policy: Any, env: EnvConfig, episodes: int, seed: int) -> dic
         episodes that started with an obstacle blocking a slot of the rho circle; None if none did),
         episodes, time_s.
     """
-    import numpy as np
-
     t0 = time.perf_counter()
     res = evaluate(policy, env, episodes=episodes, seed=seed)
     mel = float(res.mean_episode_length)

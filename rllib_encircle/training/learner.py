@@ -14,7 +14,7 @@ With ``ppo.teacher_coeff > 0`` the learner also labels every robot observation o
 the scripted controller's action (the controller reads only that observation) and adds
 ``teacher_coeff`` times the cross-entropy toward it to PPO's loss: DAgger inside PPO, on the states the
 policy itself visits. It keeps a module cloned from the controller near its teacher while PPO improves
-it (``docs/RESULTS.md``: PPO alone lowered such clones when the target moves).
+it (``docs/results.md``: PPO alone lowered such clones when the target moves).
 
 The rows where the obstacles change the controller's action (hide them and it would act otherwise) are
 5-7 % of a batch, and a module trained with uniform weights agreed with the controller on them no more

@@ -4,7 +4,7 @@ PPO at the default learning rate can plateau inside a stage: in two of six runs 
 n = 3 stage sat near 60 % greedy success for 230-260 updates, while the same policies' sampled actions
 succeeded about 92 %. Restarted there with a fifth of the learning rate, one such policy went from about
 61 % to 76-89 % from its 35th update on, and under this rule a restart passed at update 80, 25 updates
-after the rate fell (``docs/RESULTS.md``). This is PyTorch's ``ReduceLROnPlateau`` rule, counted in
+after the rate fell (``docs/results.md``). This is PyTorch's ``ReduceLROnPlateau`` rule, counted in
 evaluations of the curriculum's own figure and kept per stage:
 
 - evaluations count once the stage's best has reached ``floor``: a stage starts near 0 % for tens of

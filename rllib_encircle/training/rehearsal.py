@@ -1,7 +1,7 @@
 """Task rehearsal: some training episodes replay the tasks of earlier curriculum stages.
 
 A curriculum that trains only the current stage forgets the earlier ones: our n = 5 policy, grown from
-a module at 98.6 % at n = 3, succeeds 4.4 % at n = 3 (docs/RESULTS.md, "Generalization"). With
+a module at 98.6 % at n = 3, succeeds 4.4 % at n = 3 (docs/results.md, "Generalization"). With
 ``curriculum.rehearsal: p`` each training episode takes, with probability p, the task of an earlier stage
 (uniformly among them) and otherwise the current stage's. Evaluation is unaffected: the curriculum
 evaluates the current stage only.
