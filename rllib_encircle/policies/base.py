@@ -1,4 +1,7 @@
-"""The policy protocol shared by scripted, random and learned controllers, and a factory by name."""
+"""The policy protocol shared by scripted, random and learned controllers, and helpers on observations.
+
+Build a built-in policy by name with :func:`rllib_encircle.policies.registry.make_policy`.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +11,6 @@ import numpy as np
 
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS, observation_shapes
-
-POLICY_NAMES: tuple[str, ...] = ("scripted", "random")
 
 
 @runtime_checkable
@@ -53,28 +54,19 @@ def hide_obstacles(obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return hidden
 
 
-def make_policy(name: str, config: EnvConfig, seed: int | None = 0) -> Policy:
-    """A policy by name.
+class BlindPolicy:
+    """A policy whose robots see no obstacle: each observation goes through :func:`hide_obstacles` first.
 
-    Args:
-        name: one of :data:`POLICY_NAMES` ("scripted", "random").
-        config: the environment the policy acts in (frame, action count, dynamics, padding sizes).
-        seed: seed of the policy's own generator (the scripted policy is deterministic and ignores it).
-
-    Raises:
-        ValueError: unknown ``name``.
-
-    Example:
-        >>> policy = make_policy("random", EnvConfig(), seed=0)
-        >>> isinstance(policy, Policy)
-        True
+    Beside the policy as it is, it tells whether the policy steers around the obstacles it sees: one that
+    does collides with them far more often blind.
     """
-    # Imported here so that base.py stays importable from the policy modules themselves.
-    from rllib_encircle.policies.random_policy import RandomPolicy
-    from rllib_encircle.policies.scripted import ScriptedPolicy
 
-    if name == "scripted":
-        return ScriptedPolicy(config)
-    if name == "random":
-        return RandomPolicy(config, seed=seed)
-    raise ValueError(f"policy={name!r} is not one of {POLICY_NAMES}")
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """(R,) actions of the wrapped policy on ``obs`` with every obstacle hidden."""
+        return self.policy.compute_actions(hide_obstacles(obs))
+
+    def __repr__(self) -> str:
+        return f"BlindPolicy({self.policy!r})"

@@ -13,6 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from rllib_encircle.policies.safe_load import load_module
+from rllib_encircle.sim.observe import OBS_KEYS
+
 MODULE_SUBDIR = ("learner_group", "learner", "rl_module")
 """Where an algorithm checkpoint keeps its modules: ``<ckpt>/learner_group/learner/rl_module/<module_id>``."""
 DEFAULT_MODULE_ID = "shared"
@@ -76,7 +79,7 @@ class LearnedPolicy:
             module: an ``EncircleRLModule``.
             source: where it was loaded from (for messages).
         """
-        import torch
+        import torch  # lazy: torch takes seconds to import, and ``encircle --help`` loads this module
 
         self.module = module
         self.source = source
@@ -92,8 +95,6 @@ class LearnedPolicy:
     def logits(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """(R, n_actions) float32 action logits for R robot observations (leading axis R)."""
         torch = self._torch
-        from rllib_encircle.models.encircle_module import OBS_KEYS
-
         missing = [k for k in OBS_KEYS if k not in obs]
         if missing:
             raise ValueError(f"observation is missing keys {missing}; expected {list(OBS_KEYS)}")
@@ -131,8 +132,6 @@ def load_policy(path: str | Path, module_id: str | None = None) -> LearnedPolicy
         ValueError: no module checkpoint there, the module is not an ``EncircleRLModule``, or a file
             refers to code a module checkpoint never needs (``safe_load.CheckpointRefused``).
     """
-    from rllib_encircle.policies.safe_load import load_module
-
     module_dir = find_module_dir(path, module_id)
     # Not RLModule.from_checkpoint: that unpickles freely; load_module resolves only a module's names.
     module = load_module(module_dir)
@@ -153,7 +152,7 @@ class SampledPolicy:
     """A :class:`LearnedPolicy` whose actions are drawn from its softmax, not its argmax.
 
     A policy with only the four accelerations cannot stay put: under argmax a robot at its slot
-    overshoots, while sampling gives it the dithering it trained with (``tools/greedy_vs_sampled.py``).
+    overshoots, while sampling gives it the dithering it trained with (``encircle eval --sample``).
     """
 
     def __init__(self, policy: LearnedPolicy, seed: int | None = 0) -> None:

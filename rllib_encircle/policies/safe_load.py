@@ -81,6 +81,7 @@ def load_module(module_dir: str | Path) -> Any:
         CheckpointRefused: a file refers to anything but a module checkpoint's names, or holds another class.
         ValueError: the weights do not fit the architecture (missing or unexpected parameters, shapes).
     """
+    # Lazy: torch and Ray (the module's base class) take seconds to import; the CLI imports this module.
     import torch
 
     from rllib_encircle.models.encircle_module import EncircleRLModule
