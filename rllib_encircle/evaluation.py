@@ -44,7 +44,7 @@ class EvalResult:
         success_rate: fraction of episodes in which the target was encircled (S%).
         collision_free_success_rate: fraction encircled with no robot colliding at any step.
         mean_per_step_reward: per episode the mean of R_i over steps and robots, then the mean over
-            episodes (MPR). R_i is the paper's reward, without ``encircle_bonus``.
+            episodes (MPR).
         mean_episode_length: mean length in steps of the successful episodes (MEL); NaN if none.
         collision_rate: fraction of episodes with a collision at any step.
         episodes: E, the number of episodes run.
@@ -100,12 +100,13 @@ class EvalResult:
         }
 
     def format_table(self) -> str:
-        """The paper's metrics as a small text table."""
+        """The metrics as a small text table, the headline first: collision-free S% (encircled with no
+        collision at any step), then the paper's S%, MPR and MEL, and the collision rate."""
         mel = "n/a" if math.isnan(self.mean_episode_length) else f"{self.mean_episode_length:.2f}"
         hard = self.obstacle_on_circle_success_rate
         rows = [
+            ("collision-free S%", f"{100 * self.collision_free_success_rate:.1f}"),
             ("S%", f"{100 * self.success_rate:.1f}"),
-            ("S% collision-free", f"{100 * self.collision_free_success_rate:.1f}"),
             ("MPR", f"{self.mean_per_step_reward:.3f}"),
             ("MEL", mel),
             ("collision %", f"{100 * self.collision_rate:.1f}"),
@@ -199,8 +200,7 @@ def evaluate(
             trajectory.append(world.state.select(0))
 
         active = world.state.robot_active
-        paper_reward = result.terms.paper_total  # (B, N): MPR is the paper's reward, without a training bonus
-        reward_sum += (paper_reward * active).sum(1) / np.maximum(active.sum(1), 1)
+        reward_sum += (result.terms.total * active).sum(1) / np.maximum(active.sum(1), 1)  # (B, N) -> (B,)
         any_collision |= result.collided.any(axis=1)
         done = running & (result.terminated | result.truncated)  # (B,)
         if not done.any():

@@ -122,6 +122,8 @@ def test_format_table_shows_the_paper_metrics(scripted_result: evaluation.EvalRe
     for label in ("S%", "MPR", "MEL", "collision %"):
         assert label in table, f"{label!r} missing from\n{table}"
     assert f"{100 * scripted_result.success_rate:.1f}" in table
+    names = [line.split("|")[0].strip() for line in table.splitlines() if "|" in line]
+    assert names[:5] == ["collision-free S%", "S%", "MPR", "MEL", "collision %"], "the headline figure first"
 
 
 @pytest.mark.parametrize("bad", [0, -3, 2.5])
@@ -145,12 +147,3 @@ def test_hard_layout_flags_are_those_of_each_episodes_start() -> None:
     assert always.obstacle_on_circle.all() and always.to_json_dict()["obstacle_on_circle_rate"] == 1.0
     never = evaluate(ScriptedPolicy(CONFIG), CONFIG.replace(n_obstacles=0), episodes=6, seed=0, num_worlds=3)
     assert not never.obstacle_on_circle.any() and never.to_json_dict()["obstacle_on_circle_success_rate"] is None
-
-
-def test_mpr_is_the_papers_reward_even_when_training_pays_an_encircle_bonus() -> None:
-    bonus_config = EnvConfig(n_robots=3, n_obstacles=1, encircle_bonus=5.0)
-    with_bonus = evaluate(ScriptedPolicy(bonus_config), bonus_config, episodes=37, seed=2, num_worlds=8)
-    plain = evaluate(ScriptedPolicy(CONFIG), CONFIG, episodes=37, seed=2, num_worlds=8)
-    assert plain.success.sum() > 10  # the bonus is paid in these episodes, so it could show in MPR
-    np.testing.assert_array_equal(with_bonus.success, plain.success)
-    np.testing.assert_array_equal(with_bonus.per_step_reward, plain.per_step_reward)

@@ -5,16 +5,18 @@ costs the same everywhere) and restarted when its episode ends: the core with a 
 of the finished worlds, the ParallelEnvs with ``reset()`` once ``agents`` is empty. Observations are
 included (every env returns them from ``step``). An agent-step is one robot (agent) stepped once.
 
+mpe2 comes with the ``bench`` extra (``pip install 'rllib-encircle[bench]'``); without it its row says
+"unavailable".
+
 Usage:
-    .venv/bin/python tools/bench_env.py                    # table, about 3 s per row
-    .venv/bin/python tools/bench_env.py --seconds 1 --json out/bench.json
-    .venv/bin/python tools/bench_env.py --repeats 3       # best of 3 interleaved rounds (noisy machines)
-    .venv/bin/python tools/bench_env.py --profile          # also profile the largest-B core loop
+    encircle bench env                    # table, about 3 s per row
+    encircle bench env --seconds 1 --json out/bench.json
+    encircle bench env --repeats 3        # best of 3 interleaved rounds (noisy machines)
+    encircle bench env --profile          # also profile the largest-B core loop
 """
 
 from __future__ import annotations
 
-import argparse
 import cProfile
 import io
 import json
@@ -25,8 +27,43 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import EncircleWorld
+
+
+@dataclass(frozen=True)
+class EnvBenchParams:
+    """What ``encircle bench env`` measures, and how long."""
+
+    seconds: float = 3.0
+    """Wall time of each measurement."""
+    repeats: int = 1
+    """Interleaved rounds; each row keeps its best."""
+    worlds: tuple[int, ...] = (1, 64, 1024)
+    """B values for the core."""
+    robots: int = 8
+    """Robots n (and mpe2 agents N)."""
+    obstacles: int = 2
+    """Obstacles m of encircle_v0."""
+    seed: int = 0
+    """Seed of layouts and random actions."""
+    profile_top: int = 25
+    """Functions listed by the profile."""
+
+    def __post_init__(self) -> None:
+        if not self.seconds > 0:
+            raise ValueError(f"seconds must be > 0, got {self.seconds}")
+        if self.repeats < 1:
+            raise ValueError(f"repeats must be >= 1, got {self.repeats}")
+        if not self.worlds or any(b < 1 for b in self.worlds):
+            raise ValueError(f"worlds must all be >= 1, got {list(self.worlds)}")
+        if self.robots < 2:
+            raise ValueError(f"robots must be >= 2, got {self.robots}")
+
 
 StepFn = Callable[[], int]
 """One step of an environment; returns the agent-steps it made."""
@@ -85,8 +122,6 @@ def measure(step_fn: StepFn, seconds: float, warmup: int = 3) -> tuple[int, int,
 
 def core_stepper(num_worlds: int, n_robots: int, n_obstacles: int, seed: int) -> StepFn:
     """B worlds of the numpy core: random actions, then a masked reset of the worlds that ended."""
-    from rllib_encircle.sim import EncircleWorld, EnvConfig
-
     config = EnvConfig(n_robots=n_robots, n_obstacles=n_obstacles, max_robots=max(n_robots, 8))
     world = EncircleWorld(config, num_worlds=num_worlds, seed=seed)
     world.reset()
@@ -104,7 +139,7 @@ def core_stepper(num_worlds: int, n_robots: int, n_obstacles: int, seed: int) ->
     return step
 
 
-def parallel_stepper(env: object, seed: int) -> StepFn:
+def parallel_stepper(env: Any, seed: int) -> StepFn:
     """A PettingZoo ``ParallelEnv`` with random actions, reset whenever its ``agents`` list is empty."""
     env.reset(seed=seed)
     rng = np.random.default_rng(seed + 1)
@@ -121,58 +156,58 @@ def parallel_stepper(env: object, seed: int) -> StepFn:
     return step
 
 
-def encircle_parallel_env(n_robots: int, n_obstacles: int) -> object | None:
-    """The PettingZoo face of ``encircle_v0``, or None when it cannot be imported yet."""
-    try:
-        from rllib_encircle.envs import parallel_env
-    except ImportError:
-        return None
+def encircle_parallel_env(n_robots: int, n_obstacles: int) -> Any:
+    """The PettingZoo face of ``encircle_v0``."""
+    # Lazy: PettingZoo takes a third of a second to import, which ``encircle --help`` need not pay.
+    from rllib_encircle.envs import parallel_env
+
     return parallel_env(n_robots=n_robots, n_obstacles=n_obstacles, max_robots=max(n_robots, 8))
 
 
-def mpe2_parallel_env(n_agents: int) -> object | None:
+def mpe2_parallel_env(n_agents: int) -> Any:
     """MPE2's ``simple_spread_v3`` with N agents and 25-step episodes, or None without mpe2."""
     try:
-        from mpe2 import simple_spread_v3
+        from mpe2 import simple_spread_v3  # optional: the bench extra
     except ImportError:
         return None
     return simple_spread_v3.parallel_env(N=n_agents, max_cycles=25)
 
 
-def build_steppers(args: argparse.Namespace) -> tuple[list[tuple[str, int, int, StepFn]], list[str]]:
+def build_steppers(params: EnvBenchParams) -> tuple[list[tuple[str, int, int, StepFn]], list[str]]:
     """(name, B, agents per world, step function) of every setting, and the names that are unavailable."""
     steppers: list[tuple[str, int, int, StepFn]] = []
     missing: list[str] = []
-    for b in args.worlds:
-        steppers.append(("core EncircleWorld", b, args.robots, core_stepper(b, args.robots, args.obstacles, args.seed)))
+    n, m, seed = params.robots, params.obstacles, params.seed
+    for b in params.worlds:
+        steppers.append(("core EncircleWorld", b, n, core_stepper(b, n, m, seed)))
     faces = [
-        ("PettingZoo encircle_v0", encircle_parallel_env(args.robots, args.obstacles)),
-        ("mpe2 simple_spread_v3", mpe2_parallel_env(args.robots)),
+        ("PettingZoo encircle_v0", encircle_parallel_env(n, m)),
+        ("mpe2 simple_spread_v3", mpe2_parallel_env(n)),
     ]
     for name, env in faces:
         if env is None:
             missing.append(name)
         else:
-            steppers.append((name, 1, args.robots, parallel_stepper(env, args.seed)))
+            steppers.append((name, 1, n, parallel_stepper(env, seed)))
     return steppers, missing
 
 
-def run_all(args: argparse.Namespace) -> tuple[list[Measurement], list[str]]:
+def run_all(params: EnvBenchParams) -> tuple[list[Measurement], list[str]]:
     """Measure every setting, one at a time, in ``--repeats`` interleaved rounds; keep each one's best round.
 
     Interleaving spreads slow spells of a shared machine over all settings, and the best round is the
     least disturbed one (as ``timeit`` advises), so ratios between rows are less noisy.
     """
-    steppers, missing = build_steppers(args)
+    steppers, missing = build_steppers(params)
     best: dict[int, Measurement] = {}
-    for round_index in range(args.repeats):
+    for round_index in range(params.repeats):
         for k, (name, worlds, agents, step_fn) in enumerate(steppers):
-            calls, agent_steps, seconds = measure(step_fn, args.seconds)
+            calls, agent_steps, seconds = measure(step_fn, params.seconds)
             row = Measurement(name, worlds, agents, calls, agent_steps, seconds)
             if k not in best or row.agent_steps_per_s > best[k].agent_steps_per_s:
                 best[k] = row
             print(
-                f"  round {round_index + 1}/{args.repeats}: {name} B={worlds}: {row.agent_steps_per_s:,.0f}",
+                f"  round {round_index + 1}/{params.repeats}: {name} B={worlds}: {row.agent_steps_per_s:,.0f}",
                 file=sys.stderr,
                 flush=True,
             )
@@ -205,34 +240,34 @@ def format_table(rows: list[Measurement], missing: list[str]) -> str:
     return "\n".join(lines)
 
 
-def profile_core(args: argparse.Namespace) -> str:
-    """cProfile of the largest-B core loop for ``--seconds``: top functions by own and cumulative time."""
-    b = max(args.worlds)
-    step_fn = core_stepper(b, args.robots, args.obstacles, args.seed)
+def profile_core(params: EnvBenchParams) -> str:
+    """cProfile of the largest-B core loop for ``seconds``: top functions by own and cumulative time."""
+    b = max(params.worlds)
+    step_fn = core_stepper(b, params.robots, params.obstacles, params.seed)
     step_fn()  # warm up outside the profile
     profiler = cProfile.Profile()
     profiler.enable()
-    calls, _, seconds = measure(step_fn, args.seconds, warmup=0)
+    calls, _, seconds = measure(step_fn, params.seconds, warmup=0)
     profiler.disable()
     out = io.StringIO()
     out.write(f"cProfile of the core loop at B={b}: {calls} steps in {seconds:.2f} s (with profiling overhead)\n")
     stats = pstats.Stats(profiler, stream=out).strip_dirs()
-    out.write(f"\n--- top {args.profile_top} by own time (tottime) ---\n")
-    stats.sort_stats("tottime").print_stats(args.profile_top)
-    out.write(f"--- top {args.profile_top} rllib_encircle functions by cumulative time ---\n")
-    pstats.Stats(profiler, stream=out).sort_stats("cumulative").print_stats("rllib_encircle", args.profile_top)
+    out.write(f"\n--- top {params.profile_top} by own time (tottime) ---\n")
+    stats.sort_stats("tottime").print_stats(params.profile_top)
+    out.write(f"--- top {params.profile_top} rllib_encircle functions by cumulative time ---\n")
+    pstats.Stats(profiler, stream=out).sort_stats("cumulative").print_stats("rllib_encircle", params.profile_top)
     return out.getvalue()
 
 
-def write_json(path: str, rows: list[Measurement], missing: list[str], args: argparse.Namespace) -> None:
+def write_json(path: str, rows: list[Measurement], missing: list[str], params: EnvBenchParams) -> None:
     """The figures and the conditions they were measured under, as JSON."""
     ratio = core_to_mpe2_ratio(rows)
     payload = {
-        "seconds_per_measurement": args.seconds,
-        "repeats": args.repeats,
-        "robots": args.robots,
-        "obstacles": args.obstacles,
-        "seed": args.seed,
+        "seconds_per_measurement": params.seconds,
+        "repeats": params.repeats,
+        "robots": params.robots,
+        "obstacles": params.obstacles,
+        "seed": params.seed,
         "results": [
             {**asdict(r), "calls_per_s": r.calls_per_s, "agent_steps_per_s": r.agent_steps_per_s} for r in rows
         ],
@@ -248,46 +283,3 @@ def write_json(path: str, rows: list[Measurement], missing: list[str], args: arg
     with open(path, "w") as handle:
         json.dump(payload, handle, indent=2)
         handle.write("\n")
-
-
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        description="Agent-steps per second of the encirclement core (several B), its PettingZoo face "
-        "and mpe2 simple_spread_v3, with random actions; prints a table and the core/mpe2 ratio.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    parser.add_argument("--seconds", type=float, default=3.0, help="wall time of each measurement")
-    parser.add_argument("--repeats", type=int, default=1, help="interleaved rounds; each row keeps its best")
-    parser.add_argument("--worlds", type=int, nargs="+", default=[1, 64, 1024], help="B values for the core")
-    parser.add_argument("--robots", type=int, default=8, help="robots n (and mpe2 agents N)")
-    parser.add_argument("--obstacles", type=int, default=2, help="obstacles m of encircle_v0")
-    parser.add_argument("--seed", type=int, default=0, help="seed of layouts and random actions")
-    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
-    parser.add_argument("--profile", action="store_true", help="print a cProfile of the largest-B core loop")
-    parser.add_argument("--profile-top", type=int, default=25, help="functions listed by --profile")
-    args = parser.parse_args(argv)
-    if args.seconds <= 0:
-        parser.error(f"--seconds must be > 0, got {args.seconds}")
-    if args.repeats < 1:
-        parser.error(f"--repeats must be >= 1, got {args.repeats}")
-    if any(b < 1 for b in args.worlds):
-        parser.error(f"--worlds must all be >= 1, got {args.worlds}")
-    if args.robots < 2:
-        parser.error(f"--robots must be >= 2, got {args.robots}")
-    return args
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    rows, missing = run_all(args)
-    print(format_table(rows, missing))
-    if args.json:
-        write_json(args.json, rows, missing, args)
-    if args.profile:
-        print()
-        print(profile_core(args))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -15,23 +15,27 @@ minibatches keep whole team views):
     gathered  after 20 greedy steps of ``--checkpoint``: a trained team around the target
 
 Usage:
-    .venv/bin/python tools/bench_model.py                       # both batches, all variants (~2 min)
-    .venv/bin/python tools/bench_model.py --batches spread --rounds 2 --json out/bench_model.json
+    encircle bench model                       # both batches, all variants (~2 min)
+    encircle bench model --batches spread --rounds 2 --json out/bench_model.json
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import rllib_encircle
 from rllib_encircle import cpu_waiting
-from rllib_encircle.argtypes import bounded
+from rllib_encircle.policies.checkpoint_info import task_config
+from rllib_encircle.policies.learned import load_policy
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import EncircleWorld
 
 WORLDS, ROBOTS, OBSTACLES, STEPS = 128, 8, 2, 20
 """128 worlds of 8 robots (1,024 observations, the default PPO minibatch), 20 steps in."""
@@ -42,23 +46,22 @@ VARIANTS = {
     "gatv2": ({"gacm_attention": "gatv2"}, "default, with GACM's dynamic attention (gacm_attention=gatv2)"),
 }
 """Model options of each variant (on top of the defaults) and what it computes."""
-DEFAULT_CHECKPOINT = str(Path(rllib_encircle.__file__).parent / "pretrained" / "imitation" / "stage06_n8_m2_v0.0")
-"""The shipped n = 8 stationary module (Table I's last stage)."""
+BATCHES = ("spread", "gathered")
+"""The two batches: after random steps, after a trained team's steps."""
+DEFAULT_CHECKPOINT = str(Path(rllib_encircle.__file__).parent / "pretrained" / "table1_best")
+"""The shipped n = 8 stationary module (Table I, our best route)."""
 
 
 def make_batch(kind: str, checkpoint: str) -> dict[str, Any]:
-    """(1,024, ...) float32 observation tensors of ``WORLDS`` worlds after ``STEPS`` steps."""
-    import numpy as np
-    import torch
+    """(1,024, ...) float32 observation tensors of ``WORLDS`` worlds after ``STEPS`` steps (``kind``: spread,
+    random actions; gathered, the greedy actions of ``checkpoint``, in its frame and action set)."""
+    import torch  # lazy: after cpu_waiting.spin_in_this_process (libgomp reads its settings at torch's import)
 
-    from rllib_encircle.policies.learned import load_policy
-    from rllib_encircle.sim.config import EnvConfig
-    from rllib_encircle.sim.world import EncircleWorld
-
-    config = EnvConfig(n_robots=ROBOTS, n_obstacles=OBSTACLES)
+    policy = load_policy(checkpoint) if kind == "gathered" else None
+    checkpoint_task = checkpoint if policy is not None else None
+    config = task_config(ROBOTS, OBSTACLES, 0.0, checkpoint=checkpoint_task)
     world = EncircleWorld(config, num_worlds=WORLDS, seed=0)
     rng = np.random.default_rng(0)
-    policy = load_policy(checkpoint) if kind == "gathered" else None
     obs = world.reset(seed=0)
     rows = WORLDS * config.max_robots
     for _ in range(STEPS):
@@ -75,7 +78,7 @@ def make_batch(kind: str, checkpoint: str) -> dict[str, Any]:
 def batch_shape(batch: dict[str, Any]) -> dict[str, float]:
     """How much sharing and packing can save on ``batch``: distinct views per observation (G / B) and
     the share of the distinct views' rows that are real robots."""
-    import torch
+    import torch  # lazy, as in make_batch; the module imports torch and Ray
 
     from rllib_encircle.models.encircle_module import team_view_groups
 
@@ -88,13 +91,12 @@ def batch_shape(batch: dict[str, Any]) -> dict[str, float]:
 
 def time_variants(batch: dict[str, Any], variants: list[str], minibatches: int, rounds: int) -> dict[str, float]:
     """Milliseconds per minibatch of each variant: the mean over ``rounds`` alternating rounds."""
-    import numpy as np
+    # Lazy: torch after cpu_waiting.spin_in_this_process; the module and its spaces import torch, Ray, PettingZoo.
     import torch
 
     from rllib_encircle.envs.common import action_space, observation_space
     from rllib_encircle.models.encircle_module import EncircleRLModule
     from rllib_encircle.models.minibatch import timing_step
-    from rllib_encircle.sim.config import EnvConfig
 
     config = EnvConfig(n_robots=ROBOTS, n_obstacles=OBSTACLES)
     spaces = {"observation_space": observation_space(config), "action_space": action_space(config)}
@@ -123,51 +125,47 @@ def time_variants(batch: dict[str, Any], variants: list[str], minibatches: int, 
     return {v: 1e3 * s / (rounds * minibatches) for v, s in seconds.items()}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description="Milliseconds per n = 8 PPO minibatch (1,024 observations: forward, value head, backward, "
-        "Adam) of EncircleRLModule with its exact speed-ups on and off, side by side in one process.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    parser.add_argument("--batches", nargs="+", choices=["spread", "gathered"], default=["spread", "gathered"])
-    parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
-    parser.add_argument("--minibatches", type=bounded(int, 1, 100_000), default=10, help="per variant per round")
-    parser.add_argument("--rounds", type=bounded(int, 1, 1000), default=4, help="alternating rounds")
-    parser.add_argument("--checkpoint", default=DEFAULT_CHECKPOINT, help="module driving the gathered batch")
-    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
-    args = parser.parse_args(argv)
-    if "gathered" in args.batches and not os.path.exists(args.checkpoint):
-        parser.error(f"--checkpoint {args.checkpoint} does not exist")
+def run_bench(
+    batches: Sequence[str], variants: Sequence[str], minibatches: int, rounds: int, checkpoint: str = DEFAULT_CHECKPOINT
+) -> list[dict[str, Any]]:
+    """Time every variant on every batch, 2 torch threads spinning as in a training.
+
+    Returns:
+        One row per batch: ``batch``, :func:`batch_shape`'s figures and ``ms_per_minibatch`` by variant.
+    """
     cpu_waiting.spin_in_this_process()  # before torch is imported: the learner's threads spin in a training
-    import torch
+    import torch  # lazy: after the line above
 
     torch.set_num_threads(2)
     rows = []
-    for kind in args.batches:
-        batch = make_batch(kind, args.checkpoint)
+    for kind in batches:
+        batch = make_batch(kind, checkpoint)
         shape = batch_shape(batch)
-        ms = time_variants(batch, args.variants, args.minibatches, args.rounds)
+        ms = time_variants(batch, list(variants), minibatches, rounds)
         rows.append({"batch": kind, **shape, "ms_per_minibatch": ms})
-    header = f"{'batch':<9} {'G / B':>6} {'real rows':>9}  " + "  ".join(f"{v:>9}" for v in args.variants)
-    print(f"ms per minibatch, mean of {args.rounds} rounds x {args.minibatches} minibatches, 2 threads spinning")
-    print(header)
-    print("-" * len(header))
+    return rows
+
+
+def format_table(rows: list[dict[str, Any]], variants: Sequence[str], minibatches: int, rounds: int) -> str:
+    """The figures as an aligned text table, with the dense / packed ratio when both ran."""
+    header = f"{'batch':<9} {'G / B':>6} {'real rows':>9}  " + "  ".join(f"{v:>9}" for v in variants)
+    lines = [f"ms per minibatch, mean of {rounds} rounds x {minibatches} minibatches, 2 threads spinning", header]
+    lines.append("-" * len(header))
     for row in rows:
-        cells = "  ".join(f"{row['ms_per_minibatch'][v]:>9.1f}" for v in args.variants)
-        print(f"{row['batch']:<9} {row['views_per_observation']:>6.2f} {row['real_row_share']:>9.2f}  {cells}")
-    if "packed" in args.variants and "dense" in args.variants:
+        cells = "  ".join(f"{row['ms_per_minibatch'][v]:>9.1f}" for v in variants)
+        lines.append(f"{row['batch']:<9} {row['views_per_observation']:>6.2f} {row['real_row_share']:>9.2f}  {cells}")
+    if "packed" in variants and "dense" in variants:
         for row in rows:
             ms = row["ms_per_minibatch"]
-            print(f"{row['batch']}: dense / packed = {ms['dense'] / ms['packed']:.2f}x")
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        payload = {"minibatches": args.minibatches, "rounds": args.rounds, "threads": 2, "rows": rows}
-        payload["variants"] = {v: VARIANTS[v][1] for v in args.variants}
-        with open(args.json, "w") as handle:
-            json.dump(payload, handle, indent=2)
-            handle.write("\n")
-    return 0
+            lines.append(f"{row['batch']}: dense / packed = {ms['dense'] / ms['packed']:.2f}x")
+    return "\n".join(lines)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def write_json(path: str, rows: list[dict[str, Any]], variants: Sequence[str], minibatches: int, rounds: int) -> None:
+    """The figures and what each variant computes, as JSON."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    payload = {"minibatches": minibatches, "rounds": rounds, "threads": 2, "rows": rows}
+    payload["variants"] = {v: VARIANTS[v][1] for v in variants}
+    with open(path, "w") as handle:
+        json.dump(payload, handle, indent=2)
+        handle.write("\n")

@@ -11,26 +11,30 @@ Each ``algo.train()`` is timed with ``time.perf_counter`` after ``--warmup`` unt
 timers are smoothed (EMA 0.01), so the learning time is measured too, around ``learner_group.update``;
 "sample+sync" is the rest of the iteration (sampling, weight sync, metrics).
 
+Setup c needs mpe2, from the ``bench`` extra (``pip install 'rllib-encircle[bench]'``).
+
 Usage:
-    .venv/bin/python tools/bench_train.py                # a, b, c: 1 warm-up + 3 timed iterations each (~6 min)
-    .venv/bin/python tools/bench_train.py --iterations 1 --warmup 0 --setups a c --json out/bench_train.json
+    encircle bench train                # a, b, c: 1 warm-up + 3 timed iterations each (~6 min)
+    encircle bench train --iterations 1 --warmup 0 --setups a c --json out/bench_train.json
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
+import importlib.util
 import json
 import os
 import platform
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from rllib_encircle import cpu_waiting
-from rllib_encircle.training.config import MODULE_ID, TrainConfig, build_ppo_config
+from rllib_encircle.policies.learned import find_module_dir
+from rllib_encircle.training.config import MODULE_ID, TrainConfig
 
 N_ROBOTS, N_OBSTACLES, NUM_ENV_RUNNERS = 8, 2, 2
 GOAL_RATIO = 2.0
@@ -48,6 +52,43 @@ SETUPS = {
 """t: a policy that gathers its robots, so the team views coincide and are shared; u: a as it was before
 team views were shared, the learner took the idle runner core and runners shipped numpy episodes
 (``share_team_views=False``, ``learner_threads=1``, ``episodes_to_numpy=False``)."""
+NEEDS_MPE2 = ("c",)
+"""The setups that step mpe2's simple_spread."""
+
+
+@dataclass(frozen=True)
+class TrainBenchParams:
+    """Which setups ``encircle bench train`` measures, and how long."""
+
+    iterations: int = 3
+    """Timed PPO iterations per setup."""
+    warmup: int = 1
+    """Untimed PPO iterations per setup first."""
+    setups: tuple[str, ...] = ("a", "b", "c")
+    """Keys of :data:`SETUPS`, measured in this order."""
+    num_envs_per_env_runner: int | None = None
+    """Sub-envs per runner (None: TrainConfig's)."""
+    checkpoint: str | None = None
+    """Trained module weights for setup t."""
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.setups if s not in SETUPS]
+        if unknown or not self.setups:
+            raise ValueError(f"setups must be some of {sorted(SETUPS)}, got {list(self.setups)}")
+        if "t" in self.setups and self.checkpoint is None:
+            raise ValueError("setup t needs a checkpoint")
+        if self.iterations < 1:
+            raise ValueError(f"iterations must be >= 1, got {self.iterations}")
+        if self.warmup < 0:
+            raise ValueError(f"warmup must be >= 0, got {self.warmup}")
+
+
+def mpe2_missing() -> bool:
+    """Whether mpe2 (the ``bench`` extra) cannot be imported."""
+    try:
+        return importlib.util.find_spec("mpe2") is None
+    except (ImportError, ValueError):  # a broken or half-removed install
+        return True
 
 
 @dataclass
@@ -72,11 +113,11 @@ class Measurement:
         return self.agent_steps / self.seconds
 
 
-def train_config(args: argparse.Namespace) -> TrainConfig:
+def train_config(params: TrainBenchParams) -> TrainConfig:
     """Our TrainConfig at n = 8, m = 2, 2 env runners, with recording and evaluation off."""
     runners: dict[str, Any] = {"num_env_runners": NUM_ENV_RUNNERS}
-    if args.num_envs_per_env_runner is not None:
-        runners["num_envs_per_env_runner"] = args.num_envs_per_env_runner
+    if params.num_envs_per_env_runner is not None:
+        runners["num_envs_per_env_runner"] = params.num_envs_per_env_runner
     env, off = {"n_robots": N_ROBOTS, "n_obstacles": N_OBSTACLES}, {"interval": 0}
     return TrainConfig.from_dict({"env": env, "env_runners": runners, "evaluation": off, "record": {"enabled": False}})
 
@@ -86,12 +127,13 @@ def _shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
 
 
 def _flatten(env: Any = None, spaces: Any = None, device: Any = None) -> Any:
-    from ray.rllib.connectors.env_to_module import FlattenObservations
+    from ray.rllib.connectors.env_to_module import FlattenObservations  # lazy: Ray, in the runner's process
 
     return FlattenObservations(multi_agent=True)
 
 
-def _mpe2_env(env_config: dict) -> Any:
+def _mpe2_env(env_config: dict[str, Any]) -> Any:
+    # Lazy: mpe2 is optional (the bench extra), and Ray loads in the runner's process.
     from mpe2 import simple_spread_v3
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
@@ -110,6 +152,7 @@ def _runner_kwargs(cfg: TrainConfig, setup: str) -> dict[str, Any]:
 
 def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
     """A plain PPOConfig with RLlib's default MLP, with the PPO and runner settings of ``cfg`` (setups b, c)."""
+    # Lazy: Ray (and torch) load after cpu_waiting.spin_in_this_process; the callbacks and env import Ray.
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 
@@ -138,28 +181,31 @@ def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
     )
 
 
-def _lifetime(result: dict, key: str) -> int:
+def _lifetime(result: dict[str, Any], key: str) -> int:
     """A lifetime step count from ``result["env_runners"]`` (per-agent dicts are summed)."""
     value = result.get("env_runners", {}).get(key, 0)
     return int(sum(value.values()) if isinstance(value, dict) else value)
 
 
-def measure(setup: str, cfg: TrainConfig, args: argparse.Namespace) -> Measurement:
-    """Build setup ``setup``, run ``--warmup`` then ``--iterations`` timed iterations, and stop it."""
+def measure(setup: str, cfg: TrainConfig, params: TrainBenchParams) -> Measurement:
+    """Build setup ``setup``, run ``warmup`` then ``iterations`` timed iterations, and stop it."""
+    # Lazy: the PPO config and the algorithm import Ray and torch (after cpu_waiting.spin_in_this_process).
+    from rllib_encircle.training.algorithm import load_module_weights
+    from rllib_encircle.training.ppo_config import build_ppo_config
+
     start = time.perf_counter()
     if setup == "u":
         runners = dataclasses.replace(cfg.env_runners, episodes_to_numpy=False)
         cfg = cfg.replace(model={**cfg.model, "share_team_views": False}, learner_threads=1, env_runners=runners)
     config = build_ppo_config(cfg) if setup in "atu" else default_mlp_config(cfg, setup)
     algo = config.build_algo()
-    if setup == "t":
-        from rllib_encircle.training.trainer import restore_module_weights
-
-        restore_module_weights(algo, args.checkpoint)
+    if setup == "t" and params.checkpoint is not None:
+        load_module_weights(algo, str(find_module_dir(params.checkpoint).resolve()))
     build_seconds = time.perf_counter() - start
     try:
         learn = [0.0]
-        update = algo.learner_group.update
+        learners: Any = algo.learner_group  # local (num_learners=0): a LearnerGroup in this process
+        update = learners.update
 
         def timed_update(*a: Any, **kw: Any) -> Any:  # the learner is local (num_learners=0): same process
             t0 = time.perf_counter()
@@ -167,26 +213,29 @@ def measure(setup: str, cfg: TrainConfig, args: argparse.Namespace) -> Measureme
             learn[0] += time.perf_counter() - t0
             return out
 
-        algo.learner_group.update = timed_update
-        result: dict = {}
-        for _ in range(args.warmup):
+        learners.update = timed_update
+        result: dict[str, Any] = {}
+        for _ in range(params.warmup):
             result = algo.train()
         env0 = _lifetime(result, "num_env_steps_sampled_lifetime")
         agent0 = _lifetime(result, "num_agent_steps_sampled_lifetime")
         learn[0], seconds = 0.0, 0.0
-        for i in range(args.iterations):
+        for i in range(params.iterations):
             t0 = time.perf_counter()
             result = algo.train()
             seconds += time.perf_counter() - t0
-            print(f"  {setup}: iteration {i + 1}/{args.iterations}: {seconds:.1f} s", file=sys.stderr, flush=True)
+            print(f"  {setup}: iteration {i + 1}/{params.iterations}: {seconds:.1f} s", file=sys.stderr, flush=True)
         env_steps = _lifetime(result, "num_env_steps_sampled_lifetime") - env0
         agent_steps = _lifetime(result, "num_agent_steps_sampled_lifetime") - agent0
     finally:
         algo.stop()
-    return Measurement(setup, SETUPS[setup], args.iterations, env_steps, agent_steps, seconds, learn[0], build_seconds)
+    return Measurement(
+        setup, SETUPS[setup], params.iterations, env_steps, agent_steps, seconds, learn[0], build_seconds
+    )
 
 
 def ratio_a_over_c(rows: list[Measurement]) -> float | None:
+    """Setup a's agent-steps per second over setup c's, or None without both."""
     by = {r.setup: r for r in rows}
     return by["a"].agent_steps_per_s / by["c"].agent_steps_per_s if "a" in by and "c" in by else None
 
@@ -217,15 +266,15 @@ def waiting_label() -> str:
     return ", ".join(chosen) or "libgomp default"
 
 
-def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argparse.Namespace, waiting: str) -> None:
+def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, params: TrainBenchParams, waiting: str) -> None:
     """The figures and the conditions they were measured under, as JSON."""
-    import ray
+    import ray  # lazy, as in measure (loaded by then)
     import torch
 
     payload = {
         "robots": N_ROBOTS,
         "obstacles": N_OBSTACLES,
-        "warmup": args.warmup,
+        "warmup": params.warmup,
         "env_runners": asdict(cfg.env_runners),
         "ppo": {key: getattr(cfg.ppo, key) for key in BATCH_KEYS},
         "results": [
@@ -242,48 +291,28 @@ def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, args: argpa
         handle.write("\n")
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        description="Env and agent steps per second of full PPO iterations at n=8, m=2 with 2 env runners: "
-        "a) our env + our module, b) our env + RLlib's default MLP, c) mpe2 simple_spread_v3 + MLP.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    parser.add_argument("--iterations", type=int, default=3, help="timed PPO iterations per setup")
-    parser.add_argument("--warmup", type=int, default=1, help="untimed PPO iterations per setup first")
-    parser.add_argument("--setups", nargs="+", choices=sorted(SETUPS), default=["a", "b", "c"], help="which setups")
-    parser.add_argument("--num-envs-per-env-runner", type=int, help="sub-envs per runner (default: TrainConfig's)")
-    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
-    parser.add_argument("--checkpoint", metavar="CKPT", help="trained module weights for setup t")
-    args = parser.parse_args(argv)
-    if "t" in args.setups and args.checkpoint is None:
-        parser.error("setup t needs --checkpoint")
-    if args.iterations < 1:
-        parser.error(f"--iterations must be >= 1, got {args.iterations}")
-    if args.warmup < 0:
-        parser.error(f"--warmup must be >= 0, got {args.warmup}")
-    return args
+def run_bench(params: TrainBenchParams) -> tuple[list[Measurement], TrainConfig]:
+    """Measure every setup, one after another, on one new 2-CPU local Ray instance.
 
+    Every setup's learner runs in this process (num_learners=0): its threads spin, as a training's do
+    (:mod:`rllib_encircle.cpu_waiting`); the same for all setups.
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    # Every setup's learner runs in this process (num_learners=0): let its threads spin, as a training's
-    # do (rllib_encircle.cpu_waiting); the same for all setups. Before torch is imported.
-    cpu_waiting.spin_in_this_process()
-    cfg = train_config(args)
-    import ray
+    Returns:
+        One measurement per setup, and the TrainConfig they share.
+    """
+    cpu_waiting.spin_in_this_process()  # before torch is imported
+    cfg = train_config(params)
+    import ray  # lazy: after the line above; Ray imports torch
 
     # address="local": a new 2-CPU instance of our own, never another job's cluster.
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        rows = [measure(setup, cfg, args) for setup in dict.fromkeys(args.setups)]
+        rows = [measure(setup, cfg, params) for setup in dict.fromkeys(params.setups)]
     finally:
         ray.shutdown()
-    print(format_table(rows))
-    print(f"learner threads' waiting: {waiting_label()}")
-    if args.json:
-        write_json(args.json, rows, cfg, args, waiting_label())
-    return 0
+    return rows, cfg
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def needs_mpe2(setups: Sequence[str]) -> bool:
+    """Whether any of ``setups`` steps mpe2."""
+    return any(s in NEEDS_MPE2 for s in setups)

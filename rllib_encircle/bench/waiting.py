@@ -13,21 +13,26 @@ reads its waiting settings once, when torch is imported (``rllib_encircle.cpu_wa
 training), and "spinning beside passive" pairs one of each. Both of a pair start together and time the
 same number of minibatches, so their timed stretches overlap nearly whole.
 
+Each worker is ``python -m rllib_encircle.bench.waiting THREADS MINIBATCHES WARMUP``: it prints one JSON line.
+
 Usage:
-    .venv/bin/python tools/bench_cpu_waiting.py                 # all rows, 40 minibatches each (~2 min)
-    .venv/bin/python tools/bench_cpu_waiting.py --minibatches 20 --json out/waiting.json
+    encircle bench waiting                 # all rows, 40 minibatches each (~2 min)
+    encircle bench waiting --minibatches 20 --json out/waiting.json
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
 import sys
 import time
+from typing import Any
 
-from rllib_encircle.argtypes import bounded
+import numpy as np
+
+from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import EncircleWorld
 
 MODES = {
     "passive2": ("passive, 2 threads", {"OMP_WAIT_POLICY": "PASSIVE"}, 2),
@@ -48,17 +53,16 @@ WORLDS, ROBOTS = 128, 8
 """128 worlds of 8 robots: 1,024 robot observations, the default PPO minibatch."""
 
 
-def worker(threads: int, minibatches: int, warmup: int) -> dict:
+def worker(threads: int, minibatches: int, warmup: int) -> dict[str, Any]:
     """Time ``minibatches`` minibatches in this process after ``warmup``: milliseconds per minibatch
     (``ms_per_minibatch``), the waiting settings it ran under (``waiting``) and its torch ``threads``."""
-    import numpy as np
+    # Lazy: libgomp reads the waiting settings this process was started with when torch is imported; the
+    # module and its spaces import torch, Ray and PettingZoo, which the parent process never needs.
     import torch
 
     from rllib_encircle.envs.common import action_space, observation_space
     from rllib_encircle.models.encircle_module import EncircleRLModule
     from rllib_encircle.models.minibatch import timing_step
-    from rllib_encircle.sim.config import EnvConfig
-    from rllib_encircle.sim.world import EncircleWorld
 
     torch.set_num_threads(threads)
     config = EnvConfig(n_robots=ROBOTS, n_obstacles=2)
@@ -90,15 +94,14 @@ def worker(threads: int, minibatches: int, warmup: int) -> dict:
     return {"ms_per_minibatch": ms, "waiting": waiting, "threads": torch.get_num_threads()}
 
 
-def run_row(modes: list[str], minibatches: int, warmup: int) -> list[dict]:
+def run_row(modes: list[str], minibatches: int, warmup: int) -> list[dict[str, Any]]:
     """Start one worker process per mode at once; what each :func:`worker` reports, in order."""
     procs = []
     for mode in modes:
         _, env_vars, threads = MODES[mode]
         env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
         env.update(env_vars)
-        cmd = [sys.executable, __file__, "--worker", str(threads), "--minibatches", str(minibatches)]
-        cmd += ["--warmup", str(warmup)]
+        cmd = [sys.executable, "-m", __name__, str(threads), str(minibatches), str(warmup)]
         procs.append(subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, text=True))
     out = []
     for proc in procs:
@@ -109,35 +112,31 @@ def run_row(modes: list[str], minibatches: int, warmup: int) -> list[dict]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description="Milliseconds per n = 8 PPO minibatch of EncircleRLModule with torch's threads waiting "
-        "passively or spinning, alone and two processes at once (see rllib_encircle/cpu_waiting.py).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    parser.add_argument("--minibatches", type=bounded(int, 1, 100_000), default=40, help="timed per process")
-    parser.add_argument("--warmup", type=bounded(int, 0, 1000), default=3, help="untimed minibatches first")
-    parser.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
-    parser.add_argument("--worker", type=bounded(int, 1, 256), metavar="THREADS", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    if args.worker is not None:
-        print(json.dumps(worker(args.worker, args.minibatches, args.warmup)))
-        return 0
+def run_bench(minibatches: int, warmup: int, log: Any = print) -> list[dict[str, Any]]:
+    """Every row of :data:`ROWS`, printing the table line by line with ``log``.
+
+    Returns:
+        Per row: ``run`` (alone or beside), ``modes`` and each process's ``ms_per_minibatch``.
+    """
     header = f"{'run':<7} {'processes':<42} {'ms per minibatch':>20}"
-    print(header + "\n" + "-" * len(header), flush=True)
+    log(header + "\n" + "-" * len(header))
     results = []
     for how, modes in ROWS:
-        ms = [worker_out["ms_per_minibatch"] for worker_out in run_row(modes, args.minibatches, args.warmup)]
+        ms = [out["ms_per_minibatch"] for out in run_row(modes, minibatches, warmup)]
         label = " beside ".join(MODES[m][0] for m in modes)
-        print(f"{how:<7} {label:<42} {' / '.join(f'{x:.1f}' for x in ms):>20}", flush=True)
+        log(f"{how:<7} {label:<42} {' / '.join(f'{x:.1f}' for x in ms):>20}")
         results.append({"run": how, "modes": modes, "ms_per_minibatch": ms})
-    if args.json:
-        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as handle:
-            json.dump({"minibatches": args.minibatches, "cpu_count": os.cpu_count(), "rows": results}, handle, indent=2)
-            handle.write("\n")
-    return 0
+    return results
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def write_json(path: str, results: list[dict[str, Any]], minibatches: int) -> None:
+    """The rows and the machine's core count, as JSON."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w") as handle:
+        json.dump({"minibatches": minibatches, "cpu_count": os.cpu_count(), "rows": results}, handle, indent=2)
+        handle.write("\n")
+
+
+if __name__ == "__main__":  # a worker process of run_row: THREADS MINIBATCHES WARMUP
+    threads, minibatches, warmup = (int(word) for word in sys.argv[1:4])
+    print(json.dumps(worker(threads, minibatches, warmup)))

@@ -8,8 +8,8 @@ Layers, each one module:
 - ``metrics``: one step's numbers as an ``encircle.EpisodeMetrics`` message;
 - ``writer``: :class:`EpisodeRecorder`, step by step, with ``.part`` files renamed on completion;
 - ``reader``: :func:`read_episode` decodes a file and rebuilds its world states;
-- ``check``: :func:`check_file` validates a file (what ``tools/mcap_info.py`` prints);
-- ``replay``: PNG strips and GIFs of a file without Foxglove (``tools/mcap_to_png.py``).
+- ``check``: :func:`check_file` validates a file (what ``encircle mcap info`` prints);
+- ``replay``: PNG strips and GIFs of a file without Foxglove (``encircle mcap render``).
 """
 
 from __future__ import annotations

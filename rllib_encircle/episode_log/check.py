@@ -1,4 +1,4 @@
-"""Validate an episode file and summarise it: what ``tools/mcap_info.py`` prints.
+"""Validate an episode file and summarise it: what ``encircle mcap info`` prints.
 
 A file is one of:
 

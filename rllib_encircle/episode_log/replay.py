@@ -17,9 +17,6 @@ from PIL import Image, ImageDraw
 from rllib_encircle.episode_log.reader import Episode
 from rllib_encircle.render import render_frame, render_trajectory
 
-MODES: tuple[str, ...] = ("strip", "gif", "trajectory")
-SUFFIXES = {"strip": ".strip.png", "gif": ".gif", "trajectory": ".trajectory.png"}
-"""Default output name of each mode: FILE without ``.mcap`` plus this."""
 LABEL_BAND = 18
 """Pixels of white band under each strip frame for its label."""
 GAP_PX = 4

@@ -27,7 +27,7 @@ ended and the MCAP summary is written and synced to disk. So:
   see ``rllib_encircle.rollout.catch_stop_signals``);
 - a process killed outright leaves a truncated ``.part`` file without summary or footer.
 
-``tools/mcap_info.py`` reports both as INCOMPLETE (never OK); a ``.mcap`` file cut short would be BAD.
+``encircle mcap info`` reports both as INCOMPLETE (never OK); a ``.mcap`` file cut short would be BAD.
 """
 
 from __future__ import annotations

@@ -11,29 +11,27 @@ episodes that were never encircled, reports what blocked Definition 1 at the end
 - the median smallest and largest angular gap between bearing-adjacent robots at the end, beside the even
   gap 360 / n degrees.
 
-The policy and task options are ``encircle eval``'s.
+``encircle eval ... --report failures`` prints it, for the policy and task of the evaluation.
 
 Usage:
-    python tools/failure_modes.py --checkpoint \\
-        rllib_encircle/pretrained/generalization_bisector_n5_longer/stage03_n5_m2_v0.4 --robots 7 --target-speed 0.4
-    python tools/failure_modes.py --robots 7 --target-speed 0.4 --actions fine --scripted-param slot_rule=bisector
+    encircle eval --checkpoint rllib_encircle/pretrained/table3_best --robots 7 --target-speed 0.4 --report failures
+    encircle eval --robots 7 --target-speed 0.4 --actions fine --scripted-param slot_rule=bisector --report failures
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.reward import EDGE_SLACK, encircle_spacing
 from rllib_encircle.sim.world import EncircleWorld
 
+MAX_EPISODES = 10_000
+"""Most episodes of one report: they run side by side, one world each."""
 CHECKED_STEPS = (10, 20, 30, 40)
 """Steps (1-based) at which the failures' worst error is reported, beside the last one."""
 
@@ -134,27 +132,3 @@ def format_modes(modes: FailureModes, config: EnvConfig) -> str:
             f" degrees (even: {modes.even_gap_deg:.1f})",
         ]
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    from rllib_encircle.cli import add_policy_arguments, add_task_arguments, eval_config, policy_of
-
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_policy_arguments(parser)  # encircle eval's --policy / --checkpoint / --scripted-param / --sample
-    add_task_arguments(parser)  # and its task: --robots, --obstacles, --target-speed, --actions, --seed, ...
-    parser.add_argument(
-        "--episodes", type=bounded(int, 1, 10**4), default=200, help="episodes, run side by side (default %(default)s)"
-    )
-    args = parser.parse_args(argv)
-    try:
-        config = eval_config(args)
-    except ValueError as err:
-        parser.error(str(err))
-    policy, label = policy_of(args, config, parser)
-    print(f"{label}: n={config.n_robots} m={config.n_obstacles} v_T={config.target_speed}")
-    print(format_modes(failure_modes(policy, config, args.episodes, args.seed), config))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -11,38 +11,26 @@ For one policy (a trained one, or ``scripted``) on one task, two runs over the s
    observations where the obstacles change the controller's action (hide them and it would act
    otherwise: the avoidance decisions) and the rest.
 
+``encircle eval ... --report obstacles`` prints it, for the policy and task of the evaluation
+(``encircle eval --hide-obstacles`` evaluates the blind policy alone).
+
 Usage:
-    python tools/obstacle_avoidance.py rllib_encircle/pretrained/moving_teacher/stage07_n2_m2_v0.4 \\
-        --robots 2 --target-speed 0.4
-    python tools/obstacle_avoidance.py scripted --robots 2 --target-speed 0.4
+    encircle eval --checkpoint rllib_encircle/pretrained/table3_paper --robots 2 --target-speed 0.4 --report obstacles
+    encircle eval --policy scripted --robots 2 --target-speed 0.4 --report obstacles
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
-from rllib_encircle.argtypes import bounded
 from rllib_encircle.evaluation import flatten_robots
-from rllib_encircle.policies.base import Policy, hide_obstacles
+from rllib_encircle.policies.base import BlindPolicy, Policy
 from rllib_encircle.policies.scripted import ScriptedPolicy, avoidance_rows
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.geometry import team_geometry
 from rllib_encircle.sim.world import EncircleWorld
-
-
-class BlindPolicy:
-    """A policy whose robots see no obstacle: ``obstacle_mask`` and the obstacle states are zeroed."""
-
-    def __init__(self, policy: Policy) -> None:
-        self.policy = policy
-
-    def compute_actions(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """(R,) actions of the wrapped policy on ``obs`` with every obstacle hidden."""
-        return self.policy.compute_actions(hide_obstacles(obs))
 
 
 @dataclass(frozen=True)
@@ -139,57 +127,27 @@ def _pct(value: float) -> str:
     return "  n/a" if np.isnan(value) else f"{100 * value:5.1f}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("policy", help="an algorithm checkpoint or a module dir, or 'scripted'")
-    parser.add_argument("--robots", type=bounded(int, 2, 64), default=2, help="team size n (default %(default)s)")
-    parser.add_argument("--obstacles", type=bounded(int, 1, 64), default=2, help="obstacles m (default %(default)s)")
-    parser.add_argument(
-        "--target-speed", type=bounded(float, 0.0, 10.0), default=0.0, help="v_T in m/s (default %(default)s)"
+def format_split(name: str, split: CollisionSplit) -> str:
+    """One line of the report: the success and collisions of one run (``name``: "as it is" or "blind")."""
+    return (
+        f"  {name:9s} S%={_pct(split.success)}  robot-robot collision %={_pct(split.robot_robot)}"
+        f"  robot-obstacle collision %={_pct(split.robot_obstacle)}"
+        f"  first collision: step {split.first_step:.0f}, {split.first_target_distance:.2f} m from the target"
     )
-    parser.add_argument(
-        "--episodes", type=bounded(int, 1, 10**5), default=300, help="episodes per run (default %(default)s)"
-    )
-    parser.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=3, help="episode seed (default %(default)s)")
-    args = parser.parse_args(argv)
 
-    from rllib_encircle.cli import trained_actions, trained_frame
 
-    scripted = args.policy == "scripted"
-    env = EnvConfig(
-        n_robots=args.robots,
-        n_obstacles=args.obstacles,
-        target_speed=args.target_speed,
-        frame="target" if scripted else (trained_frame(args.policy) or "world"),
-        **({} if scripted else trained_actions(args.policy)),
-        max_robots=max(8, args.robots),
-        max_obstacles=max(4, args.obstacles),
-    )
-    if scripted:
-        policy: Policy = ScriptedPolicy(env)
-    else:
-        from rllib_encircle.policies.learned import load_policy
-
-        try:
-            policy = load_policy(args.policy)
-        except (FileNotFoundError, ValueError) as err:
-            parser.error(f"argument policy: {err}")
-    print(f"{args.policy}: n={args.robots} m={args.obstacles} v_T={args.target_speed} ({args.episodes} episodes)")
-    for name, acting in (("as it is", policy), ("blind", BlindPolicy(policy))):
-        s = collision_split(acting, env, args.episodes, args.seed)
-        print(
-            f"  {name:9s} S%={_pct(s.success)}  robot-robot collision %={_pct(s.robot_robot)}"
-            f"  robot-obstacle collision %={_pct(s.robot_obstacle)}"
-            f"  first collision: step {s.first_step:.0f}, {s.first_target_distance:.2f} m from the target"
-        )
-    if not scripted:
-        avoid, rest, share = avoidance_agreement(policy, env, min(args.episodes, 100), args.seed)
-        print(
+def obstacle_report(
+    policy: Policy, config: EnvConfig, episodes: int, seed: int, agreement_episodes: int | None = 100
+) -> str:
+    """The report's lines: :func:`collision_split` of ``policy`` as it is and blind (:class:`BlindPolicy`) over
+    the same ``episodes`` episodes, then (unless ``agreement_episodes`` is None) :func:`avoidance_agreement`
+    over the first ``min(episodes, agreement_episodes)`` of the controller's own episodes."""
+    runs = (("as it is", policy), ("blind", BlindPolicy(policy)))
+    lines = [format_split(name, collision_split(acting, config, episodes, seed)) for name, acting in runs]
+    if agreement_episodes is not None:
+        avoid, rest, share = avoidance_agreement(policy, config, min(episodes, agreement_episodes), seed)
+        lines.append(
             f"  agreement with the scripted controller: {_pct(avoid)} % where the obstacles change its action"
             f" ({_pct(share)} % of robot steps), {_pct(rest)} % elsewhere"
         )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return "\n".join(lines)

@@ -1,32 +1,20 @@
-"""Plot a curriculum run's evaluation success against updates (or env steps), stage by stage.
+"""A curriculum run's evaluation success against updates (or env steps), stage by stage (``encircle plot``).
 
 Draws success and collision-free success (%) at every evaluation (greedy, or sampled under
 ``evaluation.explore``; the axis says which), a vertical line where each stage ended, each stage's task
 above it ("n=3", with "v=0.4" when the target moves and "m=2" when the obstacle count changes), and the
 pass threshold as a dashed line. The PNG is written atomically (a temporary file, then ``os.replace``).
 
-RUN_DIR is a Tune trial directory (holds ``result.json``) or an experiment directory of trials. Each trial
-gets its own PNG, by default ``TRIAL_DIR/curriculum.png`` (that is, ``RUN_DIR/curriculum.png`` for a trial
-directory); ``--trial`` picks one trial of an experiment; ``--out`` with several trials gets the trial's
-name appended to its stem. Exit status 2, with a one-line message, when there is nothing to read.
-
-Examples:
-    python tools/plot_curriculum.py ~/ray_results/curriculum/PPO_encircle_0_abc
-    python tools/plot_curriculum.py ~/ray_results/curriculum --trial PPO_encircle_0 --x env_steps --out c.png
+It reads the run's files only (:mod:`~rllib_encircle.reports.run_log`).
 """
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
-if str(Path(__file__).resolve().parent) not in sys.path:  # tools/ is not a package; also when loaded by path
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from curriculum_results import (  # noqa: E402
+from rllib_encircle.reports.run_log import (
     ResultsError,
     StageRow,
     env_steps_of,
@@ -34,6 +22,7 @@ from curriculum_results import (  # noqa: E402
     find_trials,
     load_trial,
     stage_summary,
+    warn,
 )
 
 X_AXES = ("updates", "env_steps")
@@ -53,7 +42,7 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
     """Draw one trial's evaluation curve and stage boundaries to a PNG, atomically.
 
     Args:
-        rows: result dicts as returned by :func:`curriculum_results.load_trial`.
+        rows: result dicts as returned by :func:`~rllib_encircle.reports.run_log.load_trial`.
         out: the PNG path; its folder must exist.
         x: ``"updates"`` (training iterations, the paper's UN) or ``"env_steps"``.
         title: the figure title.
@@ -63,7 +52,7 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
     """
     if x not in X_AXES:
         raise ValueError(f"x must be one of {X_AXES}, got {x!r}")
-    # Imported here: matplotlib takes a second or more to import, which error paths and --help need not pay.
+    # Lazy: matplotlib takes a second or more to import, which error paths and ``encircle --help`` need not pay.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -108,21 +97,14 @@ def plot_trial(rows: list[dict[str, Any]], out: str | Path, x: str = "updates", 
     for s in stages:
         # A stage spans (end of the previous stage, end of this one]; the first starts where the run starts.
         if x == "updates":
-            left, right = s.last_iteration - s.updates, s.last_iteration
+            start, end = s.last_iteration - s.updates, s.last_iteration
         else:
-            left, right = s.start_env_steps, s.end_env_steps
-        left, right = scale * left, scale * right
+            start, end = s.start_env_steps, s.end_env_steps
+        left, right = scale * start, scale * end
         ax.axvline(right, color="grey", lw=0.8)
         if s.threshold is not None:
-            ax.hlines(
-                100 * s.threshold,
-                left,
-                right,
-                colors="red",
-                linestyles="--",
-                lw=1,
-                label=None if thresholds_drawn else f"pass threshold ({s.metric.replace('_', ' ')})",
-            )
+            label = "_nolegend_" if thresholds_drawn else f"pass threshold ({s.metric.replace('_', ' ')})"
+            ax.hlines(100 * s.threshold, left, right, colors="red", linestyles="--", lw=1, label=label)
             thresholds_drawn = True
         ax.text(
             (left + right) / 2,
@@ -163,46 +145,44 @@ def output_path(trial: Path, out: Path | None, several: bool) -> Path:
     return out.with_name(f"{out.stem}_{trial.name}{out.suffix or '.png'}") if several else out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(
-        prog="plot_curriculum.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="Tune trial directory or experiment directory")
-    parser.add_argument("--out", type=Path, help="PNG to write (default: TRIAL_DIR/curriculum.png)")
-    parser.add_argument(
-        "--x", choices=X_AXES, default="updates", help="horizontal axis: PPO updates or env steps (default %(default)s)"
-    )
-    parser.add_argument("--trial", help="only the trial whose directory name contains this text (experiment dirs)")
-    args = parser.parse_args(argv)
-    try:
-        trials = find_trials(args.run_dir)
-        if args.trial is not None:
-            trials = [t for t in trials if args.trial in t.name]
-            if not trials:
-                raise ResultsError(f"no trial in {args.run_dir} has {args.trial!r} in its name")
-        written = 0
-        for trial in trials:
-            try:
-                rows = load_trial(trial)
-            except ResultsError as err:
-                if len(trials) == 1:
-                    raise
-                print(f"warning: skipping trial {trial.name}: {err}", file=sys.stderr)
-                continue
-            out = output_path(trial, args.out, several=len(trials) > 1)
-            if not out.parent.is_dir():
-                raise ResultsError(f"the folder of --out {out} does not exist")
-            plot_trial(rows, out, x=args.x, title=trial.name)
-            print(f"wrote {out}")
-            written += 1
-        if not written:
-            raise ResultsError(f"no trial in {args.run_dir} has results to plot")
-    except ResultsError as err:
-        print(f"plot_curriculum.py: error: {err}", file=sys.stderr)
-        return 2
-    return 0
+def plot_run(
+    run_dir: str | Path, out: str | Path | None = None, x: str = "updates", trial: str | None = None
+) -> list[Path]:
+    """Draw each trial of a run to its PNG (:func:`output_path`), atomically.
 
+    Args:
+        run_dir: a Tune trial directory (holds ``result.json``) or an experiment directory of trials.
+        out: the PNG (with several trials, the trial's name is added to its stem); default
+            ``TRIAL_DIR/curriculum.png``.
+        x: ``"updates"`` or ``"env_steps"``.
+        trial: only the trials whose folder name contains this text.
 
-if __name__ == "__main__":
-    sys.exit(main())
+    Returns:
+        The PNGs written.
+
+    Raises:
+        ResultsError: nothing to draw (no such folder, no trial, no trial of that name or with results),
+            or the folder of ``out`` does not exist; a trial that does not read among several is skipped
+            with a warning on stderr.
+    """
+    trials = find_trials(run_dir)
+    if trial is not None:
+        trials = [t for t in trials if trial in t.name]
+        if not trials:
+            raise ResultsError(f"no trial in {run_dir} has {trial!r} in its name")
+    written = []
+    for folder in trials:
+        try:
+            rows = load_trial(folder)
+        except ResultsError as err:
+            if len(trials) == 1:
+                raise
+            warn(f"skipping trial {folder.name}: {err}")
+            continue
+        png = output_path(folder, None if out is None else Path(out), several=len(trials) > 1)
+        if not png.parent.is_dir():
+            raise ResultsError(f"the folder of --out {png} does not exist")
+        written.append(plot_trial(rows, png, x=x, title=folder.name))
+    if not written:
+        raise ResultsError(f"no trial in {run_dir} has results to plot")
+    return written

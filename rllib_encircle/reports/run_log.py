@@ -1,8 +1,9 @@
-"""Reading the results of a curriculum training run (a Ray Tune trial directory), shared by the result tools.
+"""Reading the results of a curriculum training run (a Ray Tune trial directory): ``encircle results`` and
+``encircle plot``.
 
-``tools/plot_curriculum.py`` and ``tools/results_table.py`` import this module; it needs only the standard
-library. A trial directory holds ``result.json``: JSON lines, one raw (nested) Tune result per training
-iteration, i.e. per PPO update ("UN" in the paper). Keys read here:
+It reads files only (the standard library; no Ray, nothing of ``rllib_encircle.training``), so a run can be
+read on any machine the run folder is copied to. A trial directory holds ``result.json``: JSON lines, one
+raw (nested) Tune result per training iteration, i.e. per PPO update ("UN" in the paper). Keys read here:
 
 - ``training_iteration``, ``time_total_s``, ``env_runners`` → ``num_env_steps_sampled_lifetime``;
 - ``curriculum`` → ``stage`` (0-based), ``stages``, ``n_robots``, ``n_obstacles``, ``target_speed``,
@@ -47,7 +48,7 @@ TEST_KEYS = ("success", "collision_free_success", "collision_rate", "mpr", "mel"
 
 
 class ResultsError(Exception):
-    """A run directory or result file that cannot be read; the tools print it on one line and exit 2."""
+    """A run directory or result file that cannot be read; the commands print it on one line and exit 2."""
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ class StageRow:
 
 
 def warn(message: str) -> None:
-    """Print a warning on stderr (the tools' stdout carries only their result)."""
+    """Print a warning on stderr (the commands' stdout carries only their result)."""
     print(f"warning: {message}", file=sys.stderr)
 
 

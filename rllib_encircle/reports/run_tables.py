@@ -1,33 +1,33 @@
-"""Print a curriculum run's results as Markdown tables in the paper's format (Tables I and II).
+"""A curriculum run's results as Markdown tables in the paper's format (``encircle results RUN_DIR``).
 
 Per stage: n, m, v_T, the evaluation S% (greedy, or sampled under ``evaluation.explore``) at which the
 stage passed (or its last evaluation when it did not pass; the "S% from" column says which), UN (updates
 in the stage), env steps, wall minutes and cumulative UN. Then the final test: S%, collision-free S%, MPR,
 MEL and collision % (a run that evaluates sampled actions also has a greedy row: the paper's rule, on the
-same episodes). With ``--paper``, the paper's published numbers stand beside ours (S% and UN per stage,
-the final test row) and the ratio of total env steps, ours over the paper's (the paper samples 4096 env
-steps per update), is printed.
+same episodes). With a paper table (:data:`~rllib_encircle.reports.paper.PAPERS`), the paper's published
+numbers stand beside ours: Tables I and II per stage (S% and UN) and their final test row, with the ratio of
+total env steps, ours over the paper's (the paper samples 4096 env steps per update); Table III, which has no
+curriculum, its cell for the task of the run's final test.
 
-RUN_DIR is a Tune trial directory (holds ``result.json``) or an experiment directory of trials; each
-trial gets its own section. Exit status 2, with a one-line message, when there is nothing to read.
-
-Examples:
-    python tools/results_table.py ~/ray_results/curriculum/PPO_encircle_0_abc
-    python tools/results_table.py ~/ray_results/curriculum --paper stationary
+It reads the run's files only (:mod:`~rllib_encircle.reports.run_log`).
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-if str(Path(__file__).resolve().parent) not in sys.path:  # tools/ is not a package; also when loaded by path
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from curriculum_results import (  # noqa: E402
+from rllib_encircle.reports.paper import (
+    PAPER_ENV_STEPS_PER_UPDATE,
+    PAPER_STAGES,
+    PAPER_TEST_EPISODES,
+    PAPER_TESTS,
+    TABLE_III_SPEED,
+    TITLES,
+    paper_cell,
+    paper_stage,
+)
+from rllib_encircle.reports.run_log import (
     ResultsError,
     StageRow,
     eval_points,
@@ -35,79 +35,11 @@ from curriculum_results import (  # noqa: E402
     find_trials,
     load_trial,
     stage_summary,
+    warn,
 )
 
-PAPER_ENV_STEPS_PER_UPDATE = 4096
-"""The paper samples 128 steps × 32 envs per PPO update (Sec. IV-B)."""
-
-
-@dataclass(frozen=True)
-class PaperStage:
-    """One curriculum stage as the paper reports it."""
-
-    n_robots: int
-    target_speed: float
-    success_pct: float
-    """S% at which the paper's stage ended (evaluations every 50 updates)."""
-    updates: int
-    """UN in the stage; 0 means the first evaluation of the stage already passed."""
-
-
-@dataclass(frozen=True)
-class PaperTest:
-    """The paper's final 500-episode test after the curriculum."""
-
-    n_robots: int
-    n_obstacles: int
-    target_speed: float
-    success_pct: float
-    mpr: float
-    mel: float
-    total_updates: int
-    """UN over the whole curriculum (the sum of the stages' UN)."""
-
-
-# THE PAPER'S PUBLISHED NUMBERS, not ours: seed-paper.txt (shared/docs/), Table I "Curriculum learning and
-# test for a stationary target encirclement" and Table II "... for a moving target encirclement". The
-# per-stage UN sum to the totals in shared/docs/paper.md (11,900 and 13,900). Table II has an empty
-# v_T = 0.0 row: its 13,900 updates start from v_T = 0.2, so a stationary stage gets no Table II figures.
-PAPER_STAGES: dict[str, tuple[PaperStage, ...]] = {
-    "stationary": tuple(
-        PaperStage(n, 0.0, s, un)
-        for n, s, un in [
-            (2, 97, 400),
-            (3, 96, 900),
-            (4, 93, 150),
-            (5, 93, 1750),
-            (6, 91, 150),
-            (7, 91, 950),
-            (8, 92, 7600),
-        ]
-    ),
-    "moving": tuple(
-        PaperStage(n, v, s, un)
-        for v, row in [
-            (0.2, [(2, 100, 50), (3, 100, 50), (4, 99, 50), (5, 98, 0), (6, 93, 0), (7, 93, 50), (8, 97, 200)]),
-            (0.4, [(2, 100, 50), (3, 96, 50), (4, 96, 50), (5, 94, 50), (6, 94, 100), (7, 91, 50), (8, 97, 600)]),
-            (0.6, [(2, 99, 50), (3, 97, 100), (4, 95, 50), (5, 96, 50), (6, 93, 50), (7, 96, 50), (8, 100, 12200)]),
-        ]
-        for n, s, un in row
-    ),
-}
-"""The paper's per-stage S% and UN: Table I (stationary, by n) and Table II (moving, by v_T and n)."""
-PAPER_TESTS: dict[str, PaperTest] = {
-    "stationary": PaperTest(8, 2, 0.0, 95.4, -0.223, 16.88, 11_900),
-    "moving": PaperTest(8, 2, 0.6, 99.4, -0.244, 27.28, 13_900),
-}
-"""The paper's final test rows: Table I (n = 8, stationary) and Table II (n = 8, v_T = 0.6)."""
-
-
-def paper_stage(paper: str, n_robots: int, target_speed: float) -> PaperStage | None:
-    """The paper's stage for team size n and target speed v_T in table ``paper``, or None if it has none."""
-    for p in PAPER_STAGES.get(paper, ()):
-        if p.n_robots == n_robots and abs(p.target_speed - target_speed) < 1e-6:
-            return p
-    return None
+NO_PAPER = "none"
+"""``paper`` for a report without the paper's figures."""
 
 
 def _pct(x: float | None) -> str:
@@ -118,18 +50,20 @@ def _num(x: float | None, fmt: str) -> str:
     return "–" if x is None else format(x, fmt)
 
 
-def stage_table(stages: list[StageRow], paper: str = "none") -> str:
+def stage_table(stages: list[StageRow], paper: str = NO_PAPER) -> str:
     """The per-stage Markdown table.
 
     Args:
-        stages: from :func:`curriculum_results.stage_summary`.
-        paper: ``"stationary"``, ``"moving"`` or ``"none"``: whose published stages to put beside ours.
+        stages: from :func:`~rllib_encircle.reports.run_log.stage_summary`.
+        paper: ``"table1"`` or ``"table2"``: whose published stages to put beside ours; ``"table3"`` or
+            ``"none"``: none (Table III has no curriculum).
 
     Returns:
         A Markdown table, one row per stage.
     """
+    staged = paper in PAPER_STAGES
     head = ["stage", "n", "m", "v_T", "S%", "S% from", "UN", "env steps", "minutes", "cumulative UN"]
-    if paper != "none":
+    if staged:
         head += ["paper S%", "paper UN", "paper env steps"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for s in stages:
@@ -152,7 +86,7 @@ def stage_table(stages: list[StageRow], paper: str = "none") -> str:
             f"{s.wall_s / 60:.1f}",
             f"{s.cumulative_updates:,}",
         ]
-        if paper != "none":
+        if staged:
             p = paper_stage(paper, s.n_robots, s.target_speed)
             cells += (
                 ["–", "–", "–"]
@@ -174,50 +108,27 @@ def _test_cells(figures: dict[str, Any]) -> list[str]:
     ]
 
 
-def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper: str = "none") -> str:
-    """The final-test Markdown table: our row, and the paper's under it when ``paper`` is not ``"none"``.
+def _test_task(test: dict[str, Any] | None, stages: list[StageRow]) -> tuple[Any, Any, Any]:
+    """(n, m, v_T) of the final test: its own, else the last stage's (None where neither says)."""
+    last = stages[-1] if stages else None
+    test = test or {}
+    return (
+        test.get("n_robots", last.n_robots if last else None),
+        test.get("n_obstacles", last.n_obstacles if last else None),
+        test.get("target_speed", last.target_speed if last else None),
+    )
 
-    Args:
-        test: from :func:`curriculum_results.final_test` (None: the run has no final test yet).
-        stages: the run's stages (for the total UN and, when the test omits them, n, m and v_T).
-        paper: ``"stationary"``, ``"moving"`` or ``"none"``.
 
-    Returns:
-        A Markdown table.
-    """
-    head = ["", "n", "m", "v_T", "episodes", "S%", "collision-free S%", "MPR", "MEL", "collision %", "UN"]
-    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
-    total_un = f"{stages[-1].cumulative_updates:,}" if stages else "–"
-    if test is None:
-        lines.append("| ours | " + " | ".join(["–"] * (len(head) - 2)) + f" | {total_un} |")
-    else:
-        last = stages[-1] if stages else None
-        n = test.get("n_robots", last.n_robots if last else None)
-        m = test.get("n_obstacles", last.n_obstacles if last else None)
-        v = test.get("target_speed", last.target_speed if last else None)
-        task = [
-            "–" if n is None else str(n),
-            "–" if m is None else str(m),
-            _num(None if v is None else float(v), ".1f"),
-            "–" if test.get("episodes") is None else str(test["episodes"]),
-        ]
-        greedy = test.get("greedy")
-        both = bool(test.get("explore")) and isinstance(greedy, dict)
-        rows = [("ours, sampled", test), ("ours, greedy", greedy)] if both else [("ours", test)]
-        best = test.get("best_module")
-        if isinstance(best, dict):  # curriculum.keep_best: the last stage's best-evaluated module, same episodes
-            label = f"ours, the stage's best-evaluated module (its update {best.get('updates', '?')})"
-            rows.append((label + (", sampled" if both else ""), best))
-        for label, figures in rows:
-            lines.append("| " + " | ".join([label, *task, *_test_cells(figures), total_un]) + " |")
-    if paper != "none":
+def _paper_test_cells(paper: str, n: Any, m: Any) -> list[str] | None:
+    """The paper's row of the final-test table (without UN's cell for Table III), or None for ``"none"``."""
+    if paper in PAPER_TESTS:
         p = PAPER_TESTS[paper]
-        cells = [
-            f"paper (Table {'I' if paper == 'stationary' else 'II'})",
+        return [
+            f"paper ({TITLES[paper]})",
             str(p.n_robots),
             str(p.n_obstacles),
             f"{p.target_speed:.1f}",
-            "500",
+            str(PAPER_TEST_EPISODES),
             f"{p.success_pct:.1f}",
             "–",
             f"{p.mpr:.3f}",
@@ -225,7 +136,59 @@ def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper:
             "–",
             f"{p.total_updates:,}",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
+    if paper == "table3":  # one policy tested without a curriculum: its cell for our test's n and m
+        cell = None if n is None or m is None else paper_cell(paper, int(n), int(m), TABLE_III_SPEED)
+        return [
+            f"paper ({TITLES[paper]}, trained n = 5, m = 2)",
+            "–" if n is None else str(n),
+            "–" if m is None else str(m),
+            f"{TABLE_III_SPEED:.1f}",
+            str(PAPER_TEST_EPISODES),
+            "–" if cell is None else f"{cell:.1f}",
+            *["–"] * 5,
+        ]
+    return None
+
+
+def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper: str = NO_PAPER) -> str:
+    """The final-test Markdown table: our row, and the paper's under it when ``paper`` is not ``"none"``.
+
+    Args:
+        test: from :func:`~rllib_encircle.reports.run_log.final_test` (None: the run has no final test yet).
+        stages: the run's stages (for the total UN and, when the test omits them, n, m and v_T).
+        paper: a name in :data:`~rllib_encircle.reports.paper.PAPERS`, or ``"none"``. Table III's row is
+            its cell for the n and m of our test (at its v_T = 0.4; a dash where it has none).
+
+    Returns:
+        A Markdown table.
+    """
+    head = ["", "n", "m", "v_T", "episodes", "S%", "collision-free S%", "MPR", "MEL", "collision %", "UN"]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    total_un = f"{stages[-1].cumulative_updates:,}" if stages else "–"
+    n, m, v = _test_task(test, stages)
+    if test is None:
+        lines.append("| ours | " + " | ".join(["–"] * (len(head) - 2)) + f" | {total_un} |")
+    else:
+        task = [
+            "–" if n is None else str(n),
+            "–" if m is None else str(m),
+            _num(None if v is None else float(v), ".1f"),
+            "–" if test.get("episodes") is None else str(test["episodes"]),
+        ]
+        greedy = test.get("greedy")
+        rows: list[tuple[str, dict[str, Any]]] = [("ours", test)]
+        both = bool(test.get("explore")) and isinstance(greedy, dict)
+        if both and isinstance(greedy, dict):  # sampled evaluation: the greedy row is the paper's rule
+            rows = [("ours, sampled", test), ("ours, greedy", greedy)]
+        best = test.get("best_module")
+        if isinstance(best, dict):  # curriculum.keep_best: the last stage's best-evaluated module, same episodes
+            label = f"ours, the stage's best-evaluated module (its update {best.get('updates', '?')})"
+            rows.append((label + (", sampled" if both else ""), best))
+        for label, figures in rows:
+            lines.append("| " + " | ".join([label, *task, *_test_cells(figures), total_un]) + " |")
+    theirs = _paper_test_cells(paper, n, m)
+    if theirs is not None:
+        lines.append("| " + " | ".join(theirs) + " |")
     return "\n".join(lines)
 
 
@@ -234,8 +197,8 @@ def env_steps_ratio(stages: list[StageRow], paper: str) -> str:
     ours = sum(s.env_steps for s in stages)
     theirs = PAPER_TESTS[paper].total_updates * PAPER_ENV_STEPS_PER_UPDATE
     text = f"Env steps, ours / paper's whole curriculum: {ours:,} / {theirs:,} = {ours / theirs:.3g}"
-    matched = [(s, paper_stage(paper, s.n_robots, s.target_speed)) for s in stages]
-    matched = [(s, p) for s, p in matched if p is not None]
+    pairs = [(s, paper_stage(paper, s.n_robots, s.target_speed)) for s in stages]
+    matched = [(s, p) for s, p in pairs if p is not None]
     if matched and len(matched) < len(PAPER_STAGES[paper]):
         ours_m = sum(s.env_steps for s, _ in matched)
         theirs_m = sum(p.updates for _, p in matched) * PAPER_ENV_STEPS_PER_UPDATE
@@ -246,7 +209,7 @@ def env_steps_ratio(stages: list[StageRow], paper: str) -> str:
     return text
 
 
-def trial_report(trial_dir: Path, paper: str = "none") -> str:
+def trial_report(trial_dir: Path, paper: str = NO_PAPER) -> str:
     """The Markdown report of one trial: a heading, the stage table, the test table (and the env-step ratio)."""
     rows = load_trial(trial_dir)
     stages = stage_summary(rows)
@@ -295,42 +258,31 @@ def trial_report(trial_dir: Path, paper: str = "none") -> str:
         "",
         final_test_table(test, stages, paper),
     ]
-    if paper != "none":
+    if paper in PAPER_TESTS:
         parts += ["", env_steps_ratio(stages, paper)]
     return "\n".join(parts)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(
-        prog="results_table.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="Tune trial directory or experiment directory")
-    parser.add_argument(
-        "--paper",
-        choices=("stationary", "moving", "none"),
-        default="none",
-        help="put the paper's Table I (stationary) or Table II (moving) numbers beside ours (default %(default)s)",
-    )
-    args = parser.parse_args(argv)
-    try:
-        trials = find_trials(args.run_dir)
-        reports = []
-        for trial in trials:
-            try:
-                reports.append(trial_report(trial, args.paper))
-            except ResultsError as err:
-                if len(trials) == 1:
-                    raise
-                print(f"warning: skipping trial {trial.name}: {err}", file=sys.stderr)
-        if not reports:
-            raise ResultsError(f"no trial in {args.run_dir} has results to show")
-    except ResultsError as err:
-        print(f"results_table.py: error: {err}", file=sys.stderr)
-        return 2
-    print("\n\n".join(reports))
-    return 0
+def run_report(run_dir: str | Path, paper: str = NO_PAPER) -> str:
+    """The Markdown report of every trial of a run: :func:`trial_report` of each, a blank line apart.
 
+    Args:
+        run_dir: a Tune trial directory (holds ``result.json``) or an experiment directory of trials.
+        paper: a name in :data:`~rllib_encircle.reports.paper.PAPERS`, or ``"none"``.
 
-if __name__ == "__main__":
-    sys.exit(main())
+    Raises:
+        ResultsError: nothing to read (no such folder, no trial, or no trial with results); a trial that
+            does not read among several is skipped with a warning on stderr.
+    """
+    trials = find_trials(run_dir)
+    reports = []
+    for trial in trials:
+        try:
+            reports.append(trial_report(trial, paper))
+        except ResultsError as err:
+            if len(trials) == 1:
+                raise
+            warn(f"skipping trial {trial.name}: {err}")
+    if not reports:
+        raise ResultsError(f"no trial in {run_dir} has results to show")
+    return "\n\n".join(reports)
