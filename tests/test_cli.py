@@ -4,15 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from rllib_encircle.cli import eval_config, main
+from rllib_encircle import __version__
+from rllib_encircle.cli import build_parser, main
+from rllib_encircle.cli.common import eval_config
+from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.evaluation import JSON_KEYS
+from rllib_encircle.models.encircle_module import EncircleRLModule
 from rllib_encircle.sim import EnvConfig
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "rllib_encircle" / "pretrained" / "table1_paper"
 
 
 def run_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
@@ -101,7 +109,7 @@ def test_scripted_settings_reach_the_policy(tmp_path: Path, capsys: pytest.Captu
         (
             [
                 "--checkpoint",
-                "rllib_encircle/pretrained/stationary/stage00_n2_m2_v0.0",
+                str(SHIPPED),
                 "--scripted-param",
                 "horizon=2",
             ],
@@ -138,6 +146,89 @@ def test_help_lists_eval() -> None:
     assert sub.returncode == 0, sub.stderr
     for option in ("--policy", "--robots", "--obstacles", "--target-speed", "--episodes", "--json", "--render"):
         assert option in sub.stdout
+    for option in ("--report", "--hide-obstacles"):
+        assert option in sub.stdout
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"encircle {__version__}"
+
+
+COMMANDS = {
+    "eval": "evaluate a policy",
+    "rollout": "MCAP files",
+    "train": "PPO",
+    "imitate": "scripted controller",
+    "results": "paper",
+    "plot": "evaluation success",
+    "mcap": "episode MCAP files",
+    "bench": "benchmarks",
+}
+"""Every subcommand and a phrase its line in ``encircle --help`` says."""
+NESTED = {"mcap": ("info", "render"), "bench": ("env", "model", "train", "waiting"), "results": ("run", "grid")}
+
+
+def test_every_command_explains_itself(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    top = capsys.readouterr().out
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {choice.dest: choice.help or "" for choice in sub._choices_actions}
+    assert list(helps) == list(COMMANDS), "encircle --help lists every subcommand, in order"
+    for name, phrase in COMMANDS.items():
+        assert re.search(rf"^    {name}\s", top, re.M) and phrase in helps[name], (name, helps[name])
+    names = [[name] for name in COMMANDS] + [[outer, inner] for outer, inners in NESTED.items() for inner in inners]
+    for argv in names:
+        with pytest.raises(SystemExit) as stop:
+            main([*argv, "--help"])
+        text = capsys.readouterr().out
+        assert stop.value.code == 0 and text.startswith(f"usage: encircle {' '.join(argv)}"), (argv, text[:80])
+        description = text.split("\n\n")[1]
+        assert len(description.split()) >= 8, f"encircle {' '.join(argv)} --help says too little: {description!r}"
+
+
+def test_eval_prints_collision_free_success_first(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "m.json"
+    assert (
+        main(["eval", "--robots", "3", "--obstacles", "1", "--episodes", "12", "--seed", "4", "--json", str(out)]) == 0
+    )
+    data = json.loads(out.read_text())
+    rows = [ln.split("|") for ln in capsys.readouterr().out.splitlines() if "|" in ln]
+    names = [name.strip() for name, _ in rows]
+    assert names[:5] == ["collision-free S%", "S%", "MPR", "MEL", "collision %"], names
+    values = {name.strip(): value.strip() for name, value in rows}
+    assert values["collision-free S%"] == f"{100 * data['collision_free_success_rate']:.1f}"
+    assert values["S%"] == f"{100 * data['success_rate']:.1f}"
+    assert values["MPR"] == f"{data['mean_per_step_reward']:.3f}"
+
+
+@pytest.mark.parametrize(
+    ("option", "path", "words"),
+    [
+        ("--json", "/proc/x/y.json", "cannot write '/proc/x/y.json'"),
+        ("--json", "{tmp}", "is a folder"),
+        ("--json", "{tmp}/file/y.json", "is not a folder"),
+        ("--render", "/proc/x/first.png", "cannot write"),
+        ("--render", "{tmp}", "is a folder"),
+    ],
+)
+def test_bad_output_paths_are_refused_before_evaluating(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    option: str,
+    path: str,
+    words: str,
+) -> None:
+    (tmp_path / "file").write_text("")
+    ran = []
+    monkeypatch.setattr("rllib_encircle.cli.eval.evaluate", lambda *a, **k: ran.append(a))
+    line = run_error(capsys, ["eval", "--episodes", "2", option, path.format(tmp=tmp_path)])
+    assert line.startswith(f"encircle eval: error: argument {option}: ") and words in line, line
+    assert ran == [], "no evaluation ran"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"], "nothing was left behind"
 
 
 def test_render_saves_a_png(tmp_path: Path) -> None:
@@ -148,10 +239,6 @@ def test_render_saves_a_png(tmp_path: Path) -> None:
 
 
 def test_eval_of_a_saved_module_uses_the_same_table_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
-    from rllib_encircle.envs.common import action_space, observation_space
-    from rllib_encircle.models import EncircleRLModule
-    from rllib_encircle.sim.config import EnvConfig
-
     config = EnvConfig()
     module = EncircleRLModule(observation_space=observation_space(config), action_space=action_space(config))
     module.save_to_path(tmp_path / "module")
@@ -172,10 +259,6 @@ def test_eval_checkpoint_errors_are_one_line(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_a_checkpoint_brings_its_training_frame(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from rllib_encircle.envs.common import action_space, observation_space
-    from rllib_encircle.models import EncircleRLModule
-    from rllib_encircle.sim.config import EnvConfig
-
     config = EnvConfig(frame="target")
     module = EncircleRLModule(observation_space=observation_space(config), action_space=action_space(config))
     checkpoint = tmp_path / "run" / "checkpoint_000001"

@@ -1,8 +1,7 @@
-"""``encircle rollout``, ``tools/mcap_info.py`` and ``tools/mcap_to_png.py`` on real files, broken ones included."""
+"""``encircle rollout``, ``encircle mcap info`` and ``encircle mcap render`` on real files, broken ones included."""
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import struct
@@ -11,7 +10,6 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
@@ -26,22 +24,8 @@ from rllib_encircle.policies import make_policy
 from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim import EnvConfig
 
-ROOT = Path(__file__).resolve().parents[1]
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, summary_crc
 MAGIC_BYTES = 8
-
-
-def load_tool(name: str) -> ModuleType:
-    """``tools/<name>.py`` as a module (tools/ is not a package)."""
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-mcap_info = load_tool("mcap_info")
-mcap_to_png = load_tool("mcap_to_png")
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +37,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
 
 
 def info(capsys: pytest.CaptureFixture[str], *paths: Path, quiet: bool = False) -> tuple[int, str]:
-    code = mcap_info.main([*map(str, paths), *(["--quiet"] if quiet else [])])
+    code = main(["mcap", "info", *map(str, paths), *(["--quiet"] if quiet else [])])
     return code, capsys.readouterr().out
 
 
@@ -144,34 +128,43 @@ def test_mcap_info_reports_an_interrupted_part_file_as_incomplete(tmp_path: Path
 
 def test_mcap_info_runs_as_a_program(files: list[Path], tmp_path: Path) -> None:
     bad = damaged(tmp_path, files[0], "bad.mcap", lambda d: d.__delitem__(slice(len(d) // 2, None)))
-    command = [sys.executable, str(ROOT / "tools" / "mcap_info.py"), "--quiet", str(files[0]), str(bad)]
+    command = [sys.executable, "-m", "rllib_encircle.cli", "mcap", "info", "--quiet", str(files[0]), str(bad)]
     done = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert done.returncode == 1, done.stderr
     assert done.stdout.splitlines() == [f"{files[0]}: OK", f"{bad}: BAD", "1 ok, 0 incomplete, 1 bad"]
 
 
-def test_mcap_to_png_draws_a_strip_a_gif_and_a_trajectory(files: list[Path], tmp_path: Path, capsys) -> None:
+def render(*args: str | Path) -> int:
+    return main(["mcap", "render", *map(str, args)])
+
+
+def test_mcap_render_draws_a_strip_a_gif_and_a_trajectory(files: list[Path], tmp_path: Path, capsys) -> None:
     episode = read_episode(files[0])
-    strip, gif, trajectory = tmp_path / "strip.png", tmp_path / "movie.gif", tmp_path / "path.png"
-    assert mcap_to_png.main([str(files[0]), "--out", str(strip), "--frames", "4", "--size", "64"]) == 0
+    strip, gif, trajectory = tmp_path / "strip.png", tmp_path / "sub" / "movie.gif", tmp_path / "path.png"
+    assert render(files[0], "--out", strip, "--frames", "4", "--size", "64") == 0
     with Image.open(strip) as image:
         assert image.size == (4 * 64 + 3 * GAP_PX, 64 + LABEL_BAND)
-    assert mcap_to_png.main([str(files[0]), "--mode", "gif", "--out", str(gif), "--size", "48"]) == 0
+    assert render(files[0], "--mode", "gif", "--out", gif, "--size", "48") == 0
     with Image.open(gif) as image:
         assert image.n_frames == len(episode.scenes) and image.size == (48, 48)
-    assert mcap_to_png.main([str(files[0]), "--mode", "trajectory", "--out", str(trajectory), "--size", "96"]) == 0
+    assert render(files[0], "--mode", "trajectory", "--out", trajectory, "--size", "96") == 0
     with Image.open(trajectory) as image:
         assert image.size == (96, 96)
     # The default output sits beside the file.
-    assert mcap_to_png.main([str(files[1]), "--size", "32", "--frames", "2"]) == 0
+    assert render(files[1], "--size", "32", "--frames", "2") == 0
     assert files[1].with_name(files[1].name.replace(".mcap", ".strip.png")).exists()
-    capsys.readouterr()
+    assert f"wrote {trajectory}" in capsys.readouterr().out
 
 
-def test_mcap_to_png_refuses_a_truncated_file(files: list[Path], tmp_path: Path, capsys) -> None:
+def test_mcap_render_refuses_a_truncated_file_and_a_bad_out(files: list[Path], tmp_path: Path, capsys) -> None:
     cut = damaged(tmp_path, files[0], "cut.mcap", lambda d: d.__delitem__(slice(len(d) // 2, None)))
-    assert mcap_to_png.main([str(cut)]) == 1
+    assert render(cut) == 1
     assert "cannot read" in capsys.readouterr().err
+    for out, words in ((tmp_path, "is a folder"), ("/proc/x/strip.png", "cannot write")):
+        with pytest.raises(SystemExit) as stop:
+            render(files[0], "--out", out)
+        err = capsys.readouterr().err
+        assert stop.value.code == 2 and "argument --out" in err and words in err, err
 
 
 def test_rollout_cli_writes_k_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -207,6 +200,7 @@ def test_rollout_cli_errors_name_the_option(tmp_path: Path, capsys: pytest.Captu
         (["--checkpoint", str(a_file), *out], ["--checkpoint", "is a file"]),
         (["--policy", "random", "--checkpoint", str(a_file), *out], ["--checkpoint", "not allowed"]),
         (["--out", str(a_file)], ["--out", "not a folder"]),
+        (["--out", "/proc/x/episodes"], ["--out", "cannot write in", "/proc"]),
         (["--robots", "1", *out], ["--robots", "[2, 64]"]),
         (["--stage", "1000", *out], ["--stage", "[0, 999]"]),
         (["--policy", "scripted"], ["--out"]),

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.models import EncircleRLModule
+from rllib_encircle.models.encircle_module import EncircleRLModule
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.policies.safe_load import CTOR_FILE, STATE_FILE, CheckpointRefused, load_module
 from rllib_encircle.sim.config import EnvConfig

@@ -10,10 +10,10 @@ import pytest
 
 from rllib_encircle.cli import main
 from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.checkpoint_info import task_config
 from rllib_encircle.policies.learned import SampledPolicy, load_policy, sample_actions
-from rllib_encircle.sim.config import EnvConfig
 
-STAGE = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained" / "stationary" / "stage00_n2_m2_v0.0"
+STAGE = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained" / "table1_paper"  # n = 2, 4 actions
 
 
 def test_sample_actions_follow_the_softmax() -> None:
@@ -33,7 +33,7 @@ def test_sample_actions_never_pick_an_impossible_action() -> None:
 
 
 def test_sampled_policy_is_seeded_and_differs_from_greedy() -> None:
-    env = EnvConfig.from_kwargs(**json.loads((STAGE / "config.json").read_text())["env"])
+    env = task_config(2, 2, 0.0, checkpoint=str(STAGE))  # its training task: frame and actions from config.json
     greedy = load_policy(STAGE)
     runs = [evaluate(SampledPolicy(greedy, seed=3), env, episodes=40, seed=11) for _ in range(2)]
     np.testing.assert_array_equal(runs[0].per_step_reward, runs[1].per_step_reward)

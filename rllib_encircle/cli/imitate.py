@@ -1,11 +1,35 @@
-"""The ``encircle imitate`` subcommand: clone the scripted controller into a module for ``train --restore``."""
+"""``encircle imitate``: clone the scripted controller into a module for ``train --restore``. No Ray."""
 
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from rllib_encircle.argtypes import bounded, setting, target_speeds, team_sizes
-from rllib_encircle.sim.config import ACTION_SETS, FRAMES
+from rllib_encircle.cli.common import check_output_folder
+from rllib_encircle.models.config import EncircleModelConfig
+from rllib_encircle.offline.params import ImitationParams
+from rllib_encircle.policies.checkpoint_info import trained_frame
+from rllib_encircle.policies.scripted import ScriptedParams
+from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
+    """Add ``encircle imitate`` to the subcommands ``sub``."""
+    im = sub.add_parser(
+        "imitate",
+        help="clone the scripted controller into a policy module (a warm start for train --restore)",
+        description=(
+            "Run the scripted controller on the batched simulator for each team size, record every robot's "
+            "observation and action, and fit a fresh GAT+LSTM module to them (cross-entropy; its value head "
+            "fits the discounted returns). Each further round (DAgger) lets the module act and the "
+            "controller label the states it visits. Writes a module dir that 'encircle eval --checkpoint' "
+            "and 'encircle train --restore' read. No Ray."
+        ),
+    )
+    add_imitate_arguments(im)
+    im.set_defaults(run=run_imitate, subparser=im)
+    return im
 
 
 def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,7 +137,7 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="T",
         help="0: fit the controller's actions; above 0: fit softmax(-cost / T) over its plan costs for each "
         "first action, so near-ties are not fitted as one right and one wrong action (0.3-1 did best in "
-        "tools/clone_fidelity.py; default %(default)s)",
+        "docs/RESULTS.md's clone-fidelity runs; default %(default)s)",
     )
     parser.add_argument(
         "--init",
@@ -127,11 +151,11 @@ def add_imitate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Validate the options into :class:`ImitationParams`, run :func:`imitate`, print where it went."""
-    from rllib_encircle.models.encircle_module import EncircleModelConfig
-    from rllib_encircle.policies.scripted import ScriptedParams
-    from rllib_encircle.sim.config import EnvConfig
-    from rllib_encircle.training.imitation import ImitationParams, imitate, starting_policy
+    # Lazy: the fitting imports torch, which must load after main() chose how its threads wait (cpu_waiting),
+    # and which --help and option errors need not pay for.
+    from rllib_encircle.offline.imitation import imitate, starting_policy
 
+    check_output_folder(parser, "--out", args.out)
     try:
         EncircleModelConfig.from_dict(dict(args.model))
     except ValueError as err:
@@ -174,8 +198,6 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             "as it was built"
         )
     if args.init is not None:
-        from rllib_encircle.cli import trained_frame
-
         try:
             init = starting_policy(env, args.init)
         except (FileNotFoundError, ValueError) as err:

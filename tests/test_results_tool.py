@@ -1,42 +1,42 @@
-"""``tools/results_table.py`` and ``tools/plot_curriculum.py`` on a hand-built curriculum ``result.json``."""
+"""``encircle results RUN_DIR`` and ``encircle plot RUN_DIR`` on a hand-built curriculum ``result.json``."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import subprocess
-import sys
+from dataclasses import dataclass
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import matplotlib.image
 import numpy as np
 import pytest
 
+from rllib_encircle.cli import main
+from rllib_encircle.reports import paper, run_log, run_tables
+
 ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def load_tool(name: str) -> ModuleType:
-    """``tools/<name>.py`` as a module (tools/ is not a package).
+@dataclass(frozen=True)
+class Done:
+    """What one in-process ``encircle`` command gave: its exit status and output."""
 
-    Registered in ``sys.modules`` first: its dataclasses look their module up there, and the result tools
-    ``import curriculum_results`` by name, so they get this same module.
-    """
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
+    returncode: int
+    stdout: str
+    stderr: str
 
 
-curriculum_results = load_tool("curriculum_results")
-results_table = load_tool("results_table")
-plot_curriculum = load_tool("plot_curriculum")
+def run_cli(capsys: pytest.CaptureFixture[str], *args: str | Path) -> Done:
+    """``encircle ARGS`` in this process: the exit status (usage errors included) and the captured output."""
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as stop:
+        code = stop.code if isinstance(stop.code, int) else 1
+    out, err = capsys.readouterr()
+    return Done(code, out, err)
+
 
 # The hand-built run: 15 iterations, greedy evaluation every 2 iterations, threshold 90 %.
 # stage 0 (n=2): iterations 1-4,   evals 0.50 @ 2, 0.92 @ 4 -> passes at iteration 4
@@ -115,11 +115,6 @@ def write_trial(folder: Path, truncated: bool = False, n0: int = 2) -> Path:
     return folder
 
 
-def run_tool(name: str, *args: str | Path) -> subprocess.CompletedProcess[str]:
-    command = [sys.executable, str(ROOT / "tools" / f"{name}.py"), *map(str, args)]
-    return subprocess.run(command, capture_output=True, text=True, timeout=60, cwd=ROOT)
-
-
 def table_rows(markdown: str) -> list[list[str]]:
     """The body rows of the first Markdown table in ``markdown``, as lists of cells."""
     lines = [ln for ln in markdown.splitlines() if ln.startswith("|")]
@@ -127,8 +122,8 @@ def table_rows(markdown: str) -> list[list[str]]:
 
 
 def test_stage_summary_numbers(tmp_path: Path) -> None:
-    rows = curriculum_results.load_trial(write_trial(tmp_path / "trial"))
-    stages = curriculum_results.stage_summary(rows)
+    rows = run_log.load_trial(write_trial(tmp_path / "trial"))
+    stages = run_log.stage_summary(rows)
     assert [s.n_robots for s in stages] == [2, 3, 4]
     assert [s.updates for s in stages] == EXPECTED_UN, "UN per stage"
     assert [s.cumulative_updates for s in stages] == [4, 10, 15]
@@ -139,25 +134,25 @@ def test_stage_summary_numbers(tmp_path: Path) -> None:
     assert [s.success_source for s in stages] == ["pass", "pass", "last eval"]
     assert [s.success_iteration for s in stages] == [4, 10, 14]
     assert [(s.first_iteration, s.last_iteration) for s in stages] == [(1, 4), (5, 10), (11, 15)]
-    points = curriculum_results.eval_points(rows)
+    points = run_log.eval_points(rows)
     assert [p.iteration for p in points] == sorted(EVALS)
     assert [p.passed for p in points] == [False, True, False, False, True, False, False]
-    assert curriculum_results.final_test(tmp_path / "trial", rows) == TEST
+    assert run_log.final_test(tmp_path / "trial", rows) == TEST
 
 
 def test_final_test_json_is_preferred_and_rerun_iterations_replace(tmp_path: Path) -> None:
     trial = write_trial(tmp_path / "trial")
     (trial / "final_test.json").write_text(json.dumps({"test": {**TEST, "success": 0.5}}))
-    rows = curriculum_results.load_trial(trial)
-    assert curriculum_results.final_test(trial, rows)["success"] == 0.5
+    rows = run_log.load_trial(trial)
+    assert run_log.final_test(trial, rows)["success"] == 0.5
     # ``encircle train``'s flat form, test_-prefixed keys
     (trial / "final_test.json").write_text(json.dumps({"test_success": 0.25, "test_mpr": -0.5}))
-    assert curriculum_results.final_test(trial, rows) == {"success": 0.25, "mpr": -0.5}
+    assert run_log.final_test(trial, rows) == {"success": 0.25, "mpr": -0.5}
     # A Tune restore re-runs iterations 14 and 15 after a checkpoint at 13 and appends them.
     lines = result_rows()
     rerun = [{**r, "eval": {**r["eval"], "success": 0.89}} if "eval" in r else r for r in lines[13:]]
     (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in lines + rerun))
-    stages = curriculum_results.stage_summary(curriculum_results.load_trial(trial))
+    stages = run_log.stage_summary(run_log.load_trial(trial))
     assert [s.updates for s in stages] == EXPECTED_UN and [s.env_steps for s in stages] == EXPECTED_ENV_STEPS
     assert stages[-1].success == 0.89
 
@@ -173,17 +168,17 @@ def test_a_stage_ends_at_its_pass_when_training_goes_on(tmp_path: Path) -> None:
     more["env_runners"]["num_env_steps_sampled_lifetime"] += 4096 + 8 * 16
     more["curriculum"]["updates_in_stage"] = 6
     (tmp_path / "result.json").write_text("".join(json.dumps(r) + "\n" for r in [*rows, more]))
-    stages = curriculum_results.stage_summary(curriculum_results.load_trial(tmp_path))
+    stages = run_log.stage_summary(run_log.load_trial(tmp_path))
     # iterations 11-14: 4*4096 + 8*(11+12+13+14) = 16,784 env steps, 2 minutes; 15 and 16 come after the pass
     assert [(s.updates, s.env_steps, s.wall_s / 60) for s in stages][-1] == (4, 16_784, 2.0)
     assert [s.after_pass for s in stages] == [0, 0, 2] and stages[-1].success == 0.93
     assert stages[-1].cumulative_updates == 14
-    assert "2 more iterations logged after the last pass" in results_table.trial_report(tmp_path)
+    assert "2 more iterations logged after the last pass" in run_tables.trial_report(tmp_path)
 
 
-def test_results_table_cli(tmp_path: Path) -> None:
+def test_results_table_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = write_trial(tmp_path / "trial")
-    done = run_tool("results_table", trial)
+    done = run_cli(capsys, "results", trial)
     assert done.returncode == 0, done.stderr
     assert done.stderr == ""
     stage_rows = table_rows(done.stdout)
@@ -202,7 +197,7 @@ def test_results_table_cli(tmp_path: Path) -> None:
     assert "paper" not in done.stdout
 
 
-def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path) -> None:
+def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = tmp_path / "trial"
     trial.mkdir()
     rows = result_rows()
@@ -212,54 +207,54 @@ def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path) -> None:
     (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
     greedy = {**TEST, "success": 0.5, "collision_free_success": 0.25, "mpr": -0.75, "mel": 30.0, "collision_rate": 0.5}
     (trial / "final_test.json").write_text(json.dumps({"test": {**TEST, "explore": True, "greedy": greedy}}))
-    done = run_tool("results_table", trial)
+    done = run_cli(capsys, "results", trial)
     assert done.returncode == 0, done.stderr
     assert "stage S% from sampled evaluation" in done.stdout
     by_name = {r[0]: r for r in table_rows(done.stdout)}
     assert by_name["ours, sampled"][5:] == ["87.4", "80.0", "-0.312", "18.50", "15.0", "15"]
     assert by_name["ours, greedy"][1:] == ["4", "2", "0.0", "500", "50.0", "25.0", "-0.750", "30.00", "50.0", "15"]
-    points = curriculum_results.eval_points(curriculum_results.load_trial(trial))
+    points = run_log.eval_points(run_log.load_trial(trial))
     assert len(points) == len(EVALS) and all(p.explore for p in points)
-    assert not any(p.explore for p in curriculum_results.eval_points(result_rows())), "no key: greedy"
-    plain = run_tool("results_table", write_trial(tmp_path / "greedy_trial"))
+    assert not any(p.explore for p in run_log.eval_points(result_rows())), "no key: greedy"
+    plain = run_cli(capsys, "results", write_trial(tmp_path / "greedy_trial"))
     assert "stage S% from greedy evaluation" in plain.stdout and "ours, greedy" not in plain.stdout
 
 
-def test_the_pass_rule_is_named_when_it_is_not_the_papers(tmp_path: Path) -> None:
+def test_the_pass_rule_is_named_when_it_is_not_the_papers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = tmp_path / "trial"
     trial.mkdir()
     rows = result_rows()
     for row in rows:
         row["curriculum"].update(metric="collision_free_success", consecutive=2)
     (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    done = run_tool("results_table", trial)
+    done = run_cli(capsys, "results", trial)
     assert done.returncode == 0, done.stderr
     assert "A stage passes at 90.0 % collision free success in 2 evaluations in a row." in done.stdout
-    stages = curriculum_results.stage_summary(curriculum_results.load_trial(trial))
+    stages = run_log.stage_summary(run_log.load_trial(trial))
     assert [(s.metric, s.consecutive) for s in stages] == [("collision_free_success", 2)] * 3
-    plain = run_tool("results_table", write_trial(tmp_path / "paper_rule"))
+    plain = run_cli(capsys, "results", write_trial(tmp_path / "paper_rule"))
     assert "A stage passes" not in plain.stdout, "the paper's rule (and runs before the keys) say nothing"
     assert "replayed" not in plain.stdout and "started at stage" not in plain.stdout
 
 
-def test_rehearsal_and_a_late_start_are_named(tmp_path: Path) -> None:
+def test_rehearsal_and_a_late_start_are_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = tmp_path / "trial"
     trial.mkdir()
     rows = [r for r in result_rows() if r["curriculum"]["stage"] >= 1]  # a run that started at stage 1
     for row in rows:
         row["curriculum"]["rehearsal"] = 0.4
     (trial / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    done = run_tool("results_table", trial)
+    done = run_cli(capsys, "results", trial)
     assert done.returncode == 0, done.stderr
     assert "The run started at stage 1" in done.stdout
     assert "replayed an earlier stage's task with probability 40.0 %" in done.stdout
-    stages = curriculum_results.stage_summary(curriculum_results.load_trial(trial))
+    stages = run_log.stage_summary(run_log.load_trial(trial))
     assert [(s.stage, s.rehearsal) for s in stages] == [(1, 0.4), (2, 0.4)]
 
 
-def test_results_table_with_paper_and_truncated_line(tmp_path: Path) -> None:
+def test_results_table_with_paper_and_truncated_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = write_trial(tmp_path / "trial", truncated=True)
-    done = run_tool("results_table", trial, "--paper", "stationary")
+    done = run_cli(capsys, "results", trial, "--paper", "table1")
     assert done.returncode == 0, done.stderr
     assert "warning" in done.stderr and "result.json:16" in done.stderr, "the truncated line is reported"
     stage_rows = table_rows(done.stdout)
@@ -279,18 +274,34 @@ def test_results_table_with_paper_and_truncated_line(tmp_path: Path) -> None:
 
 
 def test_paper_constants_match_the_paper_totals() -> None:
-    stationary, moving = results_table.PAPER_STAGES["stationary"], results_table.PAPER_STAGES["moving"]
-    assert sum(p.updates for p in stationary) == results_table.PAPER_TESTS["stationary"].total_updates == 11_900
-    assert sum(p.updates for p in moving) == results_table.PAPER_TESTS["moving"].total_updates == 13_900
+    stationary, moving = paper.PAPER_STAGES["table1"], paper.PAPER_STAGES["table2"]
+    assert sum(p.updates for p in stationary) == paper.PAPER_TESTS["table1"].total_updates == 11_900
+    assert sum(p.updates for p in moving) == paper.PAPER_TESTS["table2"].total_updates == 13_900
     assert [p.n_robots for p in stationary] == list(range(2, 9))
-    assert results_table.paper_stage("moving", 8, 0.6).updates == 12_200
-    assert results_table.paper_stage("moving", 5, 0.2).updates == 0
-    assert results_table.paper_stage("moving", 3, 0.0) is None, "Table II has no stationary stages"
+    assert paper.paper_stage("table2", 8, 0.6).updates == 12_200
+    assert paper.paper_stage("table2", 5, 0.2).updates == 0
+    assert paper.paper_stage("table2", 3, 0.0) is None, "Table II has no stationary stages"
+    assert paper.paper_stage("table3", 5, 0.4) is None, "Table III has no curriculum"
+    assert paper.PAPER_TABLE_III[(2, 5)] == 99.8 and len(paper.PAPER_TABLE_III) == 15
+    assert paper.paper_cell("table2", 4, 2, 0.4) == 96.0 and paper.paper_cell("table2", 4, 3, 0.4) is None, "m = 2 only"
 
 
-def test_plot_cli_writes_a_png(tmp_path: Path) -> None:
+def test_results_beside_table_iii_show_its_cell_for_the_final_test(tmp_path: Path, capsys) -> None:
+    rows = result_rows()
+    rows[-1]["test"] = {**TEST, "n_robots": 7, "n_obstacles": 4, "target_speed": 0.4}
+    (tmp_path / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    done = run_cli(capsys, "results", tmp_path, "--paper", "table3")
+    assert done.returncode == 0, done.stderr
+    by_name = {r[0]: r for r in table_rows(done.stdout.split("Final test:")[1])}
+    assert by_name["paper (Table III, trained n = 5, m = 2)"][1:7] == ["7", "4", "0.4", "500", "80.0", "–"]
+    assert "paper S%" not in done.stdout and "Env steps, ours / paper's" not in done.stdout, "no stages to compare"
+    explicit = run_cli(capsys, "results", "run", tmp_path, "--paper", "table3")
+    assert explicit.stdout == done.stdout, "'results RUN_DIR' is short for 'results run RUN_DIR'"
+
+
+def test_plot_cli_writes_a_png(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     trial = write_trial(tmp_path / "trial", truncated=True)
-    done = run_tool("plot_curriculum", trial)
+    done = run_cli(capsys, "plot", trial)
     assert done.returncode == 0, done.stderr
     png = trial / "curriculum.png"
     assert png.is_file() and png.stat().st_size > 0, f"expected {png} to be written"
@@ -300,37 +311,53 @@ def test_plot_cli_writes_a_png(tmp_path: Path) -> None:
     assert np.ptp(image[..., :3]) > 0, "the image is not blank"
     assert [p.name for p in trial.iterdir() if p.name.endswith(".tmp.png")] == [], "no temporary file left"
     out = tmp_path / "steps.png"
-    assert plot_curriculum.main([str(trial), "--x", "env_steps", "--out", str(out)]) == 0  # in-process: faster
+    assert main(["plot", str(trial), "--x", "env_steps", "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == PNG_MAGIC
 
 
-def test_experiment_dir_has_one_section_and_png_per_trial(tmp_path: Path) -> None:
+def test_experiment_dir_has_one_section_and_png_per_trial(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     experiment = tmp_path / "experiment"
     write_trial(experiment / "PPO_encircle_0")
     write_trial(experiment / "PPO_encircle_1", n0=3)
     (experiment / "tuner.pkl").write_bytes(b"")  # Tune's experiment files beside the trials are ignored
-    done = run_tool("results_table", experiment)
+    done = run_cli(capsys, "results", experiment)
     assert done.returncode == 0, done.stderr
     assert "## PPO_encircle_0" in done.stdout and "## PPO_encircle_1" in done.stdout
     second = done.stdout.split("## PPO_encircle_1")[1]
     assert [r[1] for r in table_rows(second)[:3]] == ["3", "4", "5"]
-    done = run_tool("plot_curriculum", experiment, "--out", tmp_path / "c.png")
+    done = run_cli(capsys, "plot", experiment, "--out", tmp_path / "c.png")
     assert done.returncode == 0, done.stderr
     for name in ("c_PPO_encircle_0.png", "c_PPO_encircle_1.png"):
         assert (tmp_path / name).read_bytes()[:8] == PNG_MAGIC, f"expected {name}"
-    assert plot_curriculum.main([str(experiment), "--trial", "encircle_1"]) == 0
+    assert main(["plot", str(experiment), "--trial", "encircle_1"]) == 0
     assert (experiment / "PPO_encircle_1" / "curriculum.png").is_file()
     assert not (experiment / "PPO_encircle_0" / "curriculum.png").exists()
 
 
-@pytest.mark.parametrize("tool", ["results_table", "plot_curriculum"])
-def test_missing_or_empty_run_exits_2_with_one_line(tmp_path: Path, tool: str) -> None:
-    done = run_tool(tool, tmp_path / "missing")
+@pytest.mark.parametrize("command", ["results", "plot"])
+def test_missing_or_empty_run_exits_2_with_one_line(tmp_path: Path, command: str, capsys) -> None:
+    done = run_cli(capsys, command, tmp_path / "missing")
     assert done.returncode == 2, (done.returncode, done.stderr)
     assert len(done.stderr.strip().splitlines()) == 1 and "missing" in done.stderr, done.stderr
     assert done.stdout == ""
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "result.json").write_text("")
-    done = run_tool(tool, tmp_path / "empty")
+    done = run_cli(capsys, command, tmp_path / "empty")
     assert done.returncode == 2, (done.returncode, done.stderr)
     assert len(done.stderr.strip().splitlines()) == 1 and "result.json" in done.stderr, done.stderr
+
+
+def test_plot_refuses_an_out_it_cannot_write(tmp_path: Path, capsys) -> None:
+    trial = write_trial(tmp_path / "trial")
+    for out, words in ((tmp_path, "is a folder"), ("/proc/x/c.png", "cannot write")):
+        done = run_cli(capsys, "plot", trial, "--out", out)
+        assert done.returncode == 2 and "argument --out" in done.stderr and words in done.stderr, done.stderr
+    assert not (trial / "curriculum.png").exists()
+
+
+def test_results_help_names_both_forms(capsys) -> None:
+    done = run_cli(capsys, "results", "--help")
+    assert done.returncode == 0
+    assert "encircle results RUN_DIR" in done.stdout and "grid" in done.stdout and "run" in done.stdout
+    done = run_cli(capsys, "results", "run", "--help")
+    assert "--paper" in done.stdout and "table3" in done.stdout

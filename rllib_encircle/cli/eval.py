@@ -1,0 +1,143 @@
+"""``encircle eval``: run a policy on the simulator and print collision-free S%, S%, MPR, MEL and collisions."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from rllib_encircle.argtypes import bounded
+from rllib_encircle.cli.common import (
+    MAX_EPISODES,
+    actions_note,
+    add_policy_arguments,
+    add_task_arguments,
+    check_output_file,
+    eval_config,
+    make_parent,
+    policy_maker,
+)
+from rllib_encircle.evaluation import evaluate
+from rllib_encircle.policies.base import BlindPolicy
+from rllib_encircle.reports.failures import MAX_EPISODES as MAX_REPORT_EPISODES
+from rllib_encircle.reports.failures import failure_modes, format_modes
+from rllib_encircle.reports.obstacles import obstacle_report
+
+REPORTS = ("failures", "obstacles")
+"""``--report`` choices: what blocks Definition 1 in the failed episodes; collisions with obstacles seen and hidden."""
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
+    """Add ``encircle eval`` to the subcommands ``sub``."""
+    ev = sub.add_parser(
+        "eval",
+        help="evaluate a policy on the simulator: collision-free S%%, S%%, MPR, MEL and collision rate",
+        description=(
+            "Run a policy for --episodes episodes on the batched simulator and print the collision-free success "
+            "rate (encircled with no collision at any step: the headline figure), the paper's success rate (S%), "
+            "mean per-step reward (MPR) and mean length of successful episodes (MEL), and the collision rate. "
+            "Episodes are counted when they start, so the estimate is unbiased. --report adds diagnostics of "
+            "the same policy on the same task."
+        ),
+    )
+    add_policy_arguments(ev)
+    add_task_arguments(ev)
+    ev.add_argument(
+        "--episodes",
+        type=bounded(int, 1, MAX_EPISODES),
+        default=500,
+        help="episodes to run, at least 1 (default %(default)s)",
+    )
+    ev.add_argument(
+        "--num-worlds",
+        type=bounded(int, 1, 100_000),
+        default=None,
+        help="worlds stepped together (default min(episodes, 100)); results depend on it",
+    )
+    ev.add_argument(
+        "--hide-obstacles",
+        action="store_true",
+        help="every robot observation with its obstacles masked out: a policy that steers around what it "
+        "sees collides more blind (the obstacles are still there)",
+    )
+    ev.add_argument(
+        "--report",
+        choices=REPORTS,
+        action="append",
+        default=[],
+        help="after the table (repeatable): 'failures', what blocks Definition 1 at the end of the failed "
+        "episodes (on or off the circle, uneven gaps); 'obstacles', collisions by kind with the obstacles seen "
+        f"and hidden, and agreement with the scripted controller where obstacles change its action. Each runs "
+        f"its own --episodes episodes side by side (at most {MAX_REPORT_EPISODES:,})",
+    )
+    ev.add_argument("--json", metavar="OUT", default=None, help="write the metrics as JSON to this file")
+    ev.add_argument("--render", metavar="OUT.png", default=None, help="save a picture of the first episode")
+    ev.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show a progress bar on stderr (default: when stderr is a terminal)",
+    )
+    ev.set_defaults(run=run_eval, subparser=ev)
+    return ev
+
+
+def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle eval``: evaluate, print the table, write JSON and the picture if asked, print the reports."""
+    try:
+        config = eval_config(args)
+    except ValueError as err:
+        parser.error(str(err))
+    check_output_file(parser, "--json", args.json)
+    check_output_file(parser, "--render", args.render)
+    if args.report and args.episodes > MAX_REPORT_EPISODES:
+        parser.error(f"argument --report: its episodes run side by side, at most {MAX_REPORT_EPISODES:,}")
+    if args.render is not None:
+        try:
+            # Lazy: the renderer imports matplotlib, which takes a second that evaluations without --render skip.
+            from rllib_encircle.render import render_trajectory
+        except ImportError as err:
+            parser.error(f"argument --render: rendering is unavailable ({err})")
+    make, label = policy_maker(args, config, parser)
+    policy = BlindPolicy(make(config)) if args.hide_obstacles else make(config)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    try:
+        result = evaluate(
+            policy,
+            config,
+            episodes=args.episodes,
+            seed=args.seed,
+            num_worlds=args.num_worlds,
+            progress=progress,
+            record_first=args.render is not None,
+        )
+    except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    blind = " (obstacles hidden)" if args.hide_obstacles else ""
+    print(
+        f"policy={label}{actions_note(args)}{blind} n={config.n_robots} m={config.n_obstacles} "
+        f"v_T={config.target_speed} frame={config.frame} seed={args.seed}"
+    )
+    print(result.format_table())
+    if args.json is not None:
+        make_parent(args.json)
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(result.to_json_dict(), f, indent=2, allow_nan=False)
+            f.write("\n")
+        print(f"wrote {args.json}")
+    if args.render is not None:
+        make_parent(args.render)
+        if result.trajectory is None:
+            raise RuntimeError("evaluate() recorded no trajectory although --render asked for one")
+        render_trajectory(result.trajectory, config, args.render)
+        print(f"wrote {args.render}")
+    for report in dict.fromkeys(args.report):
+        print(f"\n{report}: {args.episodes} episodes side by side, seed {args.seed}")
+        if report == "failures":
+            acting = BlindPolicy(make(config)) if args.hide_obstacles else make(config)
+            print(format_modes(failure_modes(acting, config, args.episodes, args.seed), config))
+        else:  # the policy as it is and blind, whatever --hide-obstacles says
+            controller = label == "scripted"  # the default controller agrees with itself: no agreement line
+            print(obstacle_report(make(config), config, args.episodes, args.seed, None if controller else 100))
+    return 0

@@ -1,0 +1,121 @@
+"""``encircle rollout``: record a policy's episodes as MCAP files for Foxglove."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+from rllib_encircle.argtypes import bounded
+from rllib_encircle.cli.common import (
+    actions_note,
+    add_policy_arguments,
+    add_task_arguments,
+    check_output_folder,
+    eval_config,
+    policy_of,
+)
+from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
+from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
+from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
+
+
+def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
+    """Add ``encircle rollout`` to the subcommands ``sub``."""
+    ro = sub.add_parser(
+        "rollout",
+        help="record episodes as MCAP files for Foxglove",
+        description=(
+            "Run a policy for --episodes episodes and write each one to --out as an MCAP file "
+            "(RUN_sSTAGE_eEPISODE.mcap, so a listing sorts by run, stage, episode): a top-down scene, "
+            "per-step metrics and the config, seeds and outcome as metadata. Open them in Foxglove with "
+            "foxglove/encircle_layout.json; check them with 'encircle mcap info', draw them with 'encircle "
+            "mcap render'. A file is renamed from .mcap.part to .mcap only once its episode is complete."
+        ),
+    )
+    add_policy_arguments(ro)
+    ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
+    ro.add_argument(
+        "--episodes",
+        type=bounded(int, 1, MAX_EPISODE + 1),
+        default=5,
+        help="episodes to record, one file each (default %(default)s)",
+    )
+    add_task_arguments(ro)
+    ro.add_argument(
+        "--run",
+        dest="run_name",  # "run" holds the subcommand's function
+        metavar="NAME",
+        default=None,
+        help="run name at the start of every file name (default: the policy name or the checkpoint's folder name; "
+        "characters other than letters, digits and '-' become '-')",
+    )
+    ro.add_argument(
+        "--stage",
+        type=bounded(int, 0, MAX_STAGE),
+        default=0,
+        help=f"curriculum stage in the file names, in [0, {MAX_STAGE}] (default %(default)s)",
+    )
+    ro.add_argument(
+        "--compression", choices=tuple(COMPRESSIONS), default="zstd", help="chunk compression (default %(default)s)"
+    )
+    ro.set_defaults(run=run_rollout, subparser=ro)
+    return ro
+
+
+def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle rollout``: record episodes as MCAP files, one line per file."""
+    try:
+        config = eval_config(args)
+    except ValueError as err:
+        parser.error(str(err))
+    check_output_folder(parser, "--out", args.out)
+    policy, label = policy_of(args, config, parser)
+    if args.checkpoint is not None:
+        kind = "checkpoint"
+        folder, base = os.path.split(os.path.normpath(label))
+        # Tune and the trainer name checkpoints checkpoint_00000N inside the run folder: keep the run's name.
+        default_run = f"{os.path.basename(folder)}-{base}" if base.startswith("checkpoint") else base
+    else:
+        kind = default_run = label
+    run = run_name(args.run_name if args.run_name is not None else default_run)
+
+    def report(result: RolloutResult) -> None:
+        o = result.outcome
+        verdict = f"encircled in {o.length} steps" if o.success else f"not encircled in {o.length} steps"
+        collisions = f", collisions at {o.collision_steps} steps" if o.collided else ""
+        print(f"wrote {result.path} ({verdict}{collisions})", flush=True)
+
+    print(
+        f"policy={label}{actions_note(args)} n={config.n_robots} m={config.n_obstacles} "
+        f"v_T={config.target_speed} frame={config.frame} seed={args.seed} -> {args.out}"
+    )
+    try:
+        with catch_stop_signals() as stop:
+            results = rollout_episodes(
+                policy,
+                config,
+                args.out,
+                args.episodes,
+                seed=args.seed,
+                run=run,
+                stage=args.stage,
+                policy_label=label + actions_note(args),
+                policy_kind=kind,
+                compression=args.compression,
+                on_episode=report,
+                check=stop.check,
+            )
+    except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    except Interrupted as interrupted:
+        print(
+            f"encircle rollout: {interrupted}; finished files are complete, the episode in progress is left as "
+            f"*{PART_SUFFIX}",
+            file=sys.stderr,
+        )
+        return 128 + interrupted.signum
+    successes = sum(r.outcome.success for r in results)
+    print(f"{len(results)} files in {args.out}, {successes} encircled")
+    return 0
