@@ -18,7 +18,8 @@ A recipe is a YAML mapping of :class:`~rllib_encircle.training.config.TrainConfi
 Each phase starts from the module the phase before it ends with (``restore: previous``, the default after
 a first phase), from a path (``restore: PATH``, or ``pretrained:NAME`` for a module shipped in the
 package), or from fresh weights (``restore: none``). A train phase may stop early: ``until_stage: K`` trains
-the curriculum's stages up to K only. Mappings merge key by key; lists and values replace.
+the curriculum's stages up to K only. Mappings merge key by key (a stage grid is replaced whole); lists and
+values replace.
 
 Overrides (``encircle train --set KEY=VALUE``) are applied to the merged mapping before the one parse:
 ``ppo.lr=1e-4`` sets that field in every train phase (after the phase's own settings), ``n8.ppo.lr=1e-4``
@@ -231,8 +232,13 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+WHOLE_KEYS = frozenset({"stages"})
+"""Keys whose mapping replaces the one below instead of merging into it: a stage grid is one list of stages."""
+
+
 def deep_merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``top`` over it: mappings merge key by key, everything else is replaced.
+    """``base`` with ``top`` over it: mappings merge key by key (but a stage grid is replaced whole),
+    everything else is replaced.
 
     Example:
         >>> deep_merge({"ppo": {"lr": 1, "gamma": 0.9}, "seed": 0}, {"ppo": {"lr": 2}})
@@ -240,7 +246,7 @@ def deep_merge(base: Mapping[str, Any], top: Mapping[str, Any]) -> dict[str, Any
     """
     out = copy.deepcopy(dict(base))
     for key, value in top.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping) and key not in WHOLE_KEYS:
             out[key] = deep_merge(out[key], value)
         else:
             out[key] = copy.deepcopy(value)

@@ -1,0 +1,294 @@
+"""Recipes: the shipped files in tune_configs/, the recipe format (extends, stage grids, phases, --set), and a
+real recipe run of three phases killed with SIGKILL in its second and resumed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rllib_encircle.training.config import TrainConfig
+from rllib_encircle.training.recipe import (
+    ImitatePhase,
+    RecipeError,
+    TrainPhase,
+    load_recipe,
+    parse_overrides,
+    read_yaml,
+    recipe_from_data,
+    recipe_from_dict,
+    resolve_file,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "tune_configs"
+RECIPES = sorted(CONFIGS.glob("*.yaml"))
+PAPER_TABLE_I = [2, 3, 4, 5, 6, 7, 8]
+
+
+def _leaves(data: dict, prefix: str = "") -> dict[str, object]:
+    """Dotted leaves of a nested dict: {"ppo.lr": 1e-4, ...}."""
+    out: dict[str, object] = {}
+    for key, value in data.items():
+        if isinstance(value, dict) and value:
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def _train_phases(name: str) -> list[TrainPhase]:
+    return [p for p in load_recipe(CONFIGS / f"{name}.yaml").phases if isinstance(p, TrainPhase)]
+
+
+# ------------------------------------------------------------------------------------------ shipped
+
+
+def test_the_house_keeps_at_most_ten_recipe_files_and_no_stage_list_twice() -> None:
+    files = sorted(CONFIGS.rglob("*.y*ml"))
+    assert len(files) <= 10, f"at most 10 files in tune_configs/, got {[str(f) for f in files]}"
+    stage_lists = [
+        yaml.safe_load(f.read_text()).get("curriculum", {}).get("stages")
+        for f in files
+        if "stages" in yaml.safe_load(f.read_text()).get("curriculum", {})
+    ]
+    texts = [json.dumps(s, sort_keys=True) for s in stage_lists]
+    assert len(texts) == len(set(texts)), f"a stage list is written twice: {texts}"
+
+
+@pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.name)
+def test_every_recipe_loads_validates_and_round_trips(path: Path) -> None:
+    recipe = load_recipe(path)
+    assert recipe.title and recipe.phases, f"{path.name}: a title and at least one phase"
+    assert recipe_from_dict(json.loads(json.dumps(recipe.to_dict()))) == recipe
+    for phase in recipe.phases:
+        if isinstance(phase, TrainPhase):
+            cfg = phase.config
+            assert cfg.evaluation.final_episodes == 500, "every recipe ends with the paper's 500-episode test"
+            assert cfg.env.n_obstacles == 2 and cfg.env.frame == "target"
+
+
+def test_the_paper_recipes_are_the_papers_curricula_with_its_network_and_reward() -> None:
+    (t1,) = _train_phases("table1_paper")
+    assert [e.n_robots for e in t1.config.stage_envs()] == PAPER_TABLE_I
+    assert {e.target_speed for e in t1.config.stage_envs()} == {0.0}
+    (t2,) = _train_phases("table2_paper")
+    assert [(e.target_speed, e.n_robots) for e in t2.config.stage_envs()] == [
+        (v, n) for v in (0.2, 0.4, 0.6) for n in PAPER_TABLE_I
+    ]
+    (t3,) = _train_phases("table3_paper")
+    assert [(e.n_robots, e.target_speed) for e in t3.config.stage_envs()] == [(n, 0.4) for n in (2, 3, 4, 5)]
+    for phase in (t1, t2, t3):
+        cfg = phase.config
+        assert cfg.env.n_actions == 4, "the paper's four pushes"
+        assert cfg.model == TrainConfig().model, "the paper's network"
+        assert cfg.ppo.teacher_coeff == 0.0 and cfg.curriculum.threshold == 0.9
+        assert cfg.evaluation.explore is False, "greedy evaluation, the paper's rule"
+    assert t3.restore == "pretrained:table1_paper"
+
+
+def test_the_best_routes_run_the_papers_curricula_from_a_clone() -> None:
+    for table, paper in (("table1_best", "table1_paper"), ("table2_best", "table2_paper")):
+        best, base = load_recipe(CONFIGS / f"{table}.yaml"), _train_phases(paper)[0]
+        assert isinstance(best.phases[0], ImitatePhase) and best.phases[0].restore == "none"
+        assert all(p.restore == "previous" for p in best.phases[1:]), "each phase continues the one before"
+        last = [p for p in best.phases if isinstance(p, TrainPhase)][-1]
+        assert last.config.curriculum.stages == base.config.curriculum.stages
+    t2 = load_recipe(CONFIGS / "table2_best.yaml")
+    clone, last = t2.phases[0], t2.phases[-1]
+    assert isinstance(clone, ImitatePhase) and isinstance(last, TrainPhase)
+    assert clone.params.model_config["gacm_attention"] == "gatv2" == last.config.model["gacm_attention"]
+    assert clone.params.env.n_actions == 9 == last.config.env.n_actions, "the clone is the network PPO continues"
+    assert last.keep == "best" and last.config.curriculum.keep_best and last.config.curriculum.start_stage == 20
+    t1 = load_recipe(CONFIGS / "table1_best.yaml")
+    assert [p.name for p in t1.phases] == ["clone", "ppo", "dagger", "ppo_large", "teacher"]
+    assert len(t1.phases[1].config.curriculum.stages) == 5, "until_stage 4: n = 2 ... 6"
+    assert t1.phases[-1].config.ppo.teacher_coeff == 0.5
+
+
+def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:
+    (quick,) = _train_phases("quickstart")
+    (table1,) = _train_phases("table1_paper")
+    assert [e.n_robots for e in quick.config.stage_envs()] == [2, 3]
+    changed = {
+        k: v
+        for k, v in _leaves(quick.config.to_dict()).items()
+        if _leaves(table1.config.to_dict()).get(k) != v and not k.startswith("curriculum.stages")
+    }
+    assert changed == {
+        "env.noop_action": True,
+        "curriculum.plateau_patience": 4,
+        "curriculum.plateau_floor": 0.5,
+        "stop.env_steps": 3_000_000,
+        "stop.minutes": 90,
+    }
+
+
+def test_every_shipped_module_card_names_an_existing_recipe() -> None:
+    cards = sorted((ROOT / "rllib_encircle" / "pretrained").glob("*/card.json"))
+    assert 1 <= len(cards) <= 5
+    for card_path in cards:
+        card = json.loads(card_path.read_text())
+        recipe = load_recipe(ROOT / card["recipe"])
+        assert card["command"].startswith(f"encircle train --config {card['recipe']}"), card["command"]
+        uses = any(isinstance(p, ImitatePhase) or p.config.ppo.teacher_coeff > 0 for p in recipe.phases)
+        assert card["uses_controller"] == uses, f"{card_path}: uses_controller must follow its recipe"
+
+
+# ------------------------------------------------------------------------------------------- format
+
+
+def test_yaml_numbers_duplicate_keys_and_empty_files(tmp_path: Path) -> None:
+    (tmp_path / "num.yaml").write_text("ppo:\n  lr: 1e-4\n  gamma: .99\nseed: 3\n")
+    assert read_yaml(tmp_path / "num.yaml") == {"ppo": {"lr": 1e-4, "gamma": 0.99}, "seed": 3}
+    (tmp_path / "dup.yaml").write_text("ppo:\n  lr: 1e-4\n  lr: 2e-4\n")
+    with pytest.raises(RecipeError, match=r"dup\.yaml is not valid YAML: duplicate key 'lr' \(line 3\)"):
+        read_yaml(tmp_path / "dup.yaml")
+    (tmp_path / "empty.yaml").write_text("# nothing\n")
+    with pytest.raises(RecipeError, match=r"empty\.yaml is empty"):
+        read_yaml(tmp_path / "empty.yaml")
+    (tmp_path / "list.yaml").write_text("- 1\n")
+    with pytest.raises(RecipeError, match=r"list\.yaml must hold a mapping"):
+        read_yaml(tmp_path / "list.yaml")
+
+
+def test_extends_merges_mappings_and_replaces_lists(tmp_path: Path) -> None:
+    (tmp_path / "base.yaml").write_text("ppo: {lr: 0.001, gamma: 0.9}\ncurriculum: {stages: {n_robots: [2, 3]}}\n")
+    (tmp_path / "part.yaml").write_text("ppo: {entropy_coeff: 0.0}\n")
+    (tmp_path / "top.yaml").write_text("extends: [base.yaml, part.yaml]\nppo: {lr: 0.0002}\n")
+    (phase,) = load_recipe(tmp_path / "top.yaml").phases
+    assert (phase.config.ppo.lr, phase.config.ppo.gamma, phase.config.ppo.entropy_coeff) == (2e-4, 0.9, 0.0)
+    assert [s["n_robots"] for s in phase.config.curriculum.stages] == [2, 3]
+    (tmp_path / "loop.yaml").write_text("extends: loop.yaml\n")
+    with pytest.raises(RecipeError, match="nested more than"):
+        resolve_file(tmp_path / "loop.yaml")
+
+
+@pytest.mark.parametrize(
+    ("data", "overrides", "words"),
+    [
+        ({"phases": []}, {}, ["phases must be a non-empty list"]),
+        ({"phases": [{"name": "a"}]}, {}, ["phase a must have exactly one of train or imitate"]),
+        ({"phases": [{"name": "A b", "train": {}}]}, {}, ["phases[0]: name must be a folder name"]),
+        ({"phases": [{"name": "a", "train": {}, "restore": "previous"}]}, {}, ["restore: previous", "first phase"]),
+        ({"phases": [{"name": "a", "train": {}, "keep": "best"}]}, {}, ["keep: best needs curriculum.keep_best"]),
+        ({"phases": [{"name": "a", "imitate": {"epoch": 2}}]}, {}, ["unknown imitate keys ['epoch']"]),
+        ({"phases": [{"name": "a", "train": {}, "until_stage": 3}]}, {}, ["until_stage must be a stage index"]),
+        ({"phases": [{"name": "a", "train": {"ppo": {"lr": -1}}}]}, {}, ["phase a: ppo.lr=-1"]),
+        ({"paper": "table4"}, {}, ["paper must be one of"]),
+        ({"curriculum": {"stages": {"n_robots": 3}}}, {}, ["curriculum.stages.n_robots must be a non-empty list"]),
+        ({}, {"ppo.lr": -1}, ["argument --set ppo.lr: ppo.lr=-1"]),
+        ({}, {"nope.lr": 1}, ["argument --set: 'nope.lr' starts with neither"]),
+        ({"phases": [{"name": "a", "imitate": {}}]}, {"a.epochs": 0}, ["argument --set a.epochs: epochs=0"]),
+    ],
+)
+def test_bad_recipes_name_the_file_or_option_and_the_field(data: dict, overrides: dict, words: list[str]) -> None:
+    with pytest.raises(RecipeError) as err:
+        recipe_from_data(data, "r.yaml", overrides)
+    message = str(err.value)
+    assert all(w in message for w in words) and "\n" not in message, message
+
+
+def test_set_overrides_every_train_phase_or_one_by_name() -> None:
+    data = {"phases": [{"name": "a", "train": {"ppo": {"lr": 1e-3}}}, {"name": "b", "train": {}}]}
+    a, b = recipe_from_data(data, "r.yaml", parse_overrides(["ppo.gamma=0.9", "b.ppo.lr=2e-4"])).phases
+    assert (a.config.ppo.lr, a.config.ppo.gamma, b.config.ppo.lr, b.config.ppo.gamma) == (1e-3, 0.9, 2e-4, 0.9)
+    with pytest.raises(RecipeError, match="must be KEY=VALUE"):
+        parse_overrides(["ppo.lr"])
+
+
+def test_a_stage_grid_is_every_combination_first_key_outermost() -> None:
+    (phase,) = recipe_from_data({"curriculum": {"stages": {"target_speed": [0.2, 0.4], "n_robots": [2, 3]}}}).phases
+    assert [(e.target_speed, e.n_robots) for e in phase.config.stage_envs()] == [(0.2, 2), (0.2, 3), (0.4, 2), (0.4, 3)]
+
+
+# ------------------------------------------------------------------------------------ a real recipe run
+
+TINY_TRAIN = {
+    "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
+    "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
+    "evaluation": {"interval": 1, "episodes": 4, "final_episodes": 10},
+    "curriculum": {"threshold": 1.0, "max_updates": 4, "stages": [{"n_robots": 2}]},
+    "stop": {"iterations": 50, "env_steps": None, "minutes": None},
+    "record": {"enabled": False},
+    "checkpoint_interval": 1,
+    "metrics_window": 10,
+    "paper": "table1",
+    "title": "tiny",
+    "phases": [
+        {"name": "clone", "imitate": {"team_sizes": [2], "episodes": 8, "rounds": 1, "epochs": 1}},
+        {"name": "first", "train": {}},
+        {"name": "second", "train": {"curriculum": {"max_updates": 1}}},
+    ],
+}
+
+
+def _results(trial: Path) -> dict[int, dict]:
+    rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines() if line.strip()]
+    return {int(r["training_iteration"]): r for r in rows}
+
+
+def test_a_recipe_killed_in_its_second_phase_resumes_there_and_finishes(tmp_path: Path) -> None:
+    recipe = tmp_path / "tiny.yaml"
+    recipe.write_text(yaml.safe_dump(TINY_TRAIN))
+    run_dir = tmp_path / "run"
+    log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
+    argv = [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(recipe), "--out", str(run_dir)]
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
+    deadline = time.monotonic() + 300
+    try:
+        while True:
+            results = list((run_dir / "first").glob("trial_*/result.json"))
+            if results and len(results[0].read_text().splitlines()) >= 2:
+                break
+            assert proc.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
+            assert time.monotonic() < deadline, "the first train phase made no 2 updates in 300 s"
+            time.sleep(0.5)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its Ray, no clean-up
+        proc.wait(timeout=30)
+        log.close()
+    assert (run_dir / "clone" / "phase.json").is_file(), "the clone finished before the kill"
+    assert not (run_dir / "first" / "phase.json").exists() and not (run_dir / "second").exists()
+    (trial,) = (run_dir / "first").glob("trial_*")
+    before = _results(trial)
+
+    done = subprocess.run(
+        [sys.executable, "-m", "rllib_encircle.cli", "train", "--resume", str(run_dir)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "phase 1/3 clone: done before" in done.stdout, done.stdout
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4], "the first phase resumed to its budget of 4 updates"
+    for i in before:  # the updates before the kill were kept, not run again from scratch
+        if i < max(before):
+            assert (
+                rows[i]["env_runners"]["num_env_steps_sampled_lifetime"]
+                == before[i]["env_runners"]["num_env_steps_sampled_lifetime"]
+            )
+    steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 5)]
+    assert steps == sorted(steps), f"env steps continue across the kill: {steps}"
+    clone = json.loads((run_dir / "clone" / "phase.json").read_text())
+    first = json.loads((run_dir / "first" / "phase.json").read_text())
+    second = json.loads((run_dir / "second" / "phase.json").read_text())
+    warm = json.loads((run_dir / "first" / "warm_start.json").read_text())["module_dir"]
+    assert warm == str(Path(clone["module"]).resolve()), "the first train phase continued the clone"
+    warm = json.loads((run_dir / "second" / "warm_start.json").read_text())["module_dir"]
+    assert warm.startswith(first["module"]), "the second phase continued the first phase's last checkpoint"
+    assert second["updates"] == 1 and first["updates"] == 4
+    assert second["test"]["episodes"] == 10 and second["test"]["n_robots"] == 2
+    table = (run_dir / "table.md").read_text()
+    assert "| second | n = 2, m = 2, v_T = 0 | 1 | 200 |" in table and "| 97.0 |" in table, table  # paper: 97 at n = 2
+    assert table.strip() in done.stdout
+    assert recipe_from_dict(json.loads((run_dir / "recipe.json").read_text())).phases[2].name == "second"
