@@ -11,10 +11,6 @@ import numpy as np
 import pytest
 
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.policies.base import hide_obstacles
-from rllib_encircle.policies.learned import load_policy
-from rllib_encircle.policies.scripted import ScriptedPolicy
-from rllib_encircle.sim import EnvConfig
 from rllib_encircle.offline.imitation import (
     ImitationParams,
     build_module,
@@ -24,6 +20,10 @@ from rllib_encircle.offline.imitation import (
     imitate,
     starting_policy,
 )
+from rllib_encircle.policies.base import hide_obstacles
+from rllib_encircle.policies.learned import load_policy
+from rllib_encircle.policies.scripted import ScriptedPolicy
+from rllib_encircle.sim import EnvConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = EnvConfig(n_robots=2, n_obstacles=1, frame="target")
@@ -176,7 +176,7 @@ def test_model_config_of_a_fresh_clone_is_validated_and_used(tmp_path: Path) -> 
 
 def test_cli_refuses_obstacles_relative_with_init() -> None:
     run = [sys.executable, "-m", "rllib_encircle.cli", "imitate", "--out", "x", "--obstacles-relative"]
-    stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
+    stage = "rllib_encircle/pretrained/table3_paper"
     bad = subprocess.run([*run, "--init", stage], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode == 2 and "only for a fresh module" in bad.stderr
 
@@ -223,7 +223,7 @@ def test_cli_model_options_build_the_fresh_module(tmp_path: Path) -> None:
     )
     assert bad.returncode == 2 and "--model: " in bad.stderr and "no_such_size" in bad.stderr
     assert "Traceback" not in bad.stderr
-    stage = "rllib_encircle/pretrained/moving_imitation/stage00_n2_m2_v0.2"
+    stage = "rllib_encircle/pretrained/table3_paper"
     refused = subprocess.run(
         [*run, "--out", "x", "--model", "process_hidden=48", "--init", stage], capture_output=True, text=True, cwd=ROOT
     )

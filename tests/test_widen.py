@@ -1,7 +1,7 @@
 """Widening a trained module's actions (``rllib_encircle.offline.widen``): four pushes continued with short ones.
 
-Checked on a shipped four-action module: the widened module's logits are the old ones at the old actions
-and their source rows lowered by the offset at the new ones, so its greedy actions do not change; then
+Checked on a shipped four-action module (and a fresh five-action one): the widened module's logits are the old ones
+at the old actions and their source rows lowered by the offset at the new ones, so its greedy actions do not change; then
 through ``encircle imitate --init ... --actions fine``, whose output is a nine-action module dir.
 """
 
@@ -15,16 +15,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rllib_encircle.offline.imitation import starting_policy
+from rllib_encircle.offline.module_dir import build_module, write_module_dir
+from rllib_encircle.offline.widen import action_roles, roles_of_size, widen_actions
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.sim import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
-from rllib_encircle.offline.imitation import starting_policy
-from rllib_encircle.offline.widen import action_roles, roles_of_size, widen_actions
 
 ROOT = Path(__file__).resolve().parents[1]
-FOUR = ROOT / "rllib_encircle/pretrained/moving_teacher/stage16_n4_m2_v0.6"
-NOOP = ROOT / "rllib_encircle/pretrained/stationary_noop/stage01_n3_m2_v0.0"
+FOUR = ROOT / "rllib_encircle/pretrained/table3_paper"
 TASK = EnvConfig(n_robots=4, n_obstacles=2, frame="target", target_speed=0.6)
+
+
+@pytest.fixture(scope="module")
+def noop_module(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A five-action module dir (four pushes and a no-op): no shipped module has that action set."""
+    out = tmp_path_factory.mktemp("noop") / "module"
+    write_module_dir(build_module(TASK.replace(noop_action=True), seed=3), out, {})
+    return out
 
 
 def _robot_obs(env: EnvConfig, worlds: int = 16, steps: int = 6) -> dict[str, np.ndarray]:
@@ -69,8 +77,8 @@ def test_a_widened_four_action_module_keeps_its_logits_and_greedy_actions(noop: 
         np.testing.assert_allclose(p[:, start] / p[:, 0], np.exp(-1.5), rtol=1e-4)
 
 
-def test_a_noop_module_widened_to_nine_actions_keeps_its_noop_row() -> None:
-    old = load_policy(NOOP)
+def test_a_noop_module_widened_to_nine_actions_keeps_its_noop_row(noop_module: Path) -> None:
+    old = load_policy(noop_module)
     assert old.n_actions == 5
     task = TASK.replace(noop_action=True, fine_actions=True)
     wide = widen_actions(old, task)
@@ -81,8 +89,8 @@ def test_a_noop_module_widened_to_nine_actions_keeps_its_noop_row() -> None:
     np.testing.assert_array_equal(wide.compute_actions(obs), old.compute_actions(obs))
 
 
-def test_widening_refuses_a_narrower_set_and_a_negative_offset() -> None:
-    noop = load_policy(NOOP)
+def test_widening_refuses_a_narrower_set_and_a_negative_offset(noop_module: Path) -> None:
+    noop = load_policy(noop_module)
     with pytest.raises(ValueError, match=r"lacks \['noop'\]; a module can only gain actions"):
         widen_actions(noop, TASK.replace(fine_actions=True))
     with pytest.raises(ValueError, match=r"offset=-1.0 is out of range \[0, inf\)"):

@@ -16,18 +16,18 @@ from typing import Any
 import torch
 
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.models.config import EncircleModelConfig
-from rllib_encircle.models.encircle_module import EncircleRLModule
+from rllib_encircle.models.encircle_module import EncircleRLModule, model_config_of
 from rllib_encircle.sim.config import EnvConfig
 
 
 def build_module(env: EnvConfig, model_config: dict[str, Any] | None = None, seed: int = 0) -> EncircleRLModule:
-    """A fresh ``EncircleRLModule`` for ``env``'s spaces (the paper's sizes unless ``model_config``)."""
+    """A fresh ``EncircleRLModule`` for ``env``'s spaces (the paper's sizes unless ``model_config``; RLlib's own
+    keys in it, as a trained module's ``model_config`` holds them, are ignored)."""
     torch.manual_seed(seed)
     return EncircleRLModule(
         observation_space=observation_space(env),
         action_space=action_space(env),
-        model_config=EncircleModelConfig.from_dict(model_config).to_dict(),
+        model_config=model_config_of(model_config).to_dict(),
     )
 
 
