@@ -6,6 +6,8 @@ env's spaces. Every comparison is numeric (logits, atol 1e-5).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -14,12 +16,10 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 
 from rllib_encircle.envs import parallel_env
 from rllib_encircle.envs.common import action_space, observation_space
-from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec
-from rllib_encircle.models.gacm import GACM, masked_softmax
-from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 from rllib_encircle.models import gacm as gacm_module
-from rllib_encircle.models.encircle_module import padding_extent, team_view_groups
-from rllib_encircle.models.gacm import ATTENTIONS, GACMLayer
+from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec, padding_extent, team_view_groups
+from rllib_encircle.models.gacm import ATTENTIONS, GACM, GACMLayer, masked_softmax
+from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
 
@@ -577,3 +577,19 @@ def test_obstacle_position_scale_multiplies_the_lstm_positions_only():
     assert_close(scaled[..., 0:2], plain[..., 0:2], "velocities")
     with pytest.raises(ValueError, match=r"obstacle_position_scale=0 is out of range"):
         make_module(obstacle_position_scale=0)
+
+def test_loading_a_module_prints_no_deprecation_warning_of_rllibs_own(caplog: pytest.LogCaptureFixture) -> None:
+    """RLlib's RLModule.__init__ builds a deprecated RLModuleConfig for every module; its warning is dropped."""
+    import logging
+
+    from rllib_encircle.policies.learned import load_policy
+
+    pretrained = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained" / "table1_paper"
+    with caplog.at_level(logging.WARNING):
+        load_policy(pretrained)
+        deprecation = logging.getLogger("ray._common.deprecation")
+        deprecation.warning("`RLModule(config=[RLModuleConfig object])` has been deprecated.")  # as RLlib logs it
+        deprecation.warning("another deprecation")  # others still pass
+    messages = [r.getMessage() for r in caplog.records]
+    assert not [m for m in messages if "RLModule(config=" in m], messages
+    assert "another deprecation" in messages

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import logging
 from collections.abc import Mapping
 from typing import Any
 
@@ -28,6 +29,18 @@ from rllib_encircle.models.encoders import TeamEncoder
 from rllib_encircle.models.gacm import GACM
 from rllib_encircle.models.heads import ActorHead, CriticHead
 from rllib_encircle.sim.observe import OBS_KEYS
+
+
+class _RLlibOwnConfigWarning(logging.Filter):
+    """Drop RLlib 2.60's ``RLModule(config=...)`` deprecation warning: ``RLModule.__init__`` builds that
+    ``RLModuleConfig`` itself for every module (this one passes the new arguments), so every checkpoint load
+    printed a warning no user can act on."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "RLModule(config=" not in record.getMessage()
+
+
+logging.getLogger("ray._common.deprecation").addFilter(_RLlibOwnConfigWarning())
 
 # Keys RLlib itself may merge into a module's model_config (PPO always adds ``vf_share_layers``;
 # ``AlgorithmConfig.rl_module(model_config=DefaultModelConfig())`` adds all of these). They configure
