@@ -138,7 +138,7 @@ def render(*args: str | Path) -> int:
     return main(["mcap", "render", *map(str, args)])
 
 
-def test_mcap_render_draws_a_strip_a_gif_and_a_trajectory(files: list[Path], tmp_path: Path, capsys) -> None:
+def test_mcap_render_draws_a_frame_a_strip_a_gif_and_a_trajectory(files: list[Path], tmp_path: Path, capsys) -> None:
     episode = read_episode(files[0])
     strip, gif, trajectory = tmp_path / "strip.png", tmp_path / "sub" / "movie.gif", tmp_path / "path.png"
     assert render(files[0], "--out", strip, "--frames", "4", "--size", "64") == 0
@@ -150,10 +150,21 @@ def test_mcap_render_draws_a_strip_a_gif_and_a_trajectory(files: list[Path], tmp
     assert render(files[0], "--mode", "trajectory", "--out", trajectory, "--size", "96") == 0
     with Image.open(trajectory) as image:
         assert image.size == (96, 96)
+    # One frame: the last state by default, any by --step.
+    last, first = tmp_path / "last.png", tmp_path / "first.png"
+    assert render(files[0], "--mode", "png", "--out", last, "--size", "80") == 0
+    assert render(files[0], "--mode", "png", "--out", first, "--size", "80", "--step", "0") == 0
+    with Image.open(last) as end, Image.open(first) as start:
+        assert end.size == start.size == (80, 80)
+        assert np.asarray(end).tolist() != np.asarray(start).tolist(), "the robots moved"
+    assert f"wrote {last} (state {len(episode.scenes) - 1} of {len(episode.scenes)})" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as stop:
+        render(files[0], "--mode", "png", "--out", first, "--step", str(len(episode.scenes)))
+    assert stop.value.code == 2 and "argument --step" in capsys.readouterr().err
     # The default output sits beside the file.
     assert render(files[1], "--size", "32", "--frames", "2") == 0
     assert files[1].with_name(files[1].name.replace(".mcap", ".strip.png")).exists()
-    assert f"wrote {trajectory}" in capsys.readouterr().out
+    capsys.readouterr()
 
 
 def test_mcap_render_refuses_a_truncated_file_and_a_bad_out(files: list[Path], tmp_path: Path, capsys) -> None:

@@ -12,9 +12,9 @@ from rllib_encircle.cli.common import check_output_file, make_parent
 from rllib_encircle.episode_log.check import check_file, format_report
 from rllib_encircle.episode_log.reader import read_episode
 
-MODES = ("strip", "gif", "trajectory")
-"""What ``render`` draws: a PNG strip of frames, a GIF of every step, or the whole trajectory on one PNG."""
-SUFFIXES = {"strip": ".strip.png", "gif": ".gif", "trajectory": ".trajectory.png"}
+MODES = ("png", "strip", "gif", "trajectory")
+"""What ``render`` draws: one frame, a PNG strip of frames, a GIF of every step, or the trajectory on one PNG."""
+SUFFIXES = {"png": ".png", "strip": ".strip.png", "gif": ".gif", "trajectory": ".trajectory.png"}
 """Default output name of each mode: FILE without ``.mcap`` plus this."""
 
 
@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
 
     render = inner.add_parser(
         "render",
-        help="draw an episode file: a PNG strip of frames, a GIF, or the trajectory PNG",
+        help="draw an episode file: one frame or a strip of frames as PNG, a GIF, or the trajectory PNG",
         description=(
             "Rebuild the world states of FILE from its messages and draw them as encircle eval --render does "
             "(robots green, target red, obstacles black, communication edges blue, rho dashed). A file that "
@@ -57,7 +57,14 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         "--out",
         metavar="OUT",
         default=None,
-        help="output path (default: FILE with .strip.png, .gif or .trajectory.png)",
+        help="output path (default: FILE with .png, .strip.png, .gif or .trajectory.png)",
+    )
+    render.add_argument(
+        "--step",
+        type=int,
+        default=-1,
+        metavar="K",
+        help="with --mode png: the state to draw, 0 the reset state, negative from the end (default -1: the last)",
     )
     render.add_argument(
         "--frames", type=bounded(int, 1, 1000), default=6, help="frames in a strip (default %(default)s)"
@@ -93,7 +100,7 @@ def run_info(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 def run_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Read FILE and write the picture; a file that does not read is a one-line error (exit 1)."""
     # Lazy: drawing imports matplotlib, which takes a second that 'encircle --help' and 'mcap info' skip.
-    from rllib_encircle.episode_log.replay import render_episode_trajectory, render_gif, render_strip
+    from rllib_encircle.episode_log.replay import render_episode_trajectory, render_gif, render_png, render_strip
 
     source = Path(args.file)
     out = Path(args.out) if args.out else source.with_name(source.name.split(".mcap")[0] + SUFFIXES[args.mode])
@@ -104,7 +111,13 @@ def run_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         print(f"encircle mcap render: cannot read {source}: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
     make_parent(out)
-    if args.mode == "strip":
+    if args.mode == "png":
+        try:
+            index = render_png(episode, out, index=args.step, size_px=args.size or 512)
+        except IndexError as err:
+            parser.error(f"argument --step: {err}")
+        print(f"wrote {out} (state {index} of {len(episode.scenes)})")
+    elif args.mode == "strip":
         steps = render_strip(episode, out, frames=args.frames, size_px=args.size or 256)
         print(f"wrote {out} (steps {', '.join(map(str, steps))})")
     elif args.mode == "gif":

@@ -1,4 +1,4 @@
-"""Pictures of an episode file without Foxglove: a PNG strip of frames, a GIF, or the trajectory PNG.
+"""Pictures of an episode file without Foxglove: one frame, a PNG strip of frames, a GIF, or the trajectory.
 
 Frames are :func:`rllib_encircle.render.render_frame` of the world states rebuilt from the file
 (:meth:`~rllib_encircle.episode_log.reader.Episode.states`), so they look like ``encircle eval
@@ -72,6 +72,25 @@ def render_strip(episode: Episode, path: str | os.PathLike[str], frames: int = 6
         draw.text((left + 4, size_px + 3), _label(episode, index), fill="black")
     _save_atomically(strip, Path(path))
     return steps
+
+
+def render_png(episode: Episode, path: str | os.PathLike[str], index: int = -1, size_px: int = 512) -> int:
+    """Save one state (default the last: how the episode ended), labelled with its step, as a PNG.
+
+    Returns:
+        The state index shown, in [0, number of states).
+
+    Raises:
+        IndexError: ``index`` is outside the episode's states (negative counts from the end).
+    """
+    total = len(episode.scenes)
+    if not -total <= index < total:
+        raise IndexError(f"state {index} is out of range [0, {total - 1}]")
+    index %= total
+    image = Image.fromarray(render_frame(episode.states()[index], episode.config, size_px=size_px))
+    ImageDraw.Draw(image).text((6, 6), _label(episode, index), fill="black")
+    _save_atomically(image, Path(path))
+    return index
 
 
 def render_gif(episode: Episode, path: str | os.PathLike[str], size_px: int = 384, fps: float | None = None) -> int:
