@@ -16,7 +16,7 @@ it later in the process. Each process therefore gets the waiting that suits its 
   one torch thread and so never wait) :func:`training_worker_env`; ``encircle imitate`` and the
   benchmark tools call :func:`spin_in_this_process` before they import torch.
 
-Measured on the 2-core machine (``tools/bench_cpu_waiting.py``, docs/results.md "Training throughput"):
+Measured on the 2-core machine (``encircle bench waiting``, docs/results.md "Training throughput"):
 one n = 8 PPO minibatch (1,024 agent steps, forward, backward and Adam) took 69 ms with 2 passive
 threads, 57 ms with 1 thread and 39 ms with 2 spinning threads. Two such jobs at once took 76 ms each
 when both waited passively and 755 ms each when both spun, while a passive job beside a spinning one

@@ -298,7 +298,7 @@ def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> No
 def test_start_stage_option(tmp_path: Path) -> None:
     import argparse
 
-    from rllib_encircle.training.command import add_train_arguments, recipe_from_args
+    from rllib_encircle.cli.train import add_train_arguments, recipe_from_args
 
     parser = add_train_arguments(argparse.ArgumentParser())
     config = _write_yaml(tmp_path / "three.yaml", {"curriculum": TINY["curriculum"]})
@@ -664,7 +664,15 @@ def test_a_plateau_lowers_the_learning_rate_per_stage_and_a_restore_keeps_it(tmp
         words = f"stage {stage} (n = {stage + 2}) at update{'s' if len(drops) > 1 else ''} {', '.join(drops)}"
         assert (words in table) == bool(drops), table
     plot = subprocess.run(
-        [sys.executable, "tools/plot_curriculum.py", str(run_dir), "--out", str(tmp_path / "curve.png")],
+        [
+            sys.executable,
+            "-m",
+            "rllib_encircle.cli",
+            "plot",
+            str(_phase_dir(run_dir)),
+            "--out",
+            str(tmp_path / "curve.png"),
+        ],
         capture_output=True,
         text=True,
         cwd=ROOT,

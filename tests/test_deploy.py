@@ -289,7 +289,9 @@ def test_rayjob_entrypoint_config_storage_and_capacity(
     for name, group in pod_groups(rayjob).items():
         pod = group["template"]["spec"]
         mounts = {m["mountPath"]: m["name"] for m in pod["containers"][0].get("volumeMounts", [])}
-        assert storage in mounts, f"{name}: the run folder's {storage} is not mounted ({mounts}); Tune needs it on every node"
+        assert storage in mounts, (
+            f"{name}: the run folder's {storage} is not mounted ({mounts}); Tune needs it on every node"
+        )
         volume = next(v for v in pod["volumes"] if v["name"] == mounts[storage])
         claim = volume.get("persistentVolumeClaim", {}).get("claimName")
         assert claim in claims, f"{name}: {storage} should be a claim of this file ({list(claims)}), got {volume}"

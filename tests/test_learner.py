@@ -19,8 +19,8 @@ from ray.rllib.policy.sample_batch import SampleBatch
 from rllib_encircle.envs import rllib_env
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
-from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.learner import TeamStepBatch
+from rllib_encircle.training.ppo_config import build_ppo_config
 
 
 def test_the_value_pass_for_gae_builds_no_graph_and_the_loss_keeps_its_gradients() -> None:

@@ -578,6 +578,7 @@ def test_obstacle_position_scale_multiplies_the_lstm_positions_only():
     with pytest.raises(ValueError, match=r"obstacle_position_scale=0 is out of range"):
         make_module(obstacle_position_scale=0)
 
+
 def test_loading_a_module_prints_no_deprecation_warning_of_rllibs_own(caplog: pytest.LogCaptureFixture) -> None:
     """RLlib's RLModule.__init__ builds a deprecated RLModuleConfig for every module; its warning is dropped."""
     import logging

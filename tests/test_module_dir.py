@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from rllib_encircle.evaluation import evaluate
+from rllib_encircle.offline.module_dir import write_module_dir
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.policies.safe_load import load_module
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.offline.module_dir import write_module_dir
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
 N8_V02 = PRETRAINED / "moving_teacher_bisector_gatv2_s0" / "stage06_n8_m2_v0.2"

@@ -322,8 +322,8 @@ def test_experiment_dir_has_one_section_and_png_per_trial(tmp_path: Path, capsys
     (experiment / "tuner.pkl").write_bytes(b"")  # Tune's experiment files beside the trials are ignored
     done = run_cli(capsys, "results", experiment)
     assert done.returncode == 0, done.stderr
-    assert "## PPO_encircle_0" in done.stdout and "## PPO_encircle_1" in done.stdout
-    second = done.stdout.split("## PPO_encircle_1")[1]
+    assert "/PPO_encircle_0\n" in done.stdout and "/PPO_encircle_1\n" in done.stdout
+    second = done.stdout.split("/PPO_encircle_1\n")[1]
     assert [r[1] for r in table_rows(second)[:3]] == ["3", "4", "5"]
     done = run_cli(capsys, "plot", experiment, "--out", tmp_path / "c.png")
     assert done.returncode == 0, done.stderr

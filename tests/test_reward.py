@@ -94,5 +94,3 @@ def test_padding_slots_change_nothing():
     padded, _ = terms_of(layout(robots, obstacles=[[0.7, 0.7]], max_robots=8, max_obstacles=4))
     np.testing.assert_allclose(padded.total[0, :3], small.total[0])
     assert (padded.total[0, 3:] == 0).all()
-
-

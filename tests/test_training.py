@@ -94,14 +94,14 @@ def test_default_ppo_config_fits_two_cpus() -> None:
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The config of the one train phase the options describe."""
-    from rllib_encircle.training.command import recipe_from_args
+    from rllib_encircle.cli.train import recipe_from_args
 
     (phase,) = recipe_from_args(args).phases
     return phase.config
 
 
 def test_train_arguments_build_the_config(tmp_path: Path) -> None:
-    from rllib_encircle.training.command import add_train_arguments
+    from rllib_encircle.cli.train import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     argv = ["--robots", "3", "--frame", "target", "--stop", "success=0.8", "--stop", "env_steps=1e5"]
@@ -118,7 +118,7 @@ def test_train_arguments_build_the_config(tmp_path: Path) -> None:
 
 
 def test_set_overrides_are_applied_before_the_one_parse_and_errors_name_the_field(tmp_path: Path) -> None:
-    from rllib_encircle.training.command import add_train_arguments
+    from rllib_encircle.cli.train import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     (tmp_path / "r.yaml").write_text("ppo:\n  lr: 1e-3\n  gamma: 0.9\n")
@@ -139,7 +139,7 @@ def test_set_overrides_are_applied_before_the_one_parse_and_errors_name_the_fiel
 
 def test_restore_of_a_module_built_otherwise_is_refused(tmp_path: Path) -> None:
     """Weights of a module built with other options load without error and then act differently: refused."""
-    from rllib_encircle.training.command import add_train_arguments
+    from rllib_encircle.cli.train import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     stage = "rllib_encircle/pretrained/table1_paper"

@@ -69,14 +69,14 @@ def test_due_rounds_and_stage() -> None:
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The config of the one train phase the options describe."""
-    from rllib_encircle.training.command import recipe_from_args
+    from rllib_encircle.cli.train import recipe_from_args
 
     (phase,) = recipe_from_args(args).phases
     return phase.config
 
 
 def test_record_options() -> None:
-    from rllib_encircle.training.command import add_train_arguments
+    from rllib_encircle.cli.train import add_train_arguments
 
     parser = add_train_arguments(argparse.ArgumentParser())
     assert config_from_args(parser.parse_args(["--out", "x"])).record == TrainConfig().record

@@ -1,8 +1,8 @@
 """Widening a trained module's actions (``rllib_encircle.offline.widen``): four pushes continued with short ones.
 
 Checked on a shipped four-action module (and a fresh five-action one): the widened module's logits are the old ones
-at the old actions and their source rows lowered by the offset at the new ones, so its greedy actions do not change; then
-through ``encircle imitate --init ... --actions fine``, whose output is a nine-action module dir.
+at the old actions and their source rows lowered by the offset at the new ones, so its greedy actions do not
+change; then through ``encircle imitate --init ... --actions fine``, whose output is a nine-action module dir.
 """
 
 from __future__ import annotations

@@ -40,6 +40,8 @@ from pathlib import Path
 from typing import Any
 
 RESULT_FILE = "result.json"
+RECIPE_FILE = "recipe.json"
+"""A recipe run's resolved recipe (``rllib_encircle.training.recipe_run``): its phases, in order."""
 """Ray Tune's JSON-lines result log inside a trial directory."""
 FINAL_TEST_FILE = "final_test.json"
 """Optional final-test figures beside ``result.json``; preferred over a ``test`` entry in the log."""
@@ -139,11 +141,13 @@ def find_trials(run_dir: str | Path) -> list[Path]:
     """The trial directories of a run, in name order.
 
     Args:
-        run_dir: a trial directory (holds ``result.json``) or a Tune experiment directory whose
-            immediate subdirectories are trials.
+        run_dir: a trial directory (holds ``result.json``), a Tune experiment directory whose immediate
+            subdirectories are trials, or a recipe run (``encircle train``: ``recipe.json`` and one experiment
+            directory per phase).
 
     Returns:
-        ``[run_dir]`` for a trial directory, else the subdirectories that hold ``result.json``.
+        ``[run_dir]`` for a trial directory, else the subdirectories that hold ``result.json`` (of a recipe
+        run: the trials of its phases, in the recipe's order).
 
     Raises:
         ResultsError: the directory does not exist or holds no trial.
@@ -154,6 +158,12 @@ def find_trials(run_dir: str | Path) -> list[Path]:
     if (path / RESULT_FILE).is_file():
         return [path]
     trials = sorted(p for p in path.iterdir() if p.is_dir() and (p / RESULT_FILE).is_file())
+    if not trials and (path / RECIPE_FILE).is_file():
+        try:
+            phases = [str(phase["name"]) for phase in json.loads((path / RECIPE_FILE).read_text())["phases"]]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ResultsError(f"{path / RECIPE_FILE} is not readable ({err})") from None
+        trials = [t for name in phases for t in sorted((path / name).glob("*/")) if (t / RESULT_FILE).is_file()]
     if not trials:
         raise ResultsError(f"no {RESULT_FILE} in {path} or its subdirectories (is it a Tune trial directory?)")
     return trials

@@ -247,7 +247,7 @@ def trial_report(trial_dir: Path, paper: str = NO_PAPER) -> str:
     if lowered:
         rule += f" A plateau lowered the learning rate (`curriculum.plateau_patience`) in {'; '.join(lowered)}."
     parts = [
-        f"## {trial_dir.name}",
+        f"## {trial_dir.parent.name}/{trial_dir.name}",
         "",
         f"Curriculum: {len(stages)} of {total if total is not None else '?'} stages run ({status}); "
         f"stage S% from {'sampled' if sampled else 'greedy'} evaluation.{rule}",

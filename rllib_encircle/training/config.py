@@ -252,7 +252,7 @@ class CurriculumParams:
     several 100-episode evaluations is mostly the luckiest draw. False: only the module a stage ends with."""
 
     def __post_init__(self) -> None:
-        stages = self.stages
+        stages: Any = self.stages
         if isinstance(stages, Mapping):
             stages = stage_grid(stages)
         if isinstance(stages, (str, bytes)) or not isinstance(stages, (list, tuple)):
