@@ -32,7 +32,7 @@ def test_bench_model_times_each_variant_and_writes_json(tmp_path: Path, capsys: 
     (row,) = json.loads(out.read_text())["rows"]
     assert set(row["ms_per_minibatch"]) == set(model_bench.VARIANTS)
     assert all(math.isfinite(ms) and ms > 0.0 for ms in row["ms_per_minibatch"].values()), row
-    assert f"spread: dense / packed = {row['ms_per_minibatch']['dense'] / row['ms_per_minibatch']['packed']:.2f}x" in (
+    assert f"spread: paper / fast = {row['ms_per_minibatch']['paper'] / row['ms_per_minibatch']['fast']:.2f}x" in (
         done.stdout
     )
 

@@ -17,7 +17,8 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from rllib_encircle.envs import parallel_env
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.models import gacm as gacm_module
-from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec, padding_extent, team_view_groups
+from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec
+from rllib_encircle.models.fast_forward import padding_extent, team_view_groups
 from rllib_encircle.models.gacm import ATTENTIONS, GACM, GACMLayer, masked_softmax
 from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 from rllib_encircle.sim.config import EnvConfig
@@ -250,9 +251,9 @@ def test_permuting_robot_rows_changes_nothing(shared, attention):
 
 
 @pytest.mark.parametrize("attention", ATTENTIONS)
-@pytest.mark.parametrize("trim_padding", [True, False])
-def test_extra_padding_changes_nothing(trim_padding, attention):
-    module = make_module(trim_padding=trim_padding, gacm_attention=attention)
+@pytest.mark.parametrize("fast_forward", [True, False])
+def test_extra_padding_changes_nothing(fast_forward, attention):
+    module = make_module(fast_forward=fast_forward, gacm_attention=attention)
     obs = env_batch(n_robots=6, n_obstacles=3)
     assert obs["robots"].shape[1:] == (8, 5) and obs["obstacles"].shape[2] == 4
     reference = logits(module, obs)
@@ -262,10 +263,10 @@ def test_extra_padding_changes_nothing(trim_padding, attention):
     assert_close(logits(module, permute(pad(obs, 12, 4), perm)), reference, "logits with leading padding rows")
 
 
-def test_trimming_padding_is_exact():
+def test_the_fast_forward_pass_equals_the_papers_pass():
     obs = env_batch(n_robots=3, n_obstacles=1)
-    trimmed, full = make_module(trim_padding=True), make_module(trim_padding=False)
-    assert_close(logits(trimmed, obs), logits(full, obs), "trim_padding on vs off")
+    fast, paper = make_module(fast_forward=True), make_module(fast_forward=False)
+    assert_close(logits(fast, obs), logits(paper, obs), "fast_forward on vs the paper's pass")
 
 
 def test_policy_trained_at_eight_robots_drives_sixteen():
@@ -306,7 +307,7 @@ def test_only_robots_within_k_hops_influence_robot_i(shared, attention):
 
 @pytest.mark.parametrize("attention", ATTENTIONS)
 def test_rows_that_robot_mask_marks_zero_have_no_influence(attention):
-    module = make_module(trim_padding=False, gacm_attention=attention)
+    module = make_module(fast_forward=False, gacm_attention=attention)
     obs = chain_obs()
     reference = logits(module, obs)
     changed = {k: v.clone() for k, v in obs.items()}
@@ -446,14 +447,14 @@ def test_sharing_team_views_is_exact_for_logits_values_and_gradients(attention):
     assert torch.equal(first, torch.sort(first).values)  # representatives in batch order
     results = {}
     for share in (True, False):
-        module = make_module(max_robots=16, share_team_views=share, gacm_attention=attention)
+        module = make_module(max_robots=16, fast_forward=share, gacm_attention=attention)
         out = module.forward_train({Columns.OBS: obs})
         values = module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS])
         (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
         grads = torch.cat([p.grad.flatten() for p in module.parameters()])
         results[share] = (out[Columns.ACTION_DIST_INPUTS].detach(), values.detach(), grads)
     for what, a, b in zip(("logits", "values", "gradients"), results[True], results[False], strict=True):
-        assert_close(a, b, f"{what}: shared team views vs one pass per observation")
+        assert_close(a, b, f"{what}: shared team views vs the paper's pass per observation")
 
 
 @pytest.mark.parametrize("attention", ATTENTIONS)
@@ -464,21 +465,23 @@ def test_packing_real_rows_is_exact_for_logits_values_and_gradients(attention):
     obs = permute(pad(obs, 12, 4), torch.randperm(12, generator=torch.Generator().manual_seed(2)))
     results, encoded = {}, {}
     for pack in (True, False):
-        module = make_module(max_robots=12, pack_robot_rows=pack, gacm_attention=attention)
+        module = make_module(max_robots=12, fast_forward=pack, gacm_attention=attention)
         sizes: list[int] = []
-        module.encoder.register_forward_hook(lambda _m, inputs, _out, sizes=sizes: sizes.append(inputs[1].shape[0]))
+        module.encoder.register_forward_hook(
+            lambda _m, inputs, _out, sizes=sizes: sizes.append(inputs[1].shape[0] * inputs[1].shape[1])
+        )  # robot rows encoded: (R, 1, 5) packed, (B, N, 5) in the paper's pass
         out = module.forward_train({Columns.OBS: obs})
         values = module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS])
         (out[Columns.ACTION_DIST_INPUTS].square().sum() + values.square().sum()).backward()
         grads = torch.cat([p.grad.flatten() for p in module.parameters()])
         results[pack] = (out[Columns.ACTION_DIST_INPUTS].detach(), values.detach(), grads)
         encoded[pack] = sizes[0]
-    # Packed: the real rows of the distinct views; unpacked: all their rows (trimmed to the last real one).
+    # Packed: the real rows of the distinct views; the paper's pass: every row of every observation.
     view = torch.cat([obs[k].reshape(len(obs["target"]), -1) for k in OBS_KEYS if k != "self_index"], dim=1)
     first, _ = team_view_groups(view)
     assert encoded[True] == int(obs["robot_mask"][first].sum()) < encoded[False] / 2, encoded
     for what, a, b in zip(("logits", "values", "gradients"), results[True], results[False], strict=True):
-        assert_close(a, b, f"{what}: real rows only vs every row")
+        assert_close(a, b, f"{what}: real rows only vs the paper's pass")
 
 
 def test_large_batches_without_autograd_are_computed_in_exact_chunks(monkeypatch):
@@ -524,7 +527,7 @@ def test_sharing_respects_partial_views():
     view = torch.cat([obs[k].reshape(4, -1) for k in OBS_KEYS if k != "self_index"], dim=1)
     first, inverse = team_view_groups(view)
     assert first.tolist() == [0, 2] and inverse.tolist() == [0, 0, 1, 0]
-    shared, plain = make_module(share_team_views=True), make_module(share_team_views=False)
+    shared, plain = make_module(fast_forward=True), make_module(fast_forward=False)
     assert_close(logits(shared, obs), logits(plain, obs), "shared vs not, partial views")
 
 
@@ -594,3 +597,13 @@ def test_loading_a_module_prints_no_deprecation_warning_of_rllibs_own(caplog: py
     messages = [r.getMessage() for r in caplog.records]
     assert not [m for m in messages if "RLModule(config=" in m], messages
     assert "another deprecation" in messages
+
+
+def test_modules_saved_with_the_retired_speed_up_keys_still_load_but_configs_refuse_them() -> None:
+    from rllib_encircle.models.config import EncircleModelConfig
+    from rllib_encircle.models.encircle_module import model_config_of
+
+    saved = {"trim_padding": True, "share_team_views": False, "pack_robot_rows": True, "vf_share_layers": False}
+    assert model_config_of(saved) == EncircleModelConfig(), "keys without weights of their own are ignored"
+    with pytest.raises(ValueError, match=r"unknown EncircleRLModule model_config keys: \['trim_padding'\]"):
+        EncircleModelConfig.from_dict({"trim_padding": True})  # a config file: the one switch is fast_forward

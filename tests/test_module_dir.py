@@ -16,8 +16,8 @@ from rllib_encircle.policies.safe_load import load_module
 from rllib_encircle.sim.config import EnvConfig
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
-N8_V02 = PRETRAINED / "moving_teacher_bisector_gatv2_s0" / "stage06_n8_m2_v0.2"
-N8 = PRETRAINED / "moving_teacher_bisector_gatv2_s0" / "stage20_n8_m2_v0.6"
+N8_V02 = PRETRAINED / "table1_best"
+N8 = PRETRAINED / "table2_best"
 
 
 def weights(module_dir: Path) -> dict[str, torch.Tensor]:

@@ -1,12 +1,12 @@
 """Milliseconds per PPO minibatch of EncircleRLModule at n = 8, with and without its exact speed-ups.
 
 One minibatch is what the learner does 192 times per n = 8 update: ``forward_train`` and the value head on
-1,024 robot observations, a policy-gradient-like loss, backward and an Adam step. The first three variants
-differ only in the model options that change how the same outputs are computed (``EncircleModelConfig``'s
-``pack_robot_rows`` and ``share_team_views``) and start from the same weights; ``gatv2`` is the default with
-GACM's dynamic attention, another network (its own initial weights), timed for its cost. All run side by side
-in one process, alternating in rounds so that a noisy machine slows them alike. The learner's threads spin
-(``rllib_encircle.cpu_waiting``), as in a training.
+1,024 robot observations, a policy-gradient-like loss, backward and an Adam step. The first two variants
+differ only in how the same outputs are computed (``EncircleModelConfig.fast_forward``: the exact speed-ups of
+``rllib_encircle.models.fast_forward``, or the paper's pass) and start from the same weights; ``gatv2`` is the
+default with GACM's dynamic attention, another network (its own initial weights), timed for its cost. All run side
+by side in one process, alternating in rounds so that a noisy machine slows them alike. The learner's threads
+spin (``rllib_encircle.cpu_waiting``), as in a training.
 
 Two batches, 128 worlds of 8 robots each (all robots of a world step together, as our learner's
 minibatches keep whole team views):
@@ -40,9 +40,8 @@ from rllib_encircle.sim.world import EncircleWorld
 WORLDS, ROBOTS, OBSTACLES, STEPS = 128, 8, 2, 20
 """128 worlds of 8 robots (1,024 observations, the default PPO minibatch), 20 steps in."""
 VARIANTS = {
-    "packed": ({}, "default: shared views, real rows only"),
-    "dense": ({"pack_robot_rows": False}, "shared views, every padding row too"),
-    "unshared": ({"share_team_views": False, "pack_robot_rows": False}, "one dense pass per observation"),
+    "fast": ({}, "default: the exact speed-ups (trimmed padding, shared team views, real rows only)"),
+    "paper": ({"fast_forward": False}, "the paper's pass: every row of every observation"),
     "gatv2": ({"gacm_attention": "gatv2"}, "default, with GACM's dynamic attention (gacm_attention=gatv2)"),
 }
 """Model options of each variant (on top of the defaults) and what it computes."""
@@ -80,7 +79,7 @@ def batch_shape(batch: dict[str, Any]) -> dict[str, float]:
     the share of the distinct views' rows that are real robots."""
     import torch  # lazy, as in make_batch; the module imports torch and Ray
 
-    from rllib_encircle.models.encircle_module import team_view_groups
+    from rllib_encircle.models.fast_forward import team_view_groups
 
     b = batch["robots"].shape[0]
     keys = ("target", "robots", "obstacles", "obstacle_mask", "robot_mask", "adjacency")
@@ -147,17 +146,17 @@ def run_bench(
 
 
 def format_table(rows: list[dict[str, Any]], variants: Sequence[str], minibatches: int, rounds: int) -> str:
-    """The figures as an aligned text table, with the dense / packed ratio when both ran."""
+    """The figures as an aligned text table, with the paper / fast ratio when both ran."""
     header = f"{'batch':<9} {'G / B':>6} {'real rows':>9}  " + "  ".join(f"{v:>9}" for v in variants)
     lines = [f"ms per minibatch, mean of {rounds} rounds x {minibatches} minibatches, 2 threads spinning", header]
     lines.append("-" * len(header))
     for row in rows:
         cells = "  ".join(f"{row['ms_per_minibatch'][v]:>9.1f}" for v in variants)
         lines.append(f"{row['batch']:<9} {row['views_per_observation']:>6.2f} {row['real_row_share']:>9.2f}  {cells}")
-    if "packed" in variants and "dense" in variants:
+    if "fast" in variants and "paper" in variants:
         for row in rows:
             ms = row["ms_per_minibatch"]
-            lines.append(f"{row['batch']}: dense / packed = {ms['dense'] / ms['packed']:.2f}x")
+            lines.append(f"{row['batch']}: paper / fast = {ms['paper'] / ms['fast']:.2f}x")
     return "\n".join(lines)
 
 

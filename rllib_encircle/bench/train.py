@@ -47,11 +47,11 @@ SETUPS = {
     "b": "encircle_v0 + default MLP",
     "c": "mpe2 simple_spread + MLP",
     "t": "a with --checkpoint's weights",
-    "u": "a as before: no sharing, ...",
+    "u": "a as before: the paper's pass, ...",
 }
 """t: a policy that gathers its robots, so the team views coincide and are shared; u: a as it was before
-team views were shared, the learner took the idle runner core and runners shipped numpy episodes
-(``share_team_views=False``, ``learner_threads=1``, ``episodes_to_numpy=False``)."""
+the exact speed-ups, the learner took the idle runner core and runners shipped numpy episodes
+(``fast_forward=False``, ``learner_threads=1``, ``episodes_to_numpy=False``)."""
 NEEDS_MPE2 = ("c",)
 """The setups that step mpe2's simple_spread."""
 
@@ -196,7 +196,7 @@ def measure(setup: str, cfg: TrainConfig, params: TrainBenchParams) -> Measureme
     start = time.perf_counter()
     if setup == "u":
         runners = dataclasses.replace(cfg.env_runners, episodes_to_numpy=False)
-        cfg = cfg.replace(model={**cfg.model, "share_team_views": False}, learner_threads=1, env_runners=runners)
+        cfg = cfg.replace(model={**cfg.model, "fast_forward": False}, learner_threads=1, env_runners=runners)
     config = build_ppo_config(cfg) if setup in "atu" else default_mlp_config(cfg, setup)
     algo = config.build_algo()
     if setup == "t" and params.checkpoint is not None:

@@ -46,16 +46,10 @@ class EncircleModelConfig:
     """A, the width of the ``gatv2`` logits aᵀ LeakyReLU(U E^i + V E^j); unused with ``gat``."""
     head_hidden: int = 128
     """Hidden width of the two-layer actor and critic heads."""
-    trim_padding: bool = True
-    """Drop trailing robot rows / obstacle slots that are padding in the whole batch before encoding.
-    Exact (padding has no influence) and up to N_max/n times cheaper for small teams; one device sync."""
-    share_team_views: bool = True
-    """Encode and run GACM once per distinct team view in the batch, then read every robot's row from it.
-    The n robots of one world step usually hear the whole team, so their views are identical up to
-    ``self_index``; exact (see :func:`team_view_groups`) and up to n times cheaper."""
-    pack_robot_rows: bool = True
-    """Encode and update (GACM's W and F) only the real robot rows of each team view, not its padding.
-    A robot that hears 3 teammates has 4 real rows of N_max; exact (padding has no influence)."""
+    fast_forward: bool = True
+    """Compute the forward pass with the exact speed-ups of :mod:`rllib_encircle.models.fast_forward` (trimmed
+    padding, one pass per distinct team view, only the real rows): the same logits, values and gradients as the
+    paper's pass, for less work. False: the paper's pass as written."""
     activation: str = "tanh"
     """Nonlinearity after every FC layer (encoders, GACM's F, heads): tanh, relu, elu or silu."""
     obstacles_relative: bool = False
@@ -73,7 +67,7 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        flags = ("gacm_shared_weights", "trim_padding", "share_team_views", "pack_robot_rows", "obstacles_relative")
+        flags = ("gacm_shared_weights", "fast_forward", "obstacles_relative")
         for name in flags:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -112,10 +106,10 @@ class EncircleModelConfig:
         return dataclasses.asdict(self)
 
     def behaviour_differences(self, other: EncircleModelConfig) -> dict[str, tuple[Any, Any]]:
-        """Fields other than the exact speed-ups (``trim_padding``, ``share_team_views``, ``pack_robot_rows``) that
-        differ: ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
+        """Fields other than ``fast_forward`` (exact: the same outputs either way) that differ:
+        ``{name: (self's, other's)}``. Weights of one load into the other only when this is empty.
         """
-        exact = {"trim_padding", "share_team_views", "pack_robot_rows"}
+        exact = {"fast_forward"}
         return {
             f.name: (getattr(self, f.name), getattr(other, f.name))
             for f in dataclasses.fields(self)

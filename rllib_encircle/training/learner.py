@@ -2,7 +2,7 @@
 
 Robot i's observation carries its whole team view, and the n robots of one world step usually hear the
 whole team, so their observations are identical up to ``self_index``. ``EncircleRLModule`` encodes each
-distinct view once (``share_team_views``), which only pays if a minibatch holds whole steps. RLlib's
+distinct view once (``model.fast_forward``), which only pays if a minibatch holds whole steps. RLlib's
 minibatches are contiguous slices of a batch it shuffles row by row, which scatters a step's robots
 over every minibatch. This learner shuffles whole team views instead: rows with the same view stay
 adjacent, the views come in random order, and the order is drawn again every epoch, as RLlib does.
@@ -43,7 +43,7 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.schedules.scheduler import Scheduler
 
-from rllib_encircle.models.encircle_module import team_view_groups
+from rllib_encircle.models.fast_forward import team_view_groups
 from rllib_encircle.policies.base import hide_obstacles
 from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy, soft_targets
 from rllib_encircle.sim.config import EnvConfig
