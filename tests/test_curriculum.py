@@ -122,13 +122,27 @@ def test_bad_config_files_name_the_file_and_the_field(tmp_path: Path, data: dict
     assert "\n" not in message
 
 
-def test_cli_rejects_bad_files_before_ray_starts(tmp_path: Path) -> None:
+def _main_exit(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
+    """``encircle ARGV`` in this process: its exit status and stderr (argparse errors exit 2)."""
+    from rllib_encircle.cli import main
+
+    try:
+        status = main(list(argv))
+    except SystemExit as exit_:
+        status = int(exit_.code or 0)
+    return status, capsys.readouterr().err
+
+
+def test_cli_rejects_bad_files_before_ray_starts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import ray
+
     (tmp_path / "broken.yaml").write_text("ppo: {lr: [", encoding="utf-8")
     for argv in (["--config", str(tmp_path / "broken.yaml")], ["--config", str(tmp_path / "missing.yaml")]):
-        done = _train([*argv, "--storage", str(tmp_path)])
-        assert done.returncode == 2, done.stderr
-        last = done.stderr.strip().splitlines()[-1]
-        assert "Traceback" not in done.stderr and last.startswith("encircle train: error: ") and ".yaml" in last
+        status, err = _main_exit(capsys, "train", *argv, "--storage", str(tmp_path))
+        assert status == 2, err
+        last = err.strip().splitlines()[-1]
+        assert "Traceback" not in err and last.startswith("encircle train: error: ") and ".yaml" in last
+    assert not ray.is_initialized(), "refused before Ray starts"
     assert not list(tmp_path.rglob("*.json")), "nothing may be written for a bad config"
 
 
@@ -295,7 +309,7 @@ def test_rehearsal_and_start_stage_reach_the_env_config_and_the_callback() -> No
     assert plain.env_config[REHEARSAL_KEY] == {"tasks": [], "probability": 0.0}
 
 
-def test_start_stage_option(tmp_path: Path) -> None:
+def test_start_stage_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     import argparse
 
     from rllib_encircle.cli.train import add_train_arguments, recipe_from_args
@@ -306,8 +320,8 @@ def test_start_stage_option(tmp_path: Path) -> None:
     assert recipe_from_args(args).phases[0].config.curriculum.start_stage == 2
     with pytest.raises(ValueError, match=r"argument --start-stage: curriculum.start_stage=3 is out of range \[0, 2\]"):
         recipe_from_args(parser.parse_args(["--config", str(config), "--start-stage", "3"]))
-    done = _train(["--resume", str(tmp_path), "--start-stage", "1"])
-    assert done.returncode == 2 and "drop --start-stage" in done.stderr, done.stderr
+    status, err = _main_exit(capsys, "train", "--resume", str(tmp_path), "--start-stage", "1")
+    assert status == 2 and "drop --start-stage" in err, err
 
 
 def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_path: Path) -> None:
@@ -453,10 +467,12 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
 # ----------------------------------------------------------------------------------------- Tune runs
 
 
-def _tune_run(tmp_path: Path, data: dict, name: str) -> tuple[subprocess.CompletedProcess, Path, Path, dict[int, dict]]:
+def _tune_run(
+    tmp_path: Path, data: dict, name: str, extra: tuple[str, ...] = (), **kwargs
+) -> tuple[subprocess.CompletedProcess, Path, Path, dict[int, dict]]:
     """``encircle train`` on ``data`` under ``tmp_path/runs/name``: the process, run dir, trial dir and rows."""
     config = _write_yaml(tmp_path / f"{name}.yaml", data)
-    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", name])
+    done = _train(["--config", str(config), "--storage", str(tmp_path / "runs"), "--name", name, *extra], **kwargs)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     run_dir = tmp_path / "runs" / name
     trial = _trial_dir(run_dir)
@@ -472,8 +488,14 @@ def _results_table(run_dir: Path) -> str:
     return table.stdout
 
 
-def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> None:
-    done, run_dir, trial, rows = _tune_run(tmp_path, {**TINY, "stop": {**TINY["stop"], "iterations": 50}}, "tiny")
+def test_tune_run_follows_the_curriculum_and_stops_when_done_and_logs_to_wandb_offline(tmp_path: Path) -> None:
+    """Also W&B without credentials: offline files, and the key given to wandb itself is never written."""
+    secret = "0123456789abcdef-not-a-real-key-0123456789"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
+    env.update(WANDB_API_KEY=secret, WANDB_MODE="offline", WANDB_DIR=str(tmp_path / "wandb_home"))
+    env["WANDB_CONFIG_DIR"] = str(tmp_path / "wandb_config")
+    data = {**TINY, "stop": {**TINY["stop"], "iterations": 50}}
+    done, run_dir, trial, rows = _tune_run(tmp_path, data, "tiny", ("--wandb",), env=env)
     config = tmp_path / "tiny.yaml"
     assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the finished curriculum stops the run, not the iteration limit"
     assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES
@@ -504,6 +526,12 @@ def test_tune_run_follows_the_curriculum_and_stops_when_done(tmp_path: Path) -> 
     # the tools read the run
     table = _results_table(run_dir)
     assert "| 2 | 4 |" in table, table
+    assert not (trial / "episodes").exists(), "recording off (record.enabled false) writes no episodes/ folder"
+    assert list(tmp_path.rglob("offline-run-*")), f"no offline W&B run under {tmp_path}"
+    assert secret not in done.stdout + done.stderr
+    for path in tmp_path.rglob("*"):
+        if path.is_file() and path.stat().st_size < 50_000_000:
+            assert secret.encode() not in path.read_bytes(), f"the W&B key was written to {path}"
 
 
 def test_a_stage_budget_moves_an_unpassed_run_on_and_ends_it(tmp_path: Path) -> None:
@@ -719,52 +747,6 @@ def _wait_for(predicate, timeout: float, what: str, proc: subprocess.Popen) -> N
         time.sleep(0.5)
 
 
-def test_a_run_killed_with_sigkill_resumes_at_its_stage(tmp_path: Path) -> None:
-    # with sampled evaluation (stationary_sampled.yaml's rule), which the resumed run keeps
-    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "evaluation": {**TINY["evaluation"], "explore": True}})
-    run_dir = tmp_path / "runs" / "killed"
-    log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(config), "--out", str(run_dir)],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        cwd=ROOT,
-        start_new_session=True,  # its own process group: the driver and the Ray it started
-    )
-    try:
-
-        def three_done() -> bool:
-            trials = list(_phase_dir(run_dir).glob("trial_*/result.json"))
-            return bool(trials) and len(trials[0].read_text().splitlines()) >= 3
-
-        _wait_for(three_done, 300, "3 updates", proc)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the driver and everything in its group, no clean-up
-        proc.wait(timeout=30)
-        log.close()
-    trial = _trial_dir(run_dir)
-    before = _results(trial)
-    assert len(before) >= 3 and not (trial / "final_test.json").exists()
-
-    done = _train(["--resume", str(run_dir)])
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    rows = _results(trial)
-    assert sorted(rows) == [1, 2, 3, 4, 5, 6]
-    assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
-    assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
-    assert rows[6]["curriculum"]["done"]
-    steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
-    assert steps == sorted(steps) and steps[-1] >= 6 * 200, f"env-step counts continue across the kill: {steps}"
-    assert all(rows[i]["eval"]["explore"] is True for i in (2, 4, 6))
-    final = json.loads((trial / "final_test.json").read_text())["test"]
-    assert final["n_robots"] == 4 and final["explore"] is True
-    assert final["greedy"]["episodes"] == final["episodes"] == 10, "the paper's greedy figures beside the sampled"
-    stage_configs = [json.loads(p.read_text()) for p in sorted(trial.glob("stages/*/config.json"))]
-    assert [c["stage"] for c in stage_configs] == [0, 1, 2] and all(c["explore"] for c in stage_configs)
-    again = _train(["--resume", str(run_dir), "--robots", "3"])
-    assert again.returncode == 2 and "--robots" in again.stderr
-
-
 def test_a_killed_run_keeps_the_stage_modules_and_episodes_it_wrote(tmp_path: Path) -> None:
     # No checkpoint before the kill. Update 1 records an episode, and a periodic sync of the working dir
     # (Tune's way) would come then and next 300 s later: stage 0 passes at update 2 (two evaluations in a
@@ -812,37 +794,3 @@ def test_a_killed_run_keeps_the_stage_modules_and_episodes_it_wrote(tmp_path: Pa
     assert not [p.name for p in (trial / "stages").iterdir() if p.name.startswith(".")], "no half-copied folder"
     episode = read_episode(trial / "episodes" / f"train_s000_e{2 * EPISODE_SLOTS:08d}.mcap")
     assert episode.meta.policy_kind == "training" and len(episode.scenes) >= 2, "a complete, readable episode"
-
-
-def test_wandb_offline_without_a_key_and_no_secret_on_disk(tmp_path: Path) -> None:
-    config = _write_yaml(tmp_path / "tiny.yaml", {**TINY, "stop": {**TINY["stop"], "iterations": 1}})
-    secret = "0123456789abcdef-not-a-real-key-0123456789"
-    env = {k: v for k, v in os.environ.items() if not k.startswith("WANDB_")}
-    env.update(WANDB_API_KEY=secret, WANDB_MODE="offline", WANDB_DIR=str(tmp_path / "wandb_home"))
-    env["WANDB_CONFIG_DIR"] = str(tmp_path / "wandb_config")
-    done = _train(["--config", str(config), "--out", str(tmp_path / "runs" / "w"), "--wandb"], env=env)
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    runs = list(tmp_path.rglob("offline-run-*"))
-    assert runs, f"no offline W&B run under {tmp_path}"
-    assert secret not in done.stdout + done.stderr
-    for path in tmp_path.rglob("*"):
-        if path.is_file() and path.stat().st_size < 50_000_000:
-            assert secret.encode() not in path.read_bytes(), f"the W&B key was written to {path}"
-
-
-def test_a_run_can_start_from_another_runs_module(tmp_path: Path) -> None:
-    from rllib_encircle.policies.learned import load_policy
-
-    pretrained = ROOT / "rllib_encircle" / "pretrained" / "table1_paper"
-    one = {**TINY, "stop": {**TINY["stop"], "iterations": 1}, "ppo": {**TINY["ppo"], "lr": 1e-12}}
-    one["curriculum"] = {"threshold": 1.0, "stages": [{"n_robots": 3}]}
-    config = _write_yaml(tmp_path / "warm.yaml", one)
-    done = _train(["--config", str(config), "--out", str(tmp_path / "warm"), "--restore", str(pretrained)])
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    trial = _trial_dir(tmp_path / "warm")
-    checkpoint = sorted(trial.glob("checkpoint_*"))[-1]
-    source, trained = load_policy(pretrained).module.state_dict(), load_policy(checkpoint).module.state_dict()
-    # one update at lr 1e-12 leaves the loaded weights as they were (a fresh module would differ entirely)
-    for key, value in source.items():
-        assert (trained[key] - value).abs().max() < 1e-6, key
-    assert json.loads((_phase_dir(tmp_path / "warm") / "warm_start.json").read_text())["module_dir"] == str(pretrained)

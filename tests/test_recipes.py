@@ -1,5 +1,6 @@
 """Recipes: the shipped files in tune_configs/, the recipe format (extends, stage grids, phases, --set), and a
-real recipe run of three phases killed with SIGKILL in its second and resumed."""
+real recipe run of three phases killed with SIGKILL in its second and resumed (this is also the test that a
+Tune run killed mid-curriculum resumes at its stage)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.training.config import TrainConfig
 from rllib_encircle.training.recipe import (
     ImitatePhase,
@@ -214,8 +216,8 @@ def test_a_stage_grid_is_every_combination_first_key_outermost() -> None:
 TINY_TRAIN = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
     "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
-    "evaluation": {"interval": 1, "episodes": 4, "final_episodes": 10},
-    "curriculum": {"threshold": 1.0, "max_updates": 4, "stages": [{"n_robots": 2}]},
+    "evaluation": {"interval": 2, "episodes": 4, "final_episodes": 10, "explore": True},
+    "curriculum": {"threshold": 0.0, "stages": [{"n_robots": 2}, {"n_robots": 3}, {"n_robots": 4}]},
     "stop": {"iterations": 50, "env_steps": None, "minutes": None},
     "record": {"enabled": False},
     "checkpoint_interval": 1,
@@ -225,9 +227,13 @@ TINY_TRAIN = {
     "phases": [
         {"name": "clone", "imitate": {"team_sizes": [2], "episodes": 8, "rounds": 1, "epochs": 1}},
         {"name": "first", "train": {}},
-        {"name": "second", "train": {"curriculum": {"max_updates": 1}}},
+        # one update at lr 1e-12 leaves the weights it starts from as they were: the first phase's last module
+        {"name": "second", "train": {"ppo": {"lr": 1e-12}, "curriculum": {"start_stage": 2, "max_updates": 1}}},
     ],
 }
+"""The first train phase: stages pass at updates 2, 4 and 6 (sampled-action evaluations every 2 updates,
+threshold 0), so its stage sequence is known in advance; the second trains one update at n = 4."""
+EXPECTED_STAGES = [0, 0, 1, 1, 2, 2]
 
 
 def _results(trial: Path) -> dict[int, dict]:
@@ -235,7 +241,14 @@ def _results(trial: Path) -> dict[int, dict]:
     return {int(r["training_iteration"]): r for r in rows}
 
 
-def test_a_recipe_killed_in_its_second_phase_resumes_there_and_finishes(tmp_path: Path) -> None:
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    argv = [sys.executable, "-m", "rllib_encircle.cli", "train", *args]
+    return subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
+def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_finishes(tmp_path: Path) -> None:
+    """SIGKILL (the driver and its Ray, no clean-up) after 3 updates of the first train phase; --resume skips
+    the clone, continues that phase at its stage from its last checkpoint, then runs the last phase from it."""
     recipe = tmp_path / "tiny.yaml"
     recipe.write_text(yaml.safe_dump(TINY_TRAIN))
     run_dir = tmp_path / "run"
@@ -246,39 +259,44 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_and_finishes(tmp_path
     try:
         while True:
             results = list((run_dir / "first").glob("trial_*/result.json"))
-            if results and len(results[0].read_text().splitlines()) >= 2:
+            if results and len(results[0].read_text().splitlines()) >= 3:
                 break
             assert proc.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
-            assert time.monotonic() < deadline, "the first train phase made no 2 updates in 300 s"
+            assert time.monotonic() < deadline, "the first train phase made no 3 updates in 300 s"
             time.sleep(0.5)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its Ray, no clean-up
+        os.killpg(proc.pid, signal.SIGKILL)  # its own process group: the driver and the Ray it started
         proc.wait(timeout=30)
         log.close()
     assert (run_dir / "clone" / "phase.json").is_file(), "the clone finished before the kill"
     assert not (run_dir / "first" / "phase.json").exists() and not (run_dir / "second").exists()
     (trial,) = (run_dir / "first").glob("trial_*")
     before = _results(trial)
+    assert len(before) >= 3 and not (trial / "final_test.json").exists()
 
-    done = subprocess.run(
-        [sys.executable, "-m", "rllib_encircle.cli", "train", "--resume", str(run_dir)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=600,
-    )
+    refused = _cli("--resume", str(run_dir), "--robots", "3")
+    assert refused.returncode == 2 and "drop --robots" in refused.stderr, refused.stderr
+    done = _cli("--resume", str(run_dir))
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert "phase 1/3 clone: done before" in done.stdout, done.stdout
     rows = _results(trial)
-    assert sorted(rows) == [1, 2, 3, 4], "the first phase resumed to its budget of 4 updates"
-    for i in before:  # the updates before the kill were kept, not run again from scratch
+    assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the first phase resumed and finished its curriculum"
+    assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
+    assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
+    assert rows[6]["curriculum"]["done"]
+    for i in before:  # the updates before the last checkpoint were kept, not run again from scratch
         if i < max(before):
-            assert (
-                rows[i]["env_runners"]["num_env_steps_sampled_lifetime"]
-                == before[i]["env_runners"]["num_env_steps_sampled_lifetime"]
-            )
-    steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 5)]
-    assert steps == sorted(steps), f"env steps continue across the kill: {steps}"
+            steps_then = before[i]["env_runners"]["num_env_steps_sampled_lifetime"]
+            assert rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] == steps_then
+    steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
+    assert steps == sorted(steps) and steps[-1] >= 6 * 200, f"env-step counts continue across the kill: {steps}"
+    assert all(rows[i]["eval"]["explore"] is True for i in (2, 4, 6)), "the resumed run keeps its evaluation rule"
+    final = json.loads((trial / "final_test.json").read_text())["test"]
+    assert final["n_robots"] == 4 and final["explore"] is True
+    assert final["greedy"]["episodes"] == final["episodes"] == 10, "the paper's greedy figures beside the sampled"
+    stage_configs = [json.loads(p.read_text()) for p in sorted(trial.glob("stages/*/config.json"))]
+    assert [c["stage"] for c in stage_configs] == [0, 1, 2] and all(c["explore"] for c in stage_configs)
+
     clone = json.loads((run_dir / "clone" / "phase.json").read_text())
     first = json.loads((run_dir / "first" / "phase.json").read_text())
     second = json.loads((run_dir / "second" / "phase.json").read_text())
@@ -286,9 +304,13 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_and_finishes(tmp_path
     assert warm == str(Path(clone["module"]).resolve()), "the first train phase continued the clone"
     warm = json.loads((run_dir / "second" / "warm_start.json").read_text())["module_dir"]
     assert warm.startswith(first["module"]), "the second phase continued the first phase's last checkpoint"
-    assert second["updates"] == 1 and first["updates"] == 4
-    assert second["test"]["episodes"] == 10 and second["test"]["n_robots"] == 2
+    source = load_policy(first["module"]).module.state_dict()
+    trained = load_policy(second["module"]).module.state_dict()
+    for key, value in source.items():  # a fresh module would differ entirely
+        assert (trained[key] - value).abs().max() < 1e-6, f"{key}: the second phase did not start from the first's"
+    assert (second["updates"], first["updates"]) == (1, 6)
+    assert second["test"]["episodes"] == 10 and second["test"]["n_robots"] == 4
     table = (run_dir / "table.md").read_text()
-    assert "| second | n = 2, m = 2, v_T = 0 | 1 | 200 |" in table and "| 97.0 |" in table, table  # paper: 97 at n = 2
+    assert "| second | n = 4, m = 2, v_T = 0 | 1 | 200 |" in table and "| 93.0 |" in table, table  # paper: 93 at n = 4
     assert table.strip() in done.stdout
     assert recipe_from_dict(json.loads((run_dir / "recipe.json").read_text())).phases[2].name == "second"

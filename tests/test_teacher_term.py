@@ -165,50 +165,60 @@ def _agreement(module: object, obs: dict[str, np.ndarray], labels: np.ndarray) -
     return float((out[Columns.ACTION_DIST_INPUTS].argmax(-1).numpy() == labels).mean())
 
 
-@pytest.fixture(scope="module", params=[0.0, 0.1], ids=["hard", "soft"])
-def teacher_run(request: pytest.FixtureRequest) -> dict:
-    """Three tiny PPO updates with a dominant teacher term (hard, and soft at temperature 0.1), on Ray
-    (2 CPUs); Ray is shut down after.
+TEMPERATURES = {"hard": 0.0, "soft": 0.1}
 
-    Returns the learner results of each update and the module's greedy agreement with the controller
-    on 300 fixed robot observations before and after.
+
+@pytest.fixture(scope="module")
+def teacher_runs() -> dict[str, dict]:
+    """Three tiny PPO updates with a dominant teacher term, hard and soft (temperature 0.1), one after the
+    other in one Ray session (2 CPUs, sampling in the algorithm's process); Ray is shut down after.
+
+    Returns per mode the learner results of each update and the module's greedy agreement with the
+    controller on 300 fixed robot observations before and after.
     """
     ray = pytest.importorskip("ray")
 
-    cfg = TrainConfig.from_dict(
-        {
-            "env": {"n_robots": 3, "frame": "target"},
-            "ppo": {
-                "teacher_coeff": 20.0,
-                "teacher_temperature": request.param,
-                "lr": 3e-3,
-                "train_batch_size_per_learner": 300,
-                "minibatch_size": 128,
-                "num_epochs": 4,
-            },
-            "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 4},
-            "evaluation": {"interval": 0},
-            "record": {"enabled": False},
-            "seed": 1,
-        }
-    )
     obs = _robot_obs(3, worlds=100, seed=11)
-    labels = ScriptedPolicy(cfg.stage_envs()[0]).compute_actions(obs)
+    runs = {}
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        algo = build_ppo_config(cfg).build_algo()
-        try:
-            before = _agreement(algo.get_module(MODULE_ID), obs, labels)
-            results = [algo.train()["learners"][MODULE_ID] for _ in range(3)]
-            after = _agreement(algo.get_module(MODULE_ID), obs, labels)
-        finally:
-            algo.stop()
+        for mode, temperature in TEMPERATURES.items():
+            cfg = TrainConfig.from_dict(
+                {
+                    "env": {"n_robots": 3, "frame": "target"},
+                    "ppo": {
+                        "teacher_coeff": 20.0,
+                        "teacher_temperature": temperature,
+                        "lr": 3e-3,
+                        "train_batch_size_per_learner": 300,
+                        "minibatch_size": 128,
+                        "num_epochs": 4,
+                    },
+                    "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 4},
+                    "evaluation": {"interval": 0},
+                    "record": {"enabled": False},
+                    "seed": 1,
+                }
+            )
+            labels = ScriptedPolicy(cfg.stage_envs()[0]).compute_actions(obs)
+            algo = build_ppo_config(cfg).build_algo()
+            try:
+                before = _agreement(algo.get_module(MODULE_ID), obs, labels)
+                results = [algo.train()["learners"][MODULE_ID] for _ in range(3)]
+                after = _agreement(algo.get_module(MODULE_ID), obs, labels)
+            finally:
+                algo.stop()
+            runs[mode] = {"results": results, "before": before, "after": after}
     finally:
         ray.shutdown()
-    return {"results": results, "before": before, "after": after}
+    return runs
 
 
-def test_teacher_term_reaches_the_learner_metrics_and_pulls_toward_the_controller(teacher_run: dict) -> None:
+@pytest.mark.parametrize("mode", list(TEMPERATURES))
+def test_teacher_term_reaches_the_learner_metrics_and_pulls_toward_the_controller(
+    teacher_runs: dict[str, dict], mode: str
+) -> None:
+    teacher_run = teacher_runs[mode]
     for result in teacher_run["results"]:
         assert 0.0 <= float(result["teacher_agreement"]) <= 1.0, result
         assert float(result["teacher_loss"]) > 0.0, result

@@ -1,4 +1,4 @@
-"""Episode recording during training: the config, the options, and two short real runs (recording on and off).
+"""Episode recording during training: the config, the options, and a short real run with recording on.
 
 The real runs build the algorithm with ``build_ppo_config`` (Ray on 2 CPUs, no remote env runners, a tiny
 batch, the simulator's evaluation every iteration) and read the files back with the episode-log reader and validator.
@@ -92,11 +92,12 @@ def test_record_options() -> None:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Train ITERATIONS tiny iterations with recording on, then off, in one Ray session; stop Ray."""
+    """Train ITERATIONS tiny iterations with recording on; stop Ray. (A run with recording off writes no
+    episodes/ folder: tests/test_curriculum.py's Tune runs, whose config has it off, check that.)"""
     ray = pytest.importorskip("ray")
 
-    out = {"on": tmp_path_factory.mktemp("record_on"), "off": tmp_path_factory.mktemp("record_off")}
-    configs = {"on": TrainConfig.from_dict(TINY), "off": TrainConfig.from_dict({**TINY, "record": {"enabled": False}})}
+    out = {"on": tmp_path_factory.mktemp("record_on")}
+    configs = {"on": TrainConfig.from_dict(TINY)}
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         for name, cfg in configs.items():
@@ -130,6 +131,5 @@ def test_training_writes_the_expected_episode_files(runs: dict[str, Path]) -> No
     assert episode.meta.seed == cfg.seed * 100_003 + ITERATIONS, "files carry the evaluation round's seed"
 
 
-def test_no_part_files_and_nothing_when_off(runs: dict[str, Path]) -> None:
+def test_no_part_files(runs: dict[str, Path]) -> None:
     assert not list(runs["on"].rglob("*.part")), "every recording must be complete"
-    assert not (runs["off"] / "episodes").exists(), "recording off must write no episodes/ folder"
