@@ -26,7 +26,7 @@ from rllib_encircle.training.recording import EPISODE_SLOTS
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
-    "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
+    "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
     "evaluation": {"interval": 2, "episodes": 4, "final_episodes": 10},
     "curriculum": {"threshold": 0.0, "stages": [{"n_robots": 2}, {"n_robots": 3}, {"n_robots": 4}]},
     "stop": {"iterations": 6, "env_steps": None, "minutes": None},
@@ -34,7 +34,10 @@ TINY = {
     "checkpoint_interval": 1,
     "metrics_window": 10,
 }
-"""Stages pass at updates 2, 4 and 6 (evaluations every 2 updates, threshold 0): done at update 6."""
+"""Stages pass at updates 2, 4 and 6 (evaluations every 2 updates, threshold 0): done at update 6. Sampling on
+the algorithm's own runner (no remote runner to start); the tests of what reaches remote runners add one."""
+REMOTE = {"num_env_runners": 1, "num_envs_per_env_runner": 2}
+"""One remote env runner: for the tests of what the curriculum pushes to runners."""
 EXPECTED_STAGES = [0, 0, 1, 1, 2, 2]
 """The stage of updates 1..6 under TINY."""
 
@@ -332,7 +335,7 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
 
     data = {**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}}
     data["curriculum"] = {**TINY["curriculum"], "rehearsal": 0.5, "start_stage": 1}
-    data["env_runners"] = {**TINY["env_runners"], "restart_delay_s": 0.0}
+    data["env_runners"] = {**REMOTE, "restart_delay_s": 0.0}
     cfg = TrainConfig.from_dict(data)
 
     def runner_tasks(algo) -> list[tuple[int, list[int], float]]:
@@ -400,7 +403,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
     from rllib_encircle.training.algorithm import EncirclePPO
     from rllib_encircle.training.ppo_config import build_ppo_config
 
-    cfg = TrainConfig.from_dict({**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}})
+    cfg = TrainConfig.from_dict({**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}, "env_runners": REMOTE})
 
     def runner_teams(algo) -> list[int]:
         return algo.env_runner_group.foreach_env_runner(
@@ -448,7 +451,9 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
             restored.stop()
 
         # A first stage that differs from the env section is what the runners sample from update 1.
-        moving = TrainConfig.from_dict({**TINY, "curriculum": {"stages": [{"n_robots": 4, "target_speed": 0.4}]}})
+        moving = TrainConfig.from_dict(
+            {**TINY, "env_runners": REMOTE, "curriculum": {"stages": [{"n_robots": 4, "target_speed": 0.4}]}}
+        )
         assert (moving.env.n_robots, moving.env.target_speed) == (2, 0.0)
         other = build_ppo_config(moving).build_algo()
         try:
@@ -593,7 +598,14 @@ def test_keep_best_saves_the_best_evaluated_module_and_the_final_test_runs_it_to
         **TINY,
         "ppo": {**TINY["ppo"], "lr": 1e-3},
         "evaluation": {"interval": 1, "episodes": 20, "final_episodes": 30},
-        "curriculum": {"threshold": 1.0, "max_updates": 5, "keep_best": True, "stages": [{"n_robots": 2}]},
+        # no pass (1,000 evaluations in a row): the stage trains its whole budget of 5 updates
+        "curriculum": {
+            "threshold": 1.0,
+            "consecutive": 1000,
+            "max_updates": 5,
+            "keep_best": True,
+            "stages": [{"n_robots": 2}],
+        },
         "stop": {**TINY["stop"], "iterations": 50},
     }
     config = _write_yaml(tmp_path / "best.yaml", data)

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rllib_encircle.cli import main
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.training.config import TrainConfig
 from rllib_encircle.training.recipe import (
@@ -215,7 +216,7 @@ def test_a_stage_grid_is_every_combination_first_key_outermost() -> None:
 
 TINY_TRAIN = {
     "ppo": {"train_batch_size_per_learner": 200, "minibatch_size": 128, "num_epochs": 1},
-    "env_runners": {"num_env_runners": 1, "num_envs_per_env_runner": 2},
+    "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
     "evaluation": {"interval": 2, "episodes": 4, "final_episodes": 10, "explore": True},
     "curriculum": {"threshold": 0.0, "stages": [{"n_robots": 2}, {"n_robots": 3}, {"n_robots": 4}]},
     "stop": {"iterations": 50, "env_steps": None, "minutes": None},
@@ -246,7 +247,9 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(argv, capture_output=True, text=True, cwd=ROOT, timeout=600)
 
 
-def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_finishes(tmp_path: Path) -> None:
+def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_finishes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """SIGKILL (the driver and its Ray, no clean-up) after 3 updates of the first train phase; --resume skips
     the clone, continues that phase at its stage from its last checkpoint, then runs the last phase from it."""
     recipe = tmp_path / "tiny.yaml"
@@ -274,8 +277,9 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     before = _results(trial)
     assert len(before) >= 3 and not (trial / "final_test.json").exists()
 
-    refused = _cli("--resume", str(run_dir), "--robots", "3")
-    assert refused.returncode == 2 and "drop --robots" in refused.stderr, refused.stderr
+    with pytest.raises(SystemExit) as refused:  # in this process: it stops before anything is loaded
+        main(["train", "--resume", str(run_dir), "--robots", "3"])
+    assert refused.value.code == 2 and "drop --robots" in capsys.readouterr().err
     done = _cli("--resume", str(run_dir))
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert "phase 1/3 clone: done before" in done.stdout, done.stdout
