@@ -318,3 +318,14 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     assert "| second | n = 4, m = 2, v_T = 0 | 1 | 200 |" in table and "| 93.0 |" in table, table  # paper: 93 at n = 4
     assert table.strip() in done.stdout
     assert recipe_from_dict(json.loads((run_dir / "recipe.json").read_text())).phases[2].name == "second"
+
+
+def test_validating_a_recipe_loads_neither_torch_nor_ray() -> None:
+    code = (
+        "import sys; from rllib_encircle.training.recipe import load_recipe; "
+        "[load_recipe(f'tune_configs/{n}.yaml') for n in ('quickstart', 'table1_best', 'table2_best')]; "
+        "print(sorted(m for m in ('torch', 'ray', 'ray.rllib') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]", f"validating a recipe imported {done.stdout.strip()}"
