@@ -167,7 +167,10 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         real = obs["robot_mask"] > 0.5  # (B, N)
         seen = (obs["obstacle_mask"] > 0.5) & real[..., None]  # (B, N, M)
         me = obs["self_index"].argmax(dim=-1)  # (B,) row of the observing robot
-        parts = (obs["target"], robots, obs["obstacles"], real, seen, obs["adjacency"], me)
+        # torch.where, not a multiply: whatever a padding row holds (even inf or NaN) becomes zero.
+        robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
+        obstacles = torch.where(seen[..., None], obs["obstacles"], 0.0)  # (B, N, M, 4)
+        parts = (obs["target"], robots, obstacles, real, seen, obs["adjacency"], me)
         if self.encircle_config.fast_forward:
             return fast_embeddings(self.encoder, self.gacm, *parts)
         return self._paper_embeddings(*parts)
@@ -185,15 +188,13 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         """The paper's pass (Fig. 4): encode every row, K rounds of GACM over the team view, read out row i.
 
         Args:
-            target: (B, 4); robots: (B, N, 5); obstacles: (B, N, M, 4); real: (B, N) bool robot rows; seen:
-                (B, N, M) bool real obstacle slots of real rows; adjacency: (B, N, N); me: (B,) own row.
+            target: (B, 4); robots: (B, N, 5) and obstacles: (B, N, M, 4), zero where padding; real: (B, N)
+                bool robot rows; seen: (B, N, M) bool real obstacle slots of real rows; adjacency: (B, N, N);
+                me: (B,) own row.
 
         Returns:
             (B, process_hidden + broadcast_hidden) s^l = [s̃_i^jn ‖ h̃^i(K)].
         """
-        # torch.where, not a multiply: whatever a padding row holds (even inf or NaN) becomes zero.
-        robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
-        obstacles = torch.where(seen[..., None], obstacles, 0.0)  # (B, N, M, 4)
         s_jn, h = self.encoder(target, robots, obstacles, seen)  # (B, N, 32), (B, N, 128)
         h_me = self.gacm(h, adjacency, real, query=me)  # (B, 128) h̃(K) of each observation's own row
         s_me = s_jn[torch.arange(len(me), device=me.device), me]  # (B, N, 32) -> (B, 32)

@@ -120,8 +120,8 @@ def fast_embeddings(
 
     Args:
         encoder, gacm: the module's parts.
-        target: (B, 4); robots: (B, N, 5); obstacles: (B, N, M, 4); real: (B, N) bool robot rows; seen:
-            (B, N, M) bool real obstacle slots of real rows; adjacency: (B, N, N); me: (B,) own row.
+        target: (B, 4); robots: (B, N, 5) and obstacles: (B, N, M, 4), zero where padding; real: (B, N) bool
+            robot rows; seen: (B, N, M) bool real obstacle slots of real rows; adjacency: (B, N, N); me: (B,) own row.
 
     Returns:
         (B, process_hidden + broadcast_hidden) [s̃^jn ‖ h̃(K)] of row ``me``.
@@ -130,9 +130,6 @@ def fast_embeddings(
     n_used, m_used = padding_extent(real, seen, me)
     real, seen, robots = real[:, :n_used], seen[:, :n_used, :m_used], robots[:, :n_used]
     obstacles, adjacency = obstacles[:, :n_used, :m_used], adjacency[:, :n_used, :n_used]
-    # torch.where, not a multiply: whatever a padding row holds (even inf or NaN) becomes zero.
-    robots = torch.where(real[..., None], robots, 0.0)  # (B, N, 5)
-    obstacles = torch.where(seen[..., None], obstacles, 0.0)  # (B, N, M, 4)
     n = robots.shape[1]
     if b > 1:
         view = torch.cat(
