@@ -806,3 +806,19 @@ def test_a_killed_run_keeps_the_stage_modules_and_episodes_it_wrote(tmp_path: Pa
     assert not [p.name for p in (trial / "stages").iterdir() if p.name.startswith(".")], "no half-copied folder"
     episode = read_episode(trial / "episodes" / f"train_s000_e{2 * EPISODE_SLOTS:08d}.mcap")
     assert episode.meta.policy_kind == "training" and len(episode.scenes) >= 2, "a complete, readable episode"
+
+
+def test_rllibs_own_validation_refuses_a_phase_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A rollout fragment that cannot make the train batch passes our checks; RLlib's own refuses it, named."""
+    import ray
+
+    config = _write_yaml(tmp_path / "frag.yaml", {"env_runners": {"rollout_fragment_length": 1000}})
+    status, err = _main_exit(capsys, "train", "--config", str(config), "--out", str(tmp_path / "run"))
+    last = err.strip().splitlines()[-1]
+    assert status == 2 and last.startswith("encircle train: error: phase train: RLlib refuses the PPO config: "), err
+    assert "rollout_fragment_length" in last and "Traceback" not in err
+    assert not (tmp_path / "run").exists() and not ray.is_initialized()
+    with pytest.raises(ValueError, match=r"ppo\.minibatch_size=5000 must be at most ppo\.train_batch_size_per_learner"):
+        TrainConfig.from_dict({"ppo": {"minibatch_size": 5000}})

@@ -354,6 +354,24 @@ def _check_restored_model(path: str, cfg: TrainConfig) -> None:
         )
 
 
+def check_with_rllib(recipe: Recipe) -> None:
+    """Run RLlib's own validation of every train phase's ``PPOConfig`` before Ray starts or anything is written.
+
+    Raises:
+        ValueError: the first phase RLlib refuses, named, with RLlib's reason.
+    """
+    # RLlib loads here, as it would a moment later for the run itself; `encircle --help` does not load it.
+    from rllib_encircle.training.ppo_config import build_ppo_config
+
+    for phase in recipe.phases:
+        if isinstance(phase, TrainPhase):
+            try:
+                build_ppo_config(phase.config).validate()
+            except ValueError as err:
+                reason = " ".join(str(err).split())
+                raise ValueError(f"phase {phase.name}: RLlib refuses the PPO config: {reason}") from None
+
+
 def run_location(args: argparse.Namespace) -> tuple[Path, str]:
     """(storage, name) of a new run from ``--out`` or ``--storage`` / ``--name``."""
     if args.out is not None:
@@ -389,6 +407,7 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
                 raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {RECIPE_FILE})")
         else:
             recipe = recipe_from_args(args)
+            check_with_rllib(recipe)
             storage, name = run_location(args)
             if (storage / name / RECIPE_FILE).exists() or (storage / name / TUNE_CONFIG_FILE).exists():
                 raise ValueError(f"{storage / name} already holds a run: resume it with --resume {storage / name}")

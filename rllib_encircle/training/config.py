@@ -103,6 +103,11 @@ class PPOParams:
         _check("ppo.train_batch_size_per_learner", self.train_batch_size_per_learner, 1, 10**8, integer=True)
         _check("ppo.minibatch_size", self.minibatch_size, 1, 10**8, integer=True)
         _check("ppo.num_epochs", self.num_epochs, 1, 1000, integer=True)
+        if self.minibatch_size > self.train_batch_size_per_learner:
+            raise ValueError(
+                f"ppo.minibatch_size={self.minibatch_size} must be at most "
+                f"ppo.train_batch_size_per_learner={self.train_batch_size_per_learner} (RLlib's rule)"
+            )
         _check("ppo.teacher_coeff", self.teacher_coeff, 0.0, 100.0)
         _check("ppo.teacher_obstacle_weight", self.teacher_obstacle_weight, 0.0, 1000.0, low_open=True)
         ScriptedParams.from_dict(self.teacher_params, "ppo.teacher_params")
