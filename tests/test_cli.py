@@ -268,3 +268,27 @@ def test_a_checkpoint_brings_its_training_frame(tmp_path: Path, capsys: pytest.C
     assert "frame=target" in capsys.readouterr().out
     line = run_error(capsys, ["eval", "--checkpoint", str(checkpoint), "--episodes", "2", "--frame", "world"])
     assert "--frame" in line and "trained with frame='target'" in line
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("{not json", ["config.json is not valid JSON"]),
+        ('{"env": []}', ["config.json: 'env' must be a mapping"]),
+        ('{"env": {"frame": "polar"}}', ["config.json: env.frame must be one of", "'polar'"]),
+        ('{"env": {"noop_action": "yes"}}', ["config.json: env.noop_action must be true or false", "'yes'"]),
+    ],
+)
+def test_a_broken_config_json_beside_a_module_is_refused_naming_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, words: list[str]
+) -> None:
+    """A module must not run in silence in another frame or action set than it was trained in."""
+    import shutil
+
+    module = tmp_path / "module"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained" / "table3_best", module)
+    (module / "config.json").write_text(text)
+    for command in (["eval"], ["rollout", "--out", str(tmp_path / "out")], ["results", "grid", "--paper", "table3"]):
+        message = run_error(capsys, [*command, "--checkpoint", str(module), "--episodes", "2"])
+        assert all(w in message for w in words) and str(module) in message, message
+    assert not (tmp_path / "out").exists(), "nothing written"

@@ -199,10 +199,10 @@ def run_imitate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         )
     if args.init is not None:
         try:
+            frame = trained_frame(args.init)
             init = starting_policy(env, args.init)
         except (FileNotFoundError, ValueError) as err:
             parser.error(f"--init: {err}")
-        frame = trained_frame(args.init)
         if frame is not None and frame != args.frame:
             parser.error(
                 f"--init {args.init!r} was trained in the {frame!r} frame; this task uses --frame {args.frame!r}"

@@ -33,21 +33,42 @@ ACTION_FIELDS = ("noop_action", "fine_actions", "fine_action_scale")
 
 def trained_env(checkpoint: str | None) -> dict[str, Any]:
     """The ``env`` section of the ``config.json`` beside a checkpoint: a stage module's own, or the run's
-    that ``encircle train`` writes (searched upward from the checkpoint); {} if there is none."""
+    that ``encircle train`` writes (searched upward from the checkpoint); {} if there is none.
+
+    Raises:
+        ValueError: a ``config.json`` that is there but unreadable, not JSON, without a mapping ``env``, or whose
+            frame or action-set fields are not of their kind (the message names the file and the field): a
+            module must not silently run in another frame or with another action set than it was trained in.
+    """
     if checkpoint is None:
         return {}
     folder = os.path.abspath(checkpoint)
     for _ in range(SEARCH_DEPTH):
         path = os.path.join(folder, CONFIG_FILE)
         if os.path.isfile(path):
-            try:
-                with open(path, encoding="utf-8") as f:
-                    env = json.load(f).get("env", {})
-            except (OSError, ValueError, AttributeError):
-                return {}
-            return env if isinstance(env, dict) else {}
+            return _checked_env(path)
         folder = os.path.dirname(folder)
     return {}
+
+
+def _checked_env(path: str) -> dict[str, Any]:
+    """The ``env`` mapping of the config file at ``path``, its frame and action fields checked."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except OSError as err:
+        raise ValueError(f"{path} cannot be read ({err.strerror})") from None
+    except ValueError as err:
+        raise ValueError(f"{path} is not valid JSON ({err})") from None
+    env = data.get("env", {}) if isinstance(data, dict) else None
+    if not isinstance(env, dict):
+        raise ValueError(f"{path}: 'env' must be a mapping of EnvConfig fields")
+    if "frame" in env and env["frame"] not in FRAMES:
+        raise ValueError(f"{path}: env.frame must be one of {list(FRAMES)}, got {env['frame']!r}")
+    for name in ("noop_action", "fine_actions"):
+        if name in env and not isinstance(env[name], bool):
+            raise ValueError(f"{path}: env.{name} must be true or false, got {env[name]!r}")
+    return env
 
 
 def trained_frame(checkpoint: str | None) -> Frame | None:
