@@ -92,7 +92,9 @@ worker_setup_commands: []
 
 head_start_ray_commands:
   - ray stop
-  - ulimit -n 65536; ray start --head --port=6379 --object-manager-port=8076 --autoscaling-config=~/ray_bootstrap_config.yaml --dashboard-host=0.0.0.0
+  # The dashboard (and its Jobs API, which runs code for whoever reaches it) listens on the head's loopback only:
+  # `ray dashboard deploy/cluster.yaml` forwards it to your machine over SSH.
+  - ulimit -n 65536; ray start --head --port=6379 --object-manager-port=8076 --autoscaling-config=~/ray_bootstrap_config.yaml --dashboard-host=127.0.0.1
 worker_start_ray_commands:
   - ray stop
   - ulimit -n 65536; ray start --address=$RAY_HEAD_IP:6379 --object-manager-port=8076
