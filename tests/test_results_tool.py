@@ -361,3 +361,22 @@ def test_results_help_names_both_forms(capsys) -> None:
     assert "encircle results RUN_DIR" in done.stdout and "grid" in done.stdout and "run" in done.stdout
     done = run_cli(capsys, "results", "run", "--help")
     assert "--paper" in done.stdout and "table3" in done.stdout
+
+
+def test_a_recipe_run_is_read_phase_by_phase_beside_its_recipes_paper(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``encircle results RUN_DIR`` of ``encircle train``'s run folder: the trials of its phases, in the recipe's
+    order (not the folders' names'), beside the paper table the recipe names unless --paper says otherwise."""
+    run = tmp_path / "run"
+    write_trial(run / "zz_first" / "trial_a")
+    write_trial(run / "aa_second" / "trial_b", n0=3)
+    phases = [{"name": "zz_first"}, {"name": "aa_second"}]
+    (run / "recipe.json").write_text(json.dumps({"paper": "table1", "phases": phases}))
+    done = run_cli(capsys, "results", run)
+    assert done.returncode == 0, done.stderr
+    first, second = done.stdout.index("## zz_first/trial_a"), done.stdout.index("## aa_second/trial_b")
+    assert first < second, done.stdout
+    assert "95.4" in done.stdout, "the recipe's Table I final test stands beside ours"
+    plain = run_cli(capsys, "results", run, "--paper", "none")
+    assert "95.4" not in plain.stdout

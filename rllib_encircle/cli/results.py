@@ -24,7 +24,7 @@ from rllib_encircle.cli.common import (
 )
 from rllib_encircle.reports.grid import GRIDS, grid_heading, grid_json, grid_tables, run_grid
 from rllib_encircle.reports.paper import PAPERS
-from rllib_encircle.reports.run_log import ResultsError
+from rllib_encircle.reports.run_log import ResultsError, recipe_paper
 from rllib_encircle.reports.run_tables import NO_PAPER, run_report
 
 
@@ -57,13 +57,18 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
             "status 2, with one line, when there is nothing to read."
         ),
     )
-    run.add_argument("run_dir", metavar="RUN_DIR", type=Path, help="a Tune trial directory or experiment directory")
+    run.add_argument(
+        "run_dir",
+        metavar="RUN_DIR",
+        type=Path,
+        help="a run folder of encircle train (its phases' trials), a Tune trial directory or experiment directory",
+    )
     run.add_argument(
         "--paper",
         choices=(*PAPERS, NO_PAPER),
-        default=NO_PAPER,
+        default=None,
         help="put the paper's Table I (stationary), II (moving) or III (generalization) figures beside ours "
-        "(default %(default)s)",
+        "(default: the table of the run's recipe, else none)",
     )
     run.set_defaults(run=run_results, subparser=run)
 
@@ -119,7 +124,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
 def run_results(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Print the run's report; nothing to read is one line on stderr and exit status 2."""
     try:
-        report = run_report(args.run_dir, args.paper)
+        report = run_report(args.run_dir, args.paper if args.paper is not None else recipe_paper(args.run_dir))
     except ResultsError as err:
         print(f"encircle results: error: {err}", file=sys.stderr)
         return 2

@@ -169,6 +169,16 @@ def find_trials(run_dir: str | Path) -> list[Path]:
     return trials
 
 
+def recipe_paper(run_dir: str | Path) -> str:
+    """The paper table a recipe run's recipe stands beside (its ``recipe.json``'s ``paper``); "none" for another
+    folder, or a recipe without one."""
+    try:
+        paper = json.loads((Path(run_dir) / RECIPE_FILE).read_text(encoding="utf-8")).get("paper")
+    except (OSError, ValueError, AttributeError):
+        return "none"
+    return paper if isinstance(paper, str) else "none"
+
+
 def load_trial(path: str | Path) -> list[dict[str, Any]]:
     """The parsed lines of a trial's ``result.json``, with re-run iterations resolved.
 
