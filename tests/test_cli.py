@@ -292,3 +292,24 @@ def test_a_broken_config_json_beside_a_module_is_refused_naming_it(
         message = run_error(capsys, [*command, "--checkpoint", str(module), "--episodes", "2"])
         assert all(w in message for w in words) and str(module) in message, message
     assert not (tmp_path / "out").exists(), "nothing written"
+
+
+def test_a_reader_that_closes_the_pipe_early_gets_no_traceback() -> None:
+    """``encircle eval ... | head -1``: the writer finds the pipe closed and stops quietly (SIGPIPE's status)."""
+    argv = [
+        sys.executable,
+        "-m",
+        "rllib_encircle.cli",
+        "eval",
+        "--policy",
+        "scripted",
+        "--robots",
+        "2",
+        "--episodes",
+        "2",
+    ]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # before it has written anything: its first write finds no reader
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141 and "Traceback" not in err, err

@@ -20,6 +20,7 @@ nor matplotlib: a subcommand imports them when it runs.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -28,6 +29,8 @@ from rllib_encircle.cli import bench, imitate, mcap, plot, results, rollout, tra
 from rllib_encircle.cli import eval as eval_command
 from rllib_encircle.cli.common import Parser
 
+BROKEN_PIPE_STATUS = 128 + 13
+"""Exit status when stdout's reader closed it early: a shell's for death by SIGPIPE."""
 TRAINING_COMMANDS = ("train", "imitate")
 """Commands whose own process (imitate) or Ray workers (train) learn: their torch threads spin (cpu_waiting).
 ``encircle bench model`` and ``bench train`` choose so themselves, as they measure a training's learner."""
@@ -59,8 +62,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns:
         The exit status (0 on success); usage errors exit through ``SystemExit(2)`` with one line.
     """
-    parser = build_parser()
-    args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
-    if args.command in TRAINING_COMMANDS:
-        cpu_waiting.spin_in_this_process()  # before torch loads: this process does the heavy work
-    return int(args.run(args, args.subparser))
+    try:
+        parser = build_parser()
+        args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
+        if args.command in TRAINING_COMMANDS:
+            cpu_waiting.spin_in_this_process()  # before torch loads: this process does the heavy work
+        return int(args.run(args, args.subparser))
+    except BrokenPipeError:  # the reader went away (`encircle eval ... | head`): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the interpreter's last flush does not raise again
+        return BROKEN_PIPE_STATUS
