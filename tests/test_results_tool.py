@@ -183,17 +183,20 @@ def test_results_table_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert done.stderr == ""
     stage_rows = table_rows(done.stdout)
     assert [r[0] for r in stage_rows[:3]] == ["0", "1", "2"]
-    # stage | n | m | v_T | S% | S% from | UN | env steps | minutes | cumulative UN
+    # stage | n | m | v_T | CF S% | S% | S% from | UN | env steps | minutes | cumulative UN
     assert [r[1:4] for r in stage_rows[:3]] == [["2", "2", "0.0"], ["3", "2", "0.0"], ["4", "2", "0.0"]]
-    assert [r[4] for r in stage_rows[:3]] == ["92.0", "95.0", "88.0"]
-    assert [r[5] for r in stage_rows[:3]] == ["pass @ 4", "pass @ 10", "last eval @ 14 (not passed)"]
-    assert [r[6] for r in stage_rows[:3]] == ["4", "6", "5"]
-    assert [r[7] for r in stage_rows[:3]] == ["16,464", "24,936", "21,000"]
-    assert [r[8] for r in stage_rows[:3]] == ["2.0", "3.0", "2.5"]
-    assert [r[9] for r in stage_rows[:3]] == ["4", "10", "15"]
+    by_iteration = {p.iteration: p for p in run_log.eval_points(result_rows())}
+    cf = [by_iteration[i].collision_free_success for i in (4, 10, 14)]  # of the evaluations the stages end on
+    assert [r[4] for r in stage_rows[:3]] == [f"{100 * x:.1f}" for x in cf], "collision-free S% first"
+    assert [r[5] for r in stage_rows[:3]] == ["92.0", "95.0", "88.0"]
+    assert [r[6] for r in stage_rows[:3]] == ["pass @ 4", "pass @ 10", "last eval @ 14 (not passed)"]
+    assert [r[7] for r in stage_rows[:3]] == ["4", "6", "5"]
+    assert [r[8] for r in stage_rows[:3]] == ["16,464", "24,936", "21,000"]
+    assert [r[9] for r in stage_rows[:3]] == ["2.0", "3.0", "2.5"]
+    assert [r[10] for r in stage_rows[:3]] == ["4", "10", "15"]
     test_row = next(r for r in stage_rows if r[0] == "ours")
-    # | n | m | v_T | episodes | S% | collision-free S% | MPR | MEL | collision % | UN
-    assert test_row[1:] == ["4", "2", "0.0", "500", "87.4", "80.0", "-0.312", "18.50", "15.0", "15"]
+    # | n | m | v_T | episodes | collision-free S% | S% | MPR | MEL | collision % | UN
+    assert test_row[1:] == ["4", "2", "0.0", "500", "80.0", "87.4", "-0.312", "18.50", "15.0", "15"]
     assert "paper" not in done.stdout
 
 
@@ -211,8 +214,8 @@ def test_results_table_of_a_sampled_evaluation_run(tmp_path: Path, capsys: pytes
     assert done.returncode == 0, done.stderr
     assert "stage S% from sampled evaluation" in done.stdout
     by_name = {r[0]: r for r in table_rows(done.stdout)}
-    assert by_name["ours, sampled"][5:] == ["87.4", "80.0", "-0.312", "18.50", "15.0", "15"]
-    assert by_name["ours, greedy"][1:] == ["4", "2", "0.0", "500", "50.0", "25.0", "-0.750", "30.00", "50.0", "15"]
+    assert by_name["ours, sampled"][5:] == ["80.0", "87.4", "-0.312", "18.50", "15.0", "15"]
+    assert by_name["ours, greedy"][1:] == ["4", "2", "0.0", "500", "25.0", "50.0", "-0.750", "30.00", "50.0", "15"]
     points = run_log.eval_points(run_log.load_trial(trial))
     assert len(points) == len(EVALS) and all(p.explore for p in points)
     assert not any(p.explore for p in run_log.eval_points(result_rows())), "no key: greedy"
@@ -258,16 +261,16 @@ def test_results_table_with_paper_and_truncated_line(tmp_path: Path, capsys: pyt
     assert done.returncode == 0, done.stderr
     assert "warning" in done.stderr and "result.json:16" in done.stderr, "the truncated line is reported"
     stage_rows = table_rows(done.stdout)
-    assert [r[6] for r in stage_rows[:3]] == ["4", "6", "5"], "the truncated line adds no iteration"
-    assert [r[7] for r in stage_rows[:3]] == ["16,464", "24,936", "21,000"]
+    assert [r[7] for r in stage_rows[:3]] == ["4", "6", "5"], "the truncated line adds no iteration"
+    assert [r[8] for r in stage_rows[:3]] == ["16,464", "24,936", "21,000"]
     # paper S% | paper UN | paper env steps (Table I, n = 2, 3, 4)
-    assert [r[10:] for r in stage_rows[:3]] == [
+    assert [r[11:] for r in stage_rows[:3]] == [
         ["97", "400", "1,638,400"],
         ["96", "900", "3,686,400"],
         ["93", "150", "614,400"],
     ]
     paper_row = next(r for r in stage_rows if r[0].startswith("paper"))
-    assert paper_row[1:] == ["8", "2", "0.0", "500", "95.4", "–", "-0.223", "16.88", "–", "11,900"]
+    assert paper_row[1:] == ["8", "2", "0.0", "500", "–", "95.4", "-0.223", "16.88", "–", "11,900"]
     total = 16_464 + 24_936 + 21_000
     assert f"{total:,} / 48,742,400 = {total / 48_742_400:.3g}" in done.stdout
     assert f"{total:,} / 5,939,200 = {total / 5_939_200:.3g}" in done.stdout, "ratio over the stages both ran"
@@ -293,7 +296,7 @@ def test_results_beside_table_iii_show_its_cell_for_the_final_test(tmp_path: Pat
     done = run_cli(capsys, "results", tmp_path, "--paper", "table3")
     assert done.returncode == 0, done.stderr
     by_name = {r[0]: r for r in table_rows(done.stdout.split("Final test:")[1])}
-    assert by_name["paper (Table III, trained n = 5, m = 2)"][1:7] == ["7", "4", "0.4", "500", "80.0", "–"]
+    assert by_name["paper (Table III, trained n = 5, m = 2)"][1:7] == ["7", "4", "0.4", "500", "–", "80.0"]
     assert "paper S%" not in done.stdout and "Env steps, ours / paper's" not in done.stdout, "no stages to compare"
     explicit = run_cli(capsys, "results", "run", tmp_path, "--paper", "table3")
     assert explicit.stdout == done.stdout, "'results RUN_DIR' is short for 'results run RUN_DIR'"

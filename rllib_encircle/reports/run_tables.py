@@ -62,7 +62,7 @@ def stage_table(stages: list[StageRow], paper: str = NO_PAPER) -> str:
         A Markdown table, one row per stage.
     """
     staged = paper in PAPER_STAGES
-    head = ["stage", "n", "m", "v_T", "S%", "S% from", "UN", "env steps", "minutes", "cumulative UN"]
+    head = ["stage", "n", "m", "v_T", "CF S%", "S%", "S% from", "UN", "env steps", "minutes", "cumulative UN"]
     if staged:
         head += ["paper S%", "paper UN", "paper env steps"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
@@ -79,6 +79,7 @@ def stage_table(stages: list[StageRow], paper: str = NO_PAPER) -> str:
             str(s.n_robots),
             str(s.n_obstacles),
             f"{s.target_speed:.1f}",
+            _pct(s.collision_free_success),
             _pct(s.success),
             source,
             f"{s.updates:,}",
@@ -98,10 +99,10 @@ def stage_table(stages: list[StageRow], paper: str = NO_PAPER) -> str:
 
 
 def _test_cells(figures: dict[str, Any]) -> list[str]:
-    """S%, collision-free S%, MPR, MEL and collision % of one test, as table cells."""
+    """Collision-free S%, S%, MPR, MEL and collision % of one test, as table cells."""
     return [
-        _pct(figures.get("success")),
         _pct(figures.get("collision_free_success")),
+        _pct(figures.get("success")),
         _num(figures.get("mpr"), ".3f"),
         _num(figures.get("mel"), ".2f"),
         _pct(figures.get("collision_rate")),
@@ -129,8 +130,8 @@ def _paper_test_cells(paper: str, n: Any, m: Any) -> list[str] | None:
             str(p.n_obstacles),
             f"{p.target_speed:.1f}",
             str(PAPER_TEST_EPISODES),
+            "–",  # the paper reports no collision-free figure
             f"{p.success_pct:.1f}",
-            "–",
             f"{p.mpr:.3f}",
             f"{p.mel:.2f}",
             "–",
@@ -144,8 +145,9 @@ def _paper_test_cells(paper: str, n: Any, m: Any) -> list[str] | None:
             "–" if m is None else str(m),
             f"{TABLE_III_SPEED:.1f}",
             str(PAPER_TEST_EPISODES),
+            "–",
             "–" if cell is None else f"{cell:.1f}",
-            *["–"] * 5,
+            *["–"] * 4,
         ]
     return None
 
@@ -162,7 +164,7 @@ def final_test_table(test: dict[str, Any] | None, stages: list[StageRow], paper:
     Returns:
         A Markdown table.
     """
-    head = ["", "n", "m", "v_T", "episodes", "S%", "collision-free S%", "MPR", "MEL", "collision %", "UN"]
+    head = ["", "n", "m", "v_T", "episodes", "collision-free S%", "S%", "MPR", "MEL", "collision %", "UN"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     total_un = f"{stages[-1].cumulative_updates:,}" if stages else "–"
     n, m, v = _test_task(test, stages)
