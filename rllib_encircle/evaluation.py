@@ -32,6 +32,7 @@ JSON_KEYS: tuple[str, ...] = (
     "obstacle_on_circle_rate",
     "obstacle_on_circle_success_rate",
     "episodes",
+    "collisions",
     "config",
 )
 
@@ -55,6 +56,11 @@ class EvalResult:
         per_step_reward: (E,) per-episode MPR.
         obstacle_on_circle: (E,) bool, the episode started with an obstacle blocking a slot of the rho
             circle (``sim.geometry.obstacle_on_circle``): the hard layouts.
+        robot_collided: (E,) bool, two robots overlapped at some step.
+        obstacle_collided: (E,) bool, a robot overlapped an obstacle at some step.
+        first_contact_step: (E,) int, the step (1-based) of the episode's first contact; 0 without one.
+        first_contact_distance: (E,) float, the mean distance to the target (m) of the robots in contact at
+            that step; NaN without a contact.
         trajectory: the states of every step of the first episode (B = 1 each, the reset state first)
             when ``record_first``, else None.
     """
@@ -71,6 +77,10 @@ class EvalResult:
     length: np.ndarray = field(repr=False)
     per_step_reward: np.ndarray = field(repr=False)
     obstacle_on_circle: np.ndarray = field(repr=False)
+    robot_collided: np.ndarray = field(repr=False)
+    obstacle_collided: np.ndarray = field(repr=False)
+    first_contact_step: np.ndarray = field(repr=False)
+    first_contact_distance: np.ndarray = field(repr=False)
     trajectory: list[WorldState] | None = field(default=None, repr=False)
 
     @property
@@ -84,6 +94,34 @@ class EvalResult:
         hard = self.obstacle_on_circle
         return float(self.success[hard].mean()) if hard.any() else math.nan
 
+    def collision_breakdown(self) -> dict[str, Any]:
+        """Where collisions happen: the share of episodes with a robot-robot and with a robot-obstacle contact,
+        the step and distance to the target of each episode's first contact (median and quartiles over the
+        episodes that had one; None without any), and the share of those first contacts at the rho circle
+        (within ``blocking_band`` of it) rather than on the way there."""
+        touched = self.first_contact_step > 0
+
+        def quartiles(values: np.ndarray, digits: int) -> dict[str, float] | None:
+            if not values.size:
+                return None
+            q1, q2, q3 = np.percentile(values, [25, 50, 75])
+            return {"q1": round(float(q1), digits), "median": round(float(q2), digits), "q3": round(float(q3), digits)}
+
+        return {
+            "robot_robot_rate": float(self.robot_collided.mean()),
+            "robot_obstacle_rate": float(self.obstacle_collided.mean()),
+            "first_contact_step": quartiles(self.first_contact_step[touched].astype(float), 1),
+            "first_contact_target_distance": quartiles(self.first_contact_distance[touched], 3),
+            "first_contact_within_rho_band": None
+            if not touched.any()
+            else float(
+                (
+                    np.abs(self.first_contact_distance[touched] - self.config.encircle_radius)
+                    <= self.config.blocking_band
+                ).mean()
+            ),
+        }
+
     def to_json_dict(self) -> dict[str, Any]:
         """The metrics as a JSON-safe dict with exactly the keys of :data:`JSON_KEYS` (MEL None if NaN)."""
         mel = _or_none(self.mean_episode_length)
@@ -96,6 +134,7 @@ class EvalResult:
             "obstacle_on_circle_rate": self.obstacle_on_circle_rate,
             "obstacle_on_circle_success_rate": _or_none(self.obstacle_on_circle_success_rate),
             "episodes": int(self.episodes),
+            "collisions": self.collision_breakdown(),
             "config": self.config.to_dict(),
         }
 
@@ -104,6 +143,8 @@ class EvalResult:
         collision at any step), then the paper's S%, MPR and MEL, and the collision rate."""
         mel = "n/a" if math.isnan(self.mean_episode_length) else f"{self.mean_episode_length:.2f}"
         hard = self.obstacle_on_circle_success_rate
+        collisions = self.collision_breakdown()
+        step, where = collisions["first_contact_step"], collisions["first_contact_target_distance"]
         rows = [
             ("collision-free S%", f"{100 * self.collision_free_success_rate:.1f}"),
             ("S%", f"{100 * self.success_rate:.1f}"),
@@ -112,6 +153,10 @@ class EvalResult:
             ("collision %", f"{100 * self.collision_rate:.1f}"),
             ("obstacle on circle %", f"{100 * self.obstacle_on_circle_rate:.1f}"),
             ("S% of those", "n/a" if math.isnan(hard) else f"{100 * hard:.1f}"),
+            ("robot-robot contact %", f"{100 * collisions['robot_robot_rate']:.1f}"),
+            ("robot-obstacle contact %", f"{100 * collisions['robot_obstacle_rate']:.1f}"),
+            ("1st contact, step", "n/a" if step is None else f"{step['median']:g}"),
+            ("1st contact, to target m", "n/a" if where is None else f"{where['median']:.3f}"),
             ("episodes", str(self.episodes)),
         ]
         width = max(len(name) for name, _ in rows)
@@ -186,6 +231,10 @@ def evaluate(
     started = b
     reward_sum = np.zeros(b)  # (B,) sum over steps of the team-mean reward
     any_collision = np.zeros(b, bool)
+    robot_contact, obstacle_contact = np.zeros(b, bool), np.zeros(b, bool)  # (B,) so far this episode
+    first_step, first_distance = np.zeros(b, np.int64), np.full(b, np.nan)  # (B,) of the first contact
+    robot_collided, obstacle_collided = np.zeros(episodes, bool), np.zeros(episodes, bool)
+    first_contact_step, first_contact_distance = np.zeros(episodes, np.int64), np.full(episodes, np.nan)
     trajectory = [world.state.select(0)] if record_first else None
     recording = record_first
 
@@ -202,12 +251,25 @@ def evaluate(
         active = world.state.robot_active
         reward_sum += (result.terms.total * active).sum(1) / np.maximum(active.sum(1), 1)  # (B, N) -> (B,)
         any_collision |= result.collided.any(axis=1)
+        robot_contact |= result.terms.robot_contact.any(axis=1)
+        obstacle_contact |= result.terms.obstacle_contact.any(axis=1)
+        first = running & (first_step == 0) & result.collided.any(axis=1)  # (B,) a first contact now
+        if first.any():
+            to_target = np.linalg.norm(world.state.robot_pos - world.state.target_pos[:, None], axis=-1)  # (B, N)
+            touching = result.collided  # (B, N)
+            mean_distance = (to_target * touching).sum(1) / np.maximum(touching.sum(1), 1)  # (B,)
+            first_step[first] = world.state.steps[first]
+            first_distance[first] = mean_distance[first]
         done = running & (result.terminated | result.truncated)  # (B,)
         if not done.any():
             continue
         finished = episode_of[done]
         success[finished] = result.encircled[done]
         collided[finished] = any_collision[done]
+        robot_collided[finished] = robot_contact[done]
+        obstacle_collided[finished] = obstacle_contact[done]
+        first_contact_step[finished] = first_step[done]
+        first_contact_distance[finished] = first_distance[done]
         length[finished] = world.state.steps[done]
         per_step_reward[finished] = reward_sum[done] / world.state.steps[done]
         bar.update(len(finished))
@@ -223,6 +285,8 @@ def evaluate(
             started += count
             reward_sum[restart] = 0.0
             any_collision[restart] = False
+            robot_contact[restart] = obstacle_contact[restart] = False
+            first_step[restart], first_distance[restart] = 0, np.nan
             obs = world.reset(restart)
             on_circle[episode_of[restart]] = obstacle_on_circle(world.state, config)[restart]
     bar.close()
@@ -241,5 +305,9 @@ def evaluate(
         length=length,
         per_step_reward=per_step_reward,
         obstacle_on_circle=on_circle,
+        robot_collided=robot_collided,
+        obstacle_collided=obstacle_collided,
+        first_contact_step=first_contact_step,
+        first_contact_distance=first_contact_distance,
         trajectory=trajectory,
     )

@@ -102,6 +102,7 @@ def test_json_dict_has_exactly_the_documented_keys(scripted_result: evaluation.E
             "obstacle_on_circle_rate",
             "obstacle_on_circle_success_rate",
             "episodes",
+            "collisions",
             "config",
         }
     )
@@ -147,3 +148,25 @@ def test_hard_layout_flags_are_those_of_each_episodes_start() -> None:
     assert always.obstacle_on_circle.all() and always.to_json_dict()["obstacle_on_circle_rate"] == 1.0
     never = evaluate(ScriptedPolicy(CONFIG), CONFIG.replace(n_obstacles=0), episodes=6, seed=0, num_worlds=3)
     assert not never.obstacle_on_circle.any() and never.to_json_dict()["obstacle_on_circle_success_rate"] is None
+
+
+def test_the_collision_breakdown_accounts_for_every_colliding_episode() -> None:
+    config = EnvConfig(n_robots=6, n_obstacles=3)
+    result = evaluate(RandomPolicy(config, seed=1), config, episodes=60, seed=4, num_worlds=16)
+    touched = result.first_contact_step > 0
+    assert touched.sum() > 10, "random robots collide: the breakdown has something to count"
+    np.testing.assert_array_equal(result.robot_collided | result.obstacle_collided, result.collided)
+    np.testing.assert_array_equal(touched, result.collided)
+    assert (result.first_contact_step[touched] <= result.length[touched]).all()
+    assert (
+        np.isnan(result.first_contact_distance[~touched]).all() and (result.first_contact_distance[touched] >= 0).all()
+    )
+    breakdown = result.to_json_dict()["collisions"]
+    assert breakdown["robot_robot_rate"] == pytest.approx(result.robot_collided.mean())
+    assert breakdown["first_contact_step"]["median"] == float(np.median(result.first_contact_step[touched]))
+    assert 0.0 <= breakdown["first_contact_within_rho_band"] <= 1.0
+    free = EnvConfig(n_robots=6, n_obstacles=0)
+    alone = evaluate(RandomPolicy(free, seed=1), free, episodes=30, seed=4, num_worlds=10)
+    assert alone.to_json_dict()["collisions"]["robot_obstacle_rate"] == 0.0
+    assert alone.to_json_dict()["collisions"]["robot_robot_rate"] == pytest.approx(alone.collision_rate)
+    assert "robot-obstacle contact %" in result.format_table()

@@ -94,3 +94,16 @@ def test_padding_slots_change_nothing():
     padded, _ = terms_of(layout(robots, obstacles=[[0.7, 0.7]], max_robots=8, max_obstacles=4))
     np.testing.assert_allclose(padded.total[0, :3], small.total[0])
     assert (padded.total[0, 3:] == 0).all()
+
+
+def test_contacts_are_split_into_robot_robot_and_robot_obstacle():
+    # robots 0 and 1 overlap (0.08 apart, radii 0.05); robot 2 overlaps the obstacle (0.12 apart, 0.05 + 0.1)
+    state = layout([[0.5, 0.0], [0.58, 0.0], [-0.5, 0.0]], obstacles=[[-0.5, 0.12]], max_robots=8, max_obstacles=4)
+    terms, _ = terms_of(state)
+    assert terms.robot_contact[0, :3].tolist() == [True, True, False]
+    assert terms.obstacle_contact[0, :3].tolist() == [False, False, True]
+    assert terms.robot_gap[0, 0] == pytest.approx(-0.02) and terms.obstacle_gap[0, 2] == pytest.approx(-0.03)
+    np.testing.assert_array_equal(terms.collided, terms.robot_contact | terms.obstacle_contact)
+    assert not terms.robot_contact[0, 3:].any() and not terms.obstacle_contact[0, 3:].any(), "padding never touches"
+    alone, _ = terms_of(layout([[0.5, 0.0], [-0.5, 0.0]]))
+    assert np.isinf(alone.obstacle_gap[0]).all() and not alone.obstacle_contact.any(), "no obstacles: no contact"

@@ -25,6 +25,8 @@ class RewardTerms:
         spacing: (B,) R^d of eq. (7), shared by the team.
         min_gap: (B, N) d_min: smallest surface gap from robot i to another robot or an obstacle.
         active: (B, N) bool mask of robots in the team.
+        robot_gap: (B, N) smallest surface gap from robot i to another robot.
+        obstacle_gap: (B, N) smallest surface gap from robot i to an obstacle (inf without obstacles).
     """
 
     collision: np.ndarray
@@ -32,6 +34,8 @@ class RewardTerms:
     spacing: np.ndarray
     min_gap: np.ndarray
     active: np.ndarray
+    robot_gap: np.ndarray
+    obstacle_gap: np.ndarray
 
     @property
     def total(self) -> np.ndarray:
@@ -43,14 +47,30 @@ class RewardTerms:
         """(B, N) bool: robot i overlaps another robot or an obstacle (d_min < 0)."""
         return self.active & (self.min_gap < 0.0)
 
+    @property
+    def robot_contact(self) -> np.ndarray:
+        """(B, N) bool: robot i overlaps another robot."""
+        return self.active & (self.robot_gap < 0.0)
+
+    @property
+    def obstacle_contact(self) -> np.ndarray:
+        """(B, N) bool: robot i overlaps an obstacle."""
+        return self.active & (self.obstacle_gap < 0.0)
+
+
+def surface_gaps(geom: TeamGeometry, config: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(B, N) smallest gap between robot i's disc and another robot's, and (B, N) and an obstacle's (inf
+    without obstacles): negative where they overlap."""
+    to_robots = geom.robot_dist.min(axis=2) - 2.0 * config.robot_radius
+    if geom.obstacle_dist.shape[2] == 0:
+        return to_robots, np.full_like(to_robots, np.inf)
+    to_obstacles = geom.obstacle_dist.min(axis=2) - (config.robot_radius + config.obstacle_radius)
+    return to_robots, to_obstacles
+
 
 def min_surface_gap(geom: TeamGeometry, config: EnvConfig) -> np.ndarray:
     """(B, N) d_min of eq. (5): smallest gap between robot i's disc and another robot's or obstacle's."""
-    to_robots = geom.robot_dist.min(axis=2) - 2.0 * config.robot_radius
-    if geom.obstacle_dist.shape[2] == 0:
-        return to_robots
-    to_obstacles = geom.obstacle_dist.min(axis=2) - (config.robot_radius + config.obstacle_radius)
-    return np.minimum(to_robots, to_obstacles)
+    return np.minimum(*surface_gaps(geom, config))
 
 
 def _team_mean(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -66,7 +86,8 @@ def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> Re
     """
     active = state.robot_active
     n = state.n_active  # (B,)
-    d_min = min_surface_gap(geom, config)
+    robot_gap, obstacle_gap = surface_gaps(geom, config)
+    d_min = np.minimum(robot_gap, obstacle_gap)
     # eq. (5)
     collision = np.where(
         d_min < 0.0,
@@ -86,6 +107,8 @@ def reward_terms(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> Re
         spacing=-np.clip(spacing_err, 0.0, clip),
         min_gap=d_min,
         active=active,
+        robot_gap=robot_gap,
+        obstacle_gap=obstacle_gap,
     )
 
 
