@@ -43,9 +43,6 @@ from rllib_encircle.training.recipe import (
     with_first_restore,
 )
 
-RECIPE_FILE = "recipe.json"  # recipe_run.RECIPE_FILE; that module imports Ray, which loads only when training starts
-TUNE_CONFIG_FILE = "config.json"  # tune_run.CONFIG_FILE, likewise
-
 STOP_KEYS = {"success": float, "env_steps": int, "minutes": float, "iterations": int}
 """``--stop KEY=VALUE`` keys: success sets ``curriculum.threshold``, the others the ``stop`` section."""
 DEFAULT_STORAGE = "runs"
@@ -395,7 +392,7 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
     """
     # Ray loads only when training starts, so that `encircle --help` and the other subcommands start fast.
     from rllib_encircle.training import tune_run
-    from rllib_encircle.training.recipe_run import is_recipe_run, resume_recipe, run_recipe
+    from rllib_encircle.training.recipe_run import RECIPE_FILE, is_recipe_run, resume_recipe, run_recipe
 
     try:
         if args.resume is not None:
@@ -403,13 +400,13 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
             if extra:
                 raise ValueError(f"argument --resume: the run's own config is used; drop {', '.join(extra)}")
             run_dir = Path(args.resume)
-            if not is_recipe_run(run_dir) and not (run_dir / TUNE_CONFIG_FILE).is_file():
+            if not is_recipe_run(run_dir) and not (run_dir / tune_run.CONFIG_FILE).is_file():
                 raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {RECIPE_FILE})")
         else:
             recipe = recipe_from_args(args)
             check_with_rllib(recipe)
             storage, name = run_location(args)
-            if (storage / name / RECIPE_FILE).exists() or (storage / name / TUNE_CONFIG_FILE).exists():
+            if (storage / name / RECIPE_FILE).exists() or (storage / name / tune_run.CONFIG_FILE).exists():
                 raise ValueError(f"{storage / name} already holds a run: resume it with --resume {storage / name}")
     except ValueError as err:
         if parser is not None:
