@@ -14,7 +14,7 @@ echo "CI on a clean clone of $(git -C "$repo" rev-parse --short HEAD) in $dir"
 start=$(date +%s)
 if (cd "$dir" && CI=true bash .ci/run); then
   echo "CI passed in $(($(date +%s) - start)) s"
-  [ -z "${1:-}" ] && rm -rf "$dir"
+  if [ -z "${1:-}" ]; then rm -rf "$dir"; fi
 else
   status=$?
   echo "CI failed (exit $status) after $(($(date +%s) - start)) s; the clone stays in $dir" >&2
