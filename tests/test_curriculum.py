@@ -20,6 +20,7 @@ import pytest
 
 from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.curriculum import runner_task
 from rllib_encircle.training.recipe import load_recipe
 from rllib_encircle.training.recording import EPISODE_SLOTS
 
@@ -340,9 +341,8 @@ def test_rehearsal_reaches_the_training_runners_and_survives_a_checkpoint(tmp_pa
 
     def runner_tasks(algo) -> list[tuple[int, list[int], float]]:
         def read(r) -> tuple[int, list[int], float]:
-            env = r.env.envs[0].unwrapped
-            tasks, probability = env.rehearsal
-            return env.task.n_robots, [t.n_robots for t in tasks], probability
+            task, tasks, probability = runner_task(r)
+            return task.n_robots, [t.n_robots for t in tasks], probability
 
         return algo.env_runner_group.foreach_env_runner(read, local_env_runner=False)
 
@@ -407,7 +407,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
 
     def runner_teams(algo) -> list[int]:
         return algo.env_runner_group.foreach_env_runner(
-            lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
+            lambda r: runner_task(r)[0].n_robots, local_env_runner=False
         )
 
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
@@ -458,7 +458,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
         other = build_ppo_config(moving).build_algo()
         try:
             tasks = other.env_runner_group.foreach_env_runner(
-                lambda r: (r.env.envs[0].unwrapped.task.n_robots, r.env.envs[0].unwrapped.task.target_speed),
+                lambda r: (runner_task(r)[0].n_robots, runner_task(r)[0].target_speed),
                 local_env_runner=False,
             )
             assert tasks == [(4, 0.4)], tasks

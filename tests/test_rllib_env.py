@@ -7,6 +7,7 @@ import pytest
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.connectors.env_to_module import FlattenObservations
 from ray.rllib.env.multi_agent_env_runner import MultiAgentEnvRunner
+from ray.rllib.env.multi_agent_episode import MultiAgentEpisode
 from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
 from rllib_encircle.envs.rllib_env import ENV_ID, EncircleMultiAgentEnv
@@ -25,13 +26,20 @@ def test_spaces_for_every_possible_agent():
     assert env.get_observation_space("robot_5").contains(obs["robot_0"])
 
 
-def test_time_limit_is_truncation_not_termination():
+def test_time_limit_is_truncation_not_termination_in_rllibs_episode():
     env = EncircleMultiAgentEnv({"n_robots": 2, "max_steps": 4})
-    env.reset(seed=3)
+    obs, infos = env.reset(seed=3)
+    episode = MultiAgentEpisode(observation_space=env.observation_spaces, action_space=env.action_spaces)
+    episode.add_env_reset(observations=obs, infos=infos)
     for _ in range(4):
-        _, _, term, trunc, _ = env.step(dict.fromkeys(env.agents, 0))
-    assert trunc["__all__"] and all(trunc[a] for a in env.agents)
+        actions = dict.fromkeys(env.agents, 0)
+        obs, rewards, term, trunc, infos = env.step(actions)
+        episode.add_env_step(obs, actions, rewards, infos, terminateds=term, truncateds=trunc)
+    assert trunc == {"__all__": True}  # per-agent flags would make RLlib call the episode terminated
     assert not term["__all__"] and not any(term[a] for a in env.agents)
+    # RLlib's episode then bootstraps the time limit: every robot truncated, none terminated.
+    assert episode.is_truncated and not episode.is_terminated
+    assert all(e.is_truncated and not e.is_terminated for e in episode.agent_episodes.values())
 
 
 def test_unknown_env_config_key_is_an_error():

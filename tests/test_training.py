@@ -19,6 +19,7 @@ from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.world import EncircleWorld
 from rllib_encircle.training import callbacks as cb
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
+from rllib_encircle.training.curriculum import runner_task
 from rllib_encircle.training.ppo_config import build_ppo_config
 
 TINY = {
@@ -209,7 +210,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> dict:
             expected = logits["action_dist_inputs"].argmax(-1).numpy()
             sim_eval = evaluate_module(algo, MODULE_ID, cfg3.env, episodes=10, seed=0, iteration=1)
             runner_n = algo.env_runner_group.foreach_env_runner(
-                lambda r: r.env.envs[0].unwrapped.task.n_robots, local_env_runner=False
+                lambda r: runner_task(r)[0].n_robots, local_env_runner=False
             )
         finally:
             algo.stop()

@@ -23,7 +23,8 @@ class EncircleMultiAgentEnv(MultiAgentEnv):
     """``encircle_v0`` for RLlib's new API stack; see :class:`EncircleParallelEnv` for the full page.
 
     ``config`` is an ``EnvConfig`` or a mapping of its fields (RLlib's ``env_config``); unknown keys
-    are errors. Episodes that end at the time limit are truncated, not terminated.
+    are errors. Episodes that end at the time limit are truncated, not terminated: ``truncateds`` holds
+    only ``__all__`` (see :meth:`step`).
     """
 
     metadata = {"render_modes": ["rgb_array"]}
@@ -72,7 +73,11 @@ class EncircleMultiAgentEnv(MultiAgentEnv):
         obs = common.robot_observations(result.obs, agents)
         rewards = {a: float(result.reward[0, common.agent_index(a)]) for a in agents}
         terminateds = {**dict.fromkeys(agents, done), "__all__": done}
-        truncateds = {**dict.fromkeys(agents, cut), "__all__": cut}
+        # Only "__all__" carries the time limit: RLlib 2.60's MultiAgentEpisode declares an episode
+        # *terminated* once every agent has its own done flag, even when all of them are truncated, and
+        # then drops the bootstrap value of every time-limit ending (``docs/results.md``, "The RL loop").
+        # Each agent still reads as truncated: RLlib gives it the episode's ``__all__``.
+        truncateds = {"__all__": cut}
         return obs, rewards, terminateds, truncateds, common.robot_infos(result, agents)
 
     def render(self) -> np.ndarray:  # type: ignore[override]

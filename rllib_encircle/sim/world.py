@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,8 +108,17 @@ class EncircleWorld:
         self.state = state.copy()
         self._geom = None
 
-    def reset(self, mask: np.ndarray | None = None, seed: int | None = None) -> dict[str, np.ndarray]:
+    def reset(
+        self, mask: np.ndarray | None = None, seed: int | None = None, tasks: Sequence[Task] | None = None
+    ) -> dict[str, np.ndarray]:
         """Start new episodes in the worlds where ``mask`` (B,) is True (all when None).
+
+        Args:
+            mask: (B,) bool, the worlds to reset; None: all.
+            seed: reseed the generator first.
+            tasks: one task per reset world, in world order (``mask.sum()`` of them); None: ``self.task``
+                for all. Each must fit the config's ``max_robots`` / ``max_obstacles`` (not checked here:
+                :meth:`set_task` validates).
 
         Returns:
             Observations of all B worlds (see ``observe``).
@@ -117,12 +127,15 @@ class EncircleWorld:
             self.rng = np.random.default_rng(seed)
         mask = np.ones(self.num_worlds, bool) if mask is None else np.asarray(mask, bool)
         count = int(mask.sum())
+        if tasks is not None and len(tasks) != count:
+            raise ValueError(f"reset got {len(tasks)} tasks for {count} worlds")
         if count:
+            chosen = [self.task] * count if tasks is None else list(tasks)
             fresh = spawn(
                 self.rng,
-                np.full(count, self.task.n_robots),
-                np.full(count, self.task.n_obstacles),
-                np.full(count, self.task.target_speed),
+                np.array([t.n_robots for t in chosen]),
+                np.array([t.n_obstacles for t in chosen]),
+                np.array([t.target_speed for t in chosen], dtype=float),
                 self.config,
             )
             self.state.assign(mask, fresh)

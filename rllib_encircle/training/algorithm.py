@@ -14,14 +14,32 @@ from __future__ import annotations
 from typing import Any
 
 from ray.rllib.algorithms.ppo import PPO
+from ray.rllib.core import ALL_MODULES
+from ray.rllib.utils.metrics import (
+    ENV_RUNNER_RESULTS,
+    ENV_RUNNER_SAMPLING_TIMER,
+    LEARNER_RESULTS,
+    LEARNER_UPDATE_TIMER,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    NUM_MODULE_STEPS_TRAINED_LIFETIME,
+    SYNCH_WORKER_WEIGHTS_TIMER,
+    TIMERS,
+)
 
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training.config import MODULE_ID
 from rllib_encircle.training.curriculum import CurriculumState, push_stage
 from rllib_encircle.training.plateau import set_learning_rate
+from rllib_encircle.training.team_runner import TeamEnvRunner, sample_rollouts, team_batch
 
 STATE_KEY = "encircle_curriculum"
 """Key of the curriculum state in the algorithm's state dict."""
+
+
+def uses_team_runner(config: Any) -> bool:
+    """Whether an algorithm config samples with :class:`TeamEnvRunner` (``env_runners.runner: team``)."""
+    runner_cls = getattr(config, "env_runner_cls", None)
+    return isinstance(runner_cls, type) and issubclass(runner_cls, TeamEnvRunner)
 
 
 class EncirclePPO(PPO):
@@ -36,6 +54,42 @@ class EncirclePPO(PPO):
     curriculum_state: CurriculumState | None = None
     curriculum_stages: list[EnvConfig] | None = None
     curriculum_rehearsal: float = 0.0
+
+    def training_step(self) -> None:
+        """RLlib's PPO step; with the team runner (``env_runners.runner: team``): sample one
+        :class:`~rllib_encircle.training.team_runner.TeamRollout` per runner, update the learners from
+        :func:`~rllib_encircle.training.team_runner.team_batch` (GAE already done, no learner connector),
+        and send the new weights back, as PPO does."""
+        if not uses_team_runner(self.config):
+            return super().training_step()
+        with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
+            rollouts, runner_metrics = sample_rollouts(self.env_runner_group, self.config.total_train_batch_size)
+            if not rollouts:  # every runner died: RLlib restores them before the next iteration
+                return None
+            self.metrics.aggregate(runner_metrics, key=ENV_RUNNER_RESULTS)
+        with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+            learner_results = self.learner_group.update(
+                batch=team_batch(rollouts, MODULE_ID),
+                timesteps={
+                    NUM_ENV_STEPS_SAMPLED_LIFETIME: self.metrics.peek(
+                        (ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME)
+                    ),
+                    NUM_MODULE_STEPS_TRAINED_LIFETIME: self.metrics.peek(
+                        (LEARNER_RESULTS, ALL_MODULES, NUM_MODULE_STEPS_TRAINED_LIFETIME), default=0
+                    ),
+                },
+                num_epochs=self.config.num_epochs,
+                minibatch_size=self.config.minibatch_size,
+                shuffle_batch_per_epoch=self.config.shuffle_batch_per_epoch,
+            )
+            self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
+        with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+            self.env_runner_group.sync_weights(
+                from_worker_or_learner_group=self.learner_group,
+                policies=set(learner_results[0].keys()) - {ALL_MODULES},
+                inference_only=True,
+            )
+        return None
 
     def get_state(self, components: Any = None, *, not_components: Any = None, **kwargs: Any) -> dict[str, Any]:
         """RLlib's state plus the curriculum's."""

@@ -119,10 +119,16 @@ class PPOParams:
 class RunnerParams:
     """Env runners: the defaults fit 2 CPUs (1 for the driver + learner, 2 x 0.5 for runners)."""
 
+    runner: str = "team"
+    """``team``: :class:`~rllib_encircle.training.team_runner.TeamEnvRunner`, the batched simulator stepped as
+    one with one module pass per step; ``rllib``: RLlib's ``MultiAgentEnvRunner`` on the ``MultiAgentEnv``
+    (the reference path)."""
     num_env_runners: int = 2
     """Remote env-runner actors (0: sample on the driver)."""
-    num_envs_per_env_runner: int = 16
-    """Sub-envs each runner steps together (one batched forward pass per step)."""
+    num_envs_per_env_runner: int = 64
+    """Worlds (sub-envs) each runner steps together, one batched forward pass per step. The team runner's
+    throughput grows with it (one pass over 64 x n robots costs little more than over 16 x n); RLlib's
+    runner pays per sub-env, so the reference path is better at 8-16."""
     num_cpus_per_env_runner: float = 0.5
     """CPUs Ray reserves per runner; 0.5 keeps 2 runners + the driver within 2 CPUs, with or without Tune."""
     rollout_fragment_length: int | str = "auto"
@@ -138,6 +144,8 @@ class RunnerParams:
     runner whose process or node died is restarted by Ray at once, training going on meanwhile."""
 
     def __post_init__(self) -> None:
+        if self.runner not in RUNNERS:
+            raise ValueError(f"env_runners.runner must be one of {list(RUNNERS)}, got {self.runner!r}")
         _check("env_runners.num_env_runners", self.num_env_runners, 0, 256, integer=True)
         _check("env_runners.num_envs_per_env_runner", self.num_envs_per_env_runner, 1, 4096, integer=True)
         _check("env_runners.num_cpus_per_env_runner", self.num_cpus_per_env_runner, 0.0, 64.0)
@@ -148,6 +156,28 @@ class RunnerParams:
         if not isinstance(self.restart_failed, bool):
             raise ValueError(f"env_runners.restart_failed must be a bool, got {self.restart_failed!r}")
         _check("env_runners.restart_delay_s", self.restart_delay_s, 0.0, 3600.0)
+
+
+RUNNERS = ("team", "rllib")
+"""Values of ``env_runners.runner``."""
+
+
+@dataclass(frozen=True)
+class LearnerParams:
+    """Learners: 0 trains in the algorithm's process (a laptop); k > 0 starts k learner actors, each
+    updating on its share of the train batch, gradients averaged (RLlib's data parallelism)."""
+
+    num_learners: int = 0
+    """Learner actors (0: the learner lives in the algorithm's process)."""
+    num_gpus_per_learner: float = 0.0
+    """GPUs per learner (with ``num_learners: 0``, the algorithm's process takes them); 0: CPU."""
+    num_cpus_per_learner: float = 1.0
+    """CPUs Ray reserves per learner actor (with ``num_learners > 0`` and no GPU)."""
+
+    def __post_init__(self) -> None:
+        _check("learners.num_learners", self.num_learners, 0, 256, integer=True)
+        _check("learners.num_gpus_per_learner", self.num_gpus_per_learner, 0.0, 8.0)
+        _check("learners.num_cpus_per_learner", self.num_cpus_per_learner, 0.0, 64.0)
 
 
 @dataclass(frozen=True)
@@ -359,6 +389,8 @@ class TrainConfig:
     """PPO hyperparameters."""
     env_runners: RunnerParams = RunnerParams()
     """Sampling actors."""
+    learners: LearnerParams = LearnerParams()
+    """Learner actors and their GPUs."""
     evaluation: EvalParams = EvalParams()
     """Greedy evaluation."""
     curriculum: CurriculumParams = CurriculumParams()
@@ -384,6 +416,7 @@ class TrainConfig:
             ("env", EnvConfig),
             ("ppo", PPOParams),
             ("env_runners", RunnerParams),
+            ("learners", LearnerParams),
             ("evaluation", EvalParams),
             ("curriculum", CurriculumParams),
             ("stop", StopParams),
@@ -440,6 +473,7 @@ class TrainConfig:
         sections = {
             "ppo": PPOParams,
             "env_runners": RunnerParams,
+            "learners": LearnerParams,
             "evaluation": EvalParams,
             "curriculum": CurriculumParams,
             "stop": StopParams,
@@ -457,6 +491,7 @@ class TrainConfig:
             "model": dict(self.model),
             "ppo": dataclasses.asdict(self.ppo),
             "env_runners": dataclasses.asdict(self.env_runners),
+            "learners": dataclasses.asdict(self.learners),
             "evaluation": dataclasses.asdict(self.evaluation),
             # every field, so a new one cannot be dropped on the way to the trial (config.json, Tune's params)
             "curriculum": {

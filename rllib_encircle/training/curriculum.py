@@ -48,6 +48,7 @@ import numpy as np
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
 from rllib_encircle.evaluation import evaluate
+from rllib_encircle.sim.world import Task
 from rllib_encircle.offline.module_dir import write_module_dir
 from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy
 from rllib_encircle.sim.config import EnvConfig
@@ -190,6 +191,8 @@ def set_task_everywhere(
     earlier = [task_dict(e) for e in rehearse or []]
 
     def apply(env_runner: Any, training: bool) -> int:
+        if hasattr(env_runner, "set_encircle_task"):  # the team runner: its B worlds at once
+            return int(env_runner.set_encircle_task(task, earlier if training else [], rehearsal if training else 0.0))
         vector_env = getattr(env_runner, "env", None)
         if vector_env is None:  # the training group's local runner when remote runners sample
             return 0
@@ -208,6 +211,21 @@ def set_task_everywhere(
         if group is not None:
             updated += sum(group.foreach_env_runner(lambda r, t=training: apply(r, t), local_env_runner=True))
     return updated
+
+
+def runner_task(env_runner: Any) -> tuple[Task, list[Task], float] | None:
+    """What an env runner's next episodes start with: (the stage's task, the rehearsal tasks, their
+    probability), for the team runner and RLlib's alike; None on a runner without envs."""
+    if hasattr(env_runner, "set_encircle_task"):
+        if env_runner.world is None:
+            return None
+        return env_runner.stage_task, list(env_runner.earlier), env_runner.probability
+    vector_env = getattr(env_runner, "env", None)
+    if vector_env is None:
+        return None
+    env = getattr(vector_env, "envs", [vector_env])[0].unwrapped
+    earlier, probability = getattr(env, "rehearsal", ([], 0.0))
+    return env.task, list(earlier), probability
 
 
 def push_stage(algorithm: Any) -> int:

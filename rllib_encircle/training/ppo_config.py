@@ -19,14 +19,16 @@ from rllib_encircle.training.curriculum import CurriculumCallback
 from rllib_encircle.training.learner import EncirclePPOLearner
 from rllib_encircle.training.plateau import PlateauRule
 from rllib_encircle.training.recording import EpisodeRecordingCallback
+from rllib_encircle.training.team_runner import TeamEnvRunner
 
 
 def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None = None) -> PPOConfig:
     """The ``PPOConfig`` of a training run: the one place it is built.
 
     Multi-agent with one module id (:data:`MODULE_ID`) for every robot, ``EncircleRLModule`` from
-    ``module_spec(cfg.model)``, the metrics callback, and resources that fit 2 CPUs: the driver (which
-    also hosts the learner, ``num_learners=0``) takes 1 CPU, each env runner ``num_cpus_per_env_runner``,
+    ``module_spec(cfg.model)``, the metrics callback, the env runner of ``env_runners.runner`` (the team
+    runner by default), and resources that fit 2 CPUs: the driver (which also hosts the learner,
+    ``learners.num_learners: 0``) takes 1 CPU, each env runner ``num_cpus_per_env_runner``,
     and evaluation runs on the driver (``evaluation.num_env_runners=0``), so a Tune trial asks for
     1 + 2 x 0.5 = 2 CPUs. With ``cfg.record.enabled`` (and evaluation on) the episode-recording
     callback is added; otherwise it is not registered at all.
@@ -106,14 +108,16 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             num_cpus_per_env_runner=runners.num_cpus_per_env_runner,  # type: ignore[arg-type]  # hinted int, takes fractions
             rollout_fragment_length=runners.rollout_fragment_length,
             episodes_to_numpy=runners.episodes_to_numpy,
+            **({"env_runner_cls": TeamEnvRunner} if runners.runner == "team" else {}),
         )
         .fault_tolerance(
             restart_failed_env_runners=runners.restart_failed,
             delay_between_env_runner_restarts_s=runners.restart_delay_s,
         )
         .learners(
-            num_learners=0,
-            num_gpus_per_learner=0,
+            num_learners=cfg.learners.num_learners,
+            num_gpus_per_learner=cfg.learners.num_gpus_per_learner,  # type: ignore[arg-type]  # takes fractions
+            num_cpus_per_learner=cfg.learners.num_cpus_per_learner,  # type: ignore[arg-type]
             learner_class=EncirclePPOLearner,
             learner_config_dict={
                 "teacher_coeff": ppo.teacher_coeff,
