@@ -66,9 +66,26 @@ def test_bench_train_without_mpe2_is_a_one_line_error(
     assert done.returncode == 2 and done.stdout == "", done
     line = done.stderr.strip().splitlines()[-1]
     assert "setup c needs mpe2" in line and "rllib-encircle[bench]" in line and "Traceback" not in done.stderr
-    assert train_bench.needs_mpe2(["a", "c"]) and not train_bench.needs_mpe2(["a", "b", "t"])
-    with pytest.raises(ValueError, match="setup t needs a checkpoint"):
-        train_bench.TrainBenchParams(setups=("t",))
+    assert train_bench.needs_mpe2(["a", "c"]) and not train_bench.needs_mpe2(["a", "b"])
+
+
+def test_bench_train_measures_the_three_setups_and_their_ratios(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "train.json"
+    argv = ["bench", "train", "--train-batch", "128", "--iterations", "1", "--warmup", "0", "--sample-rounds", "1"]
+    done = run_cli(capsys, *argv, "--json", out)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(out.read_text())
+    rows = {r["setup"]: r for r in data["results"]}
+    assert set(rows) == {"a", "b", "c"} and data["ppo"]["train_batch_size_per_learner"] == 128
+    for row in rows.values():
+        # every setup sampled and trained real steps of 8 agents
+        assert row["sample_agent_steps"] >= 8 * 128 and row["agent_steps"] >= 8 * 128, row
+        assert row["learn_seconds"] > 0 and math.isfinite(row["agent_steps_per_s"]), row
+    assert {(r["of"], r["over"], r["what"]) for r in data["ratios"]} == set(train_bench.GOALS)
+    for r in data["ratios"]:
+        assert f"{r['of']} / {r['over']} {r['what']}:" in done.stdout
 
 
 @pytest.mark.parametrize(
@@ -78,7 +95,9 @@ def test_bench_train_without_mpe2_is_a_one_line_error(
         (["model", "--json", "/proc/x/model.json"], "argument --json: cannot write"),
         (["waiting", "--minibatches", "0"], "argument --minibatches"),
         (["env", "--seconds", "0"], "argument --seconds"),
-        (["train", "--setups", "t", "--iterations", "1"], "setup t needs a checkpoint"),
+        (["train", "--setups", "t", "--iterations", "1"], "argument --setups: invalid choice: 't'"),
+        (["train", "--train-batch", "8"], "argument --train-batch"),
+        (["train", "--num-envs-per-env-runner", "0"], "argument --num-envs-per-env-runner"),
     ],
 )
 def test_bad_options_are_one_line_errors(argv: list[str], words: str, capsys: pytest.CaptureFixture[str]) -> None:

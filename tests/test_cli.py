@@ -313,3 +313,27 @@ def test_a_reader_that_closes_the_pipe_early_gets_no_traceback() -> None:
     proc.stdout.close()  # before it has written anything: its first write finds no reader
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 141 and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize(
+    ("sets", "words"),
+    [
+        (["env_runners.num_env_runners=8"], ["env_runners.num_env_runners=8", "Ray could never place them"]),
+        (["learners.num_learners=3"], ["learners.num_learners=3", "Ray could never place them"]),
+        (["env_runners.num_envs_per_env_runner=0"], ["env_runners.num_envs_per_env_runner=0", "[1, 4096]"]),
+        (["env_runners.runner=fast"], ["env_runners.runner must be one of", "'fast'"]),
+        (["learners.num_gpus_per_learner=1"], ["learners.num_gpus_per_learner=1", "this machine has 0"]),
+    ],
+)
+def test_runner_and_learner_settings_that_cannot_work_are_refused_before_ray_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], sets: list[str], words: list[str]
+) -> None:
+    import ray
+
+    out = tmp_path / "run"
+    argv = ["train", "--config", str(Path(__file__).resolve().parents[1] / "tune_configs" / "quickstart.yaml")]
+    for item in sets:
+        argv += ["--set", item]
+    line = run_error(capsys, [*argv, "--out", str(out)])
+    assert all(w in line for w in words), line
+    assert not out.exists() and not ray.is_initialized(), "refused before Ray starts or anything is written"

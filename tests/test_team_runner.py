@@ -171,3 +171,46 @@ def test_draw_tasks_rehearses_with_the_given_probability() -> None:
     assert all((t != stage) == r for t, r in zip(tasks, rehearsed, strict=True))
     tasks, rehearsed = draw_tasks(np.random.default_rng(0), stage, [], 0.3, 3)
     assert tasks == [stage] * 3 and not rehearsed.any()
+
+
+def test_two_cpu_learners_train_on_the_team_runners_batches_and_stay_in_step() -> None:
+    import ray
+
+    from rllib_encircle.training.ppo_config import build_ppo_config
+
+    cfg = TrainConfig.from_dict(
+        {
+            "env": {"n_robots": 3, "max_steps": 10},
+            "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 8},
+            "learners": {"num_learners": 2, "num_cpus_per_learner": 0.5},
+            "ppo": {"train_batch_size_per_learner": 64, "minibatch_size": 32, "num_epochs": 2},
+            "record": {"enabled": False},
+            "evaluation": {"interval": 0},
+        }
+    )
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        algo = build_ppo_config(cfg).build_algo()
+        try:
+            def weights(learner) -> dict:
+                return {k: np.array(v) for k, v in learner.module[MODULE_ID].get_state().items()}
+
+            before = next(iter(algo.learner_group.foreach_learner(weights))).get()
+            result = algo.train()
+            # 2 learners x 64 env steps per learner: the runner samples the whole batch, each learner half
+            assert result["env_runners"]["num_env_steps_sampled"] == 128
+            trained = result["learners"][MODULE_ID]["num_module_steps_trained"]
+            assert trained >= 2 * 128 * 3, trained  # both learners' rows (3 robots), each epoch
+            states = [call.get() for call in algo.learner_group.foreach_learner(weights)]
+            assert len(states) == 2
+            for key, value in states[0].items():
+                np.testing.assert_array_equal(value, states[1][key], err_msg=key)
+            assert any(not np.array_equal(before[k], states[0][k]) for k in before), "the update moved them"
+            runner_state = algo.env_runner_group.local_env_runner.module[MODULE_ID].get_state()
+            assert set(runner_state) == set(states[0])
+            for key, value in runner_state.items():
+                np.testing.assert_array_equal(np.array(value), states[0][key], err_msg=f"runner {key}")
+        finally:
+            algo.stop()
+    finally:
+        ray.shutdown()

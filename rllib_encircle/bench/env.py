@@ -165,12 +165,12 @@ def encircle_parallel_env(n_robots: int, n_obstacles: int) -> Any:
 
 
 def mpe2_parallel_env(n_agents: int) -> Any:
-    """MPE2's ``simple_spread_v3`` with N agents and 25-step episodes, or None without mpe2."""
+    """MPE2's ``simple_spread_v4`` with N agents and 25-step episodes, or None without mpe2."""
     try:
-        from mpe2 import simple_spread_v3  # optional: the bench extra
+        from mpe2 import simple_spread_v4  # optional: the bench extra (mpe2 1.2.0 has v4 only)
     except ImportError:
         return None
-    return simple_spread_v3.parallel_env(N=n_agents, max_cycles=25)
+    return simple_spread_v4.parallel_env(N=n_agents, max_cycles=25)
 
 
 def build_steppers(params: EnvBenchParams) -> tuple[list[tuple[str, int, int, StepFn]], list[str]]:
@@ -182,7 +182,7 @@ def build_steppers(params: EnvBenchParams) -> tuple[list[tuple[str, int, int, St
         steppers.append(("core EncircleWorld", b, n, core_stepper(b, n, m, seed)))
     faces = [
         ("PettingZoo encircle_v0", encircle_parallel_env(n, m)),
-        ("mpe2 simple_spread_v3", mpe2_parallel_env(n)),
+        ("mpe2 simple_spread_v4", mpe2_parallel_env(n)),
     ]
     for name, env in faces:
         if env is None:

@@ -1,26 +1,25 @@
-"""Env steps/s and agent steps/s of full PPO iterations (sampling + learning) at n = 8 robots, m = 2 obstacles.
+"""Agent-steps per second of sampling alone and of whole PPO iterations, three setups side by side.
 
-Three setups, measured one after another in the same run, each in a fresh algorithm on the same 2-CPU Ray
-instance and with the same PPO and env-runner settings (``TrainConfig``'s, recording and evaluation off):
+Measured one after another in one run, each in a fresh algorithm on the same 2-CPU local Ray instance,
+all with the same PPO settings (``TrainConfig``'s train batch, minibatch and epochs) and 2 env runners at
+0.5 CPU, at n = 8 robots (m = 2 obstacles) and N = 8 agents:
 
-    a  encircle (reward-scaled training env) + EncircleRLModule: ``build_ppo_config`` itself
-    b  encircle_v0 + RLlib's default MLP on flattened observations (only the model differs from a)
-    c  mpe2 simple_spread_v3 (N = 8, discrete) via ``ParallelPettingZooEnv`` + the default MLP
+    a  our team runner (``env_runners.runner: team``) + EncircleRLModule: ``build_ppo_config`` itself
+    b  RLlib's ``MultiAgentEnvRunner`` on our ``MultiAgentEnv`` + the same module (``runner: rllib``)
+    c  RLlib's ``MultiAgentEnvRunner`` on mpe2 ``simple_spread_v4`` (N = 8, discrete) + RLlib's MLP
 
-Each ``algo.train()`` is timed with ``time.perf_counter`` after ``--warmup`` untimed iterations. RLlib's
-timers are smoothed (EMA 0.01), so the learning time is measured too, around ``learner_group.update``;
-"sample+sync" is the rest of the iteration (sampling, weight sync, metrics).
-
-Setup c needs mpe2, from the ``bench`` extra (``pip install 'rllib-encircle[bench]'``).
+*Sampling* is ``--sample-rounds`` rounds in which every runner samples its share of one train batch at
+once (``foreach_env_runner``), timed around the round. *Iterations* are ``algo.train()`` calls after
+``--warmup`` untimed ones; the learner's update is timed inside them (the rest is sampling, transfer,
+weight sync and metrics). c needs mpe2, from the ``bench`` extra (``pip install 'rllib-encircle[bench]'``).
 
 Usage:
-    encircle bench train                # a, b, c: 1 warm-up + 3 timed iterations each (~6 min)
-    encircle bench train --iterations 1 --warmup 0 --setups a c --json out/bench_train.json
+    encircle bench train                   # a, b, c at TrainConfig's settings
+    encircle bench train --setups a c --train-batch 512 --iterations 1 --warmup 0 --json out.json
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import importlib.util
 import json
@@ -33,25 +32,20 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from rllib_encircle import cpu_waiting
-from rllib_encircle.policies.learned import find_module_dir
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
 
 N_ROBOTS, N_OBSTACLES, NUM_ENV_RUNNERS = 8, 2, 2
-GOAL_RATIO = 2.0
-"""Setup a must reach this many times setup c's agent-steps per second."""
-MPE2_ENV_ID = "mpe2_simple_spread_v3_n8"
+GOALS = {("a", "b", "sample"): 10.0, ("a", "b", "iteration"): 3.0, ("a", "c", "iteration"): 2.0}
+"""Ratios of agent-steps per second the team runner must reach: over b's sampling, b's iterations (the
+path training took before the team runner) and c's iterations."""
+MPE2_ENV_ID = "mpe2_simple_spread_v4_n8"
 BATCH_KEYS = ("train_batch_size_per_learner", "minibatch_size", "num_epochs")
-"""The PPO settings b and c take from TrainConfig (the rest only changes what is learned, not how fast)."""
+"""The PPO settings every setup takes from TrainConfig (the rest changes what is learned, not how fast)."""
 SETUPS = {
-    "a": "encircle + EncircleRLModule",
-    "b": "encircle_v0 + default MLP",
-    "c": "mpe2 simple_spread + MLP",
-    "t": "a with --checkpoint's weights",
-    "u": "a as before: the paper's pass, ...",
+    "a": "team runner + our module",
+    "b": "RLlib runner + our module",
+    "c": "mpe2 spread + RLlib MLP",
 }
-"""t: a policy that gathers its robots, so the team views coincide and are shared; u: a as it was before
-the exact speed-ups, the learner took the idle runner core and runners shipped numpy episodes
-(``fast_forward=False``, ``learner_threads=1``, ``episodes_to_numpy=False``)."""
 NEEDS_MPE2 = ("c",)
 """The setups that step mpe2's simple_spread."""
 
@@ -64,21 +58,22 @@ class TrainBenchParams:
     """Timed PPO iterations per setup."""
     warmup: int = 1
     """Untimed PPO iterations per setup first."""
+    sample_rounds: int = 3
+    """Timed sampling rounds per setup (each: one train batch over all runners)."""
     setups: tuple[str, ...] = ("a", "b", "c")
     """Keys of :data:`SETUPS`, measured in this order."""
+    train_batch: int | None = None
+    """Env steps per iteration for every setup (None: TrainConfig's); the minibatch is capped by it."""
     num_envs_per_env_runner: int | None = None
-    """Sub-envs per runner (None: TrainConfig's)."""
-    checkpoint: str | None = None
-    """Trained module weights for setup t."""
+    """Sub-envs (worlds) per runner, every setup (None: TrainConfig's)."""
 
     def __post_init__(self) -> None:
         unknown = [s for s in self.setups if s not in SETUPS]
         if unknown or not self.setups:
             raise ValueError(f"setups must be some of {sorted(SETUPS)}, got {list(self.setups)}")
-        if "t" in self.setups and self.checkpoint is None:
-            raise ValueError("setup t needs a checkpoint")
-        if self.iterations < 1:
-            raise ValueError(f"iterations must be >= 1, got {self.iterations}")
+        for name in ("iterations", "sample_rounds"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.warmup < 0:
             raise ValueError(f"warmup must be >= 0, got {self.warmup}")
 
@@ -93,10 +88,12 @@ def mpe2_missing() -> bool:
 
 @dataclass
 class Measurement:
-    """Throughput of one setup over its timed iterations (totals over those iterations)."""
+    """One setup's totals over its timed sampling rounds and iterations."""
 
     setup: str
     name: str
+    sample_agent_steps: int
+    sample_seconds: float
     iterations: int
     env_steps: int
     agent_steps: int
@@ -105,21 +102,27 @@ class Measurement:
     build_seconds: float
 
     @property
-    def env_steps_per_s(self) -> float:
-        return self.env_steps / self.seconds
+    def sample_agent_steps_per_s(self) -> float:
+        return self.sample_agent_steps / self.sample_seconds
 
     @property
     def agent_steps_per_s(self) -> float:
         return self.agent_steps / self.seconds
 
 
-def train_config(params: TrainBenchParams) -> TrainConfig:
-    """Our TrainConfig at n = 8, m = 2, 2 env runners, with recording and evaluation off."""
-    runners: dict[str, Any] = {"num_env_runners": NUM_ENV_RUNNERS}
+def train_config(params: TrainBenchParams, runner: str = "team") -> TrainConfig:
+    """Our TrainConfig at n = 8, m = 2, 2 env runners, recording and evaluation off."""
+    runners: dict[str, Any] = {"num_env_runners": NUM_ENV_RUNNERS, "runner": runner}
     if params.num_envs_per_env_runner is not None:
         runners["num_envs_per_env_runner"] = params.num_envs_per_env_runner
+    ppo: dict[str, Any] = {}
+    if params.train_batch is not None:
+        base = TrainConfig().ppo
+        ppo = {"train_batch_size_per_learner": params.train_batch, "minibatch_size": min(base.minibatch_size, params.train_batch)}
     env, off = {"n_robots": N_ROBOTS, "n_obstacles": N_OBSTACLES}, {"interval": 0}
-    return TrainConfig.from_dict({"env": env, "env_runners": runners, "evaluation": off, "record": {"enabled": False}})
+    return TrainConfig.from_dict(
+        {"env": env, "env_runners": runners, "ppo": ppo, "evaluation": off, "record": {"enabled": False}}
+    )
 
 
 def _shared(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
@@ -134,49 +137,38 @@ def _flatten(env: Any = None, spaces: Any = None, device: Any = None) -> Any:
 
 def _mpe2_env(env_config: dict[str, Any]) -> Any:
     # Lazy: mpe2 is optional (the bench extra), and Ray loads in the runner's process.
-    from mpe2 import simple_spread_v3
+    from mpe2 import simple_spread_v4
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    return ParallelPettingZooEnv(simple_spread_v3.parallel_env(N=N_ROBOTS, continuous_actions=False))
+    return ParallelPettingZooEnv(simple_spread_v4.parallel_env(N=N_ROBOTS, continuous_actions=False))
 
 
-def _runner_kwargs(cfg: TrainConfig, setup: str) -> dict[str, Any]:
-    """PPOConfig.env_runners arguments of ``cfg``; mpe2 (c) keeps numpy conversion off, its faster setting."""
-    runners = asdict(cfg.env_runners)
-    for ours in ("restart_failed", "restart_delay_s"):  # fault tolerance: not env_runners() arguments
-        runners.pop(ours)
-    if setup == "c":
-        runners["episodes_to_numpy"] = False  # 1.25x faster for mpe2 here (rllib-notes); be fair to it
-    return runners
-
-
-def default_mlp_config(cfg: TrainConfig, setup: str) -> Any:
-    """A plain PPOConfig with RLlib's default MLP, with the PPO and runner settings of ``cfg`` (setups b, c)."""
-    # Lazy: Ray (and torch) load after cpu_waiting.spin_in_this_process; the callbacks and env import Ray.
+def mpe2_config(cfg: TrainConfig) -> Any:
+    """Setup c: a plain PPOConfig with RLlib's default MLP on mpe2, with the PPO and runner settings of ``cfg``."""
+    # Lazy: Ray (and torch) load after cpu_waiting.spin_in_this_process.
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.tune.registry import register_env
 
-    from rllib_encircle.envs import rllib_env
-    from rllib_encircle.training.callbacks import EncircleMetricsCallback, TorchThreadsCallback
+    from rllib_encircle.training.callbacks import TorchThreadsCallback
 
-    callbacks: list[Any] = [functools.partial(TorchThreadsCallback, cfg.torch_threads)]
-    if setup == "b":  # our env: keep our metrics callback too, so only the model differs from a
-        rllib_env.register()  # again: the registry lives in the Ray session
-        env_id, env_config = rllib_env.ENV_ID, cfg.env.to_dict()
-        callbacks.insert(0, EncircleMetricsCallback)
-    else:
-        register_env(MPE2_ENV_ID, _mpe2_env)
-        env_id, env_config = MPE2_ENV_ID, {}
+    register_env(MPE2_ENV_ID, _mpe2_env)
+    runners = cfg.env_runners
     return (
         PPOConfig()
-        .environment(env_id, env_config=env_config)
+        .environment(MPE2_ENV_ID)
         .framework("torch")
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=_shared, policies_to_train=[MODULE_ID])
-        .env_runners(**_runner_kwargs(cfg, setup), env_to_module_connector=_flatten)
+        .env_runners(
+            num_env_runners=runners.num_env_runners,
+            num_envs_per_env_runner=runners.num_envs_per_env_runner,
+            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,
+            episodes_to_numpy=False,  # 1.25x faster for mpe2 here (rllib-notes): be fair to it
+            env_to_module_connector=_flatten,
+        )
         .learners(num_learners=0, num_gpus_per_learner=0)
         .resources(num_cpus_for_main_process=1)
         .training(**{key: getattr(cfg.ppo, key) for key in BATCH_KEYS})
-        .callbacks(callbacks)
+        .callbacks([functools.partial(TorchThreadsCallback, cfg.torch_threads, cfg.learner_threads)])
         .debugging(seed=cfg.seed)
     )
 
@@ -187,27 +179,43 @@ def _lifetime(result: dict[str, Any], key: str) -> int:
     return int(sum(value.values()) if isinstance(value, dict) else value)
 
 
-def measure(setup: str, cfg: TrainConfig, params: TrainBenchParams) -> Measurement:
-    """Build setup ``setup``, run ``warmup`` then ``iterations`` timed iterations, and stop it."""
+def _sample_agent_steps(runner: Any, env_steps: int) -> int:
+    """Sample ``env_steps`` on one runner (either kind); the agent steps it took (the data stays there)."""
+    total = 0
+    for chunk in runner.sample(num_timesteps=env_steps):  # TeamRollouts or MultiAgentEpisodes
+        steps = chunk.agent_steps
+        total += steps() if callable(steps) else steps
+    return int(total)
+
+
+def measure(setup: str, params: TrainBenchParams) -> Measurement:
+    """Build setup ``setup``, time its sampling rounds and iterations, and stop it."""
     # Lazy: the PPO config and the algorithm import Ray and torch (after cpu_waiting.spin_in_this_process).
-    from rllib_encircle.training.algorithm import load_module_weights
     from rllib_encircle.training.ppo_config import build_ppo_config
 
     start = time.perf_counter()
-    if setup == "u":
-        runners = dataclasses.replace(cfg.env_runners, episodes_to_numpy=False)
-        cfg = cfg.replace(model={**cfg.model, "fast_forward": False}, learner_threads=1, env_runners=runners)
-    config = build_ppo_config(cfg) if setup in "atu" else default_mlp_config(cfg, setup)
-    algo = config.build_algo()
-    if setup == "t" and params.checkpoint is not None:
-        load_module_weights(algo, str(find_module_dir(params.checkpoint).resolve()))
+    cfg = train_config(params, runner="rllib" if setup == "b" else "team")
+    algo = (mpe2_config(cfg) if setup == "c" else build_ppo_config(cfg)).build_algo()
     build_seconds = time.perf_counter() - start
     try:
+        per_runner = -(-cfg.ppo.train_batch_size_per_learner // NUM_ENV_RUNNERS)
+        sample_steps, sample_seconds = 0, 0.0
+        algo.env_runner_group.foreach_env_runner(
+            functools.partial(_sample_agent_steps, env_steps=per_runner), local_env_runner=False
+        )  # warm-up round
+        for i in range(params.sample_rounds):
+            t0 = time.perf_counter()
+            counts = algo.env_runner_group.foreach_env_runner(
+                functools.partial(_sample_agent_steps, env_steps=per_runner), local_env_runner=False
+            )
+            sample_seconds += time.perf_counter() - t0
+            sample_steps += sum(counts)
+            print(f"  {setup}: sampling round {i + 1}/{params.sample_rounds}: {sample_seconds:.1f} s", file=sys.stderr)
         learn = [0.0]
         learners: Any = algo.learner_group  # local (num_learners=0): a LearnerGroup in this process
         update = learners.update
 
-        def timed_update(*a: Any, **kw: Any) -> Any:  # the learner is local (num_learners=0): same process
+        def timed_update(*a: Any, **kw: Any) -> Any:
             t0 = time.perf_counter()
             out = update(*a, **kw)
             learn[0] += time.perf_counter() - t0
@@ -230,33 +238,44 @@ def measure(setup: str, cfg: TrainConfig, params: TrainBenchParams) -> Measureme
     finally:
         algo.stop()
     return Measurement(
-        setup, SETUPS[setup], params.iterations, env_steps, agent_steps, seconds, learn[0], build_seconds
+        setup, SETUPS[setup], sample_steps, sample_seconds, params.iterations, env_steps, agent_steps, seconds,
+        learn[0], build_seconds,
     )
 
 
-def ratio_a_over_c(rows: list[Measurement]) -> float | None:
-    """Setup a's agent-steps per second over setup c's, or None without both."""
+def ratios(rows: list[Measurement]) -> list[tuple[str, str, str, float, float]]:
+    """(numerator, denominator, what, ratio, goal) of every goal in :data:`GOALS` both setups measured."""
     by = {r.setup: r for r in rows}
-    return by["a"].agent_steps_per_s / by["c"].agent_steps_per_s if "a" in by and "c" in by else None
+    out = []
+    for (top, bottom, what), goal in GOALS.items():
+        if top in by and bottom in by:
+            pick = (lambda r: r.sample_agent_steps_per_s) if what == "sample" else (lambda r: r.agent_steps_per_s)
+            out.append((top, bottom, what, pick(by[top]) / pick(by[bottom]), goal))
+    return out
 
 
-def format_table(rows: list[Measurement]) -> str:
+def format_table(rows: list[Measurement], cfg: TrainConfig) -> str:
     """The results as an aligned text table (per-iteration times are means over the timed iterations)."""
+    ppo = cfg.ppo
+    lines = [
+        f"n = {N_ROBOTS}, {NUM_ENV_RUNNERS} env runners x {cfg.env_runners.num_envs_per_env_runner} sub-envs, "
+        f"train batch {ppo.train_batch_size_per_learner} env steps, minibatch {ppo.minibatch_size}, "
+        f"{ppo.num_epochs} epochs"
+    ]
     header = (
-        f"{'setup':<33} {'iters':>5} {'env-steps/s':>11} {'agent-steps/s':>13} "
-        f"{'s/iter':>7} {'sample+sync s':>13} {'learn s':>8} {'learn %':>7}"
+        f"{'setup':<29} {'sampling agent-steps/s':>22} {'iteration agent-steps/s':>23} {'s/iter':>7} "
+        f"{'learn s':>8} {'learn %':>7}"
     )
-    lines = [header, "-" * len(header)]
+    lines += [header, "-" * len(header)]
     for r in rows:
         per, learn = r.seconds / r.iterations, r.learn_seconds / r.iterations
         lines.append(
-            f"{r.setup + ' ' + r.name:<33} {r.iterations:>5} {r.env_steps_per_s:>11,.0f} {r.agent_steps_per_s:>13,.0f} "
-            f"{per:>7.2f} {per - learn:>13.2f} {learn:>8.2f} {100 * learn / per:>6.0f}%"
+            f"{r.setup + ' ' + r.name:<29} {r.sample_agent_steps_per_s:>22,.0f} {r.agent_steps_per_s:>23,.0f} "
+            f"{per:>7.2f} {learn:>8.2f} {100 * learn / per:>6.0f}%"
         )
-    ratio = ratio_a_over_c(rows)
-    if ratio is not None:
-        verdict = "met" if ratio >= GOAL_RATIO else "NOT met"
-        lines.append(f"\na / c agent-steps/s: {ratio:.2f}x  (goal >= {GOAL_RATIO:.0f}x: {verdict})")
+    for top, bottom, what, ratio, goal in ratios(rows):
+        verdict = "met" if ratio >= goal else "NOT met"
+        lines.append(f"{top} / {bottom} {what + ':':<10} {ratio:6.2f}x  (goal >= {goal:g}x: {verdict})")
     return "\n".join(lines)
 
 
@@ -278,9 +297,14 @@ def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, params: Tra
         "env_runners": asdict(cfg.env_runners),
         "ppo": {key: getattr(cfg.ppo, key) for key in BATCH_KEYS},
         "results": [
-            {**asdict(r), "env_steps_per_s": r.env_steps_per_s, "agent_steps_per_s": r.agent_steps_per_s} for r in rows
+            {
+                **asdict(r),
+                "sample_agent_steps_per_s": r.sample_agent_steps_per_s,
+                "agent_steps_per_s": r.agent_steps_per_s,
+            }
+            for r in rows
         ],
-        "a_over_c": {"ratio": ratio_a_over_c(rows), "goal": GOAL_RATIO},
+        "ratios": [{"of": t, "over": b, "what": w, "ratio": x, "goal": g} for t, b, w, x, g in ratios(rows)],
         **{"python": platform.python_version(), "ray": ray.__version__, "torch": torch.__version__},
         "cpu_count": os.cpu_count(),
         "openmp_waiting": waiting,
@@ -294,11 +318,8 @@ def write_json(path: str, rows: list[Measurement], cfg: TrainConfig, params: Tra
 def run_bench(params: TrainBenchParams) -> tuple[list[Measurement], TrainConfig]:
     """Measure every setup, one after another, on one new 2-CPU local Ray instance.
 
-    Every setup's learner runs in this process (num_learners=0): its threads spin, as a training's do
-    (:mod:`rllib_encircle.cpu_waiting`); the same for all setups.
-
     Returns:
-        One measurement per setup, and the TrainConfig they share.
+        One measurement per setup, and the (team runner's) TrainConfig they share.
     """
     cpu_waiting.spin_in_this_process()  # before torch is imported
     cfg = train_config(params)
@@ -307,7 +328,7 @@ def run_bench(params: TrainBenchParams) -> tuple[list[Measurement], TrainConfig]
     # address="local": a new 2-CPU instance of our own, never another job's cluster.
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        rows = [measure(setup, cfg, params) for setup in dict.fromkeys(params.setups)]
+        rows = [measure(setup, params) for setup in dict.fromkeys(params.setups)]
     finally:
         ray.shutdown()
     return rows, cfg

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="agent-steps per second of the core simulator, its PettingZoo face and mpe2's simple_spread",
         description=(
             "Agent-steps per second of the encirclement core (several B), its PettingZoo face and mpe2 "
-            "simple_spread_v3 (unavailable without the bench extra), with random actions; prints a table and "
+            "simple_spread_v4 (unavailable without the bench extra), with random actions; prints a table and "
             "the core / mpe2 ratio."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -87,12 +87,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     train_defaults = train_bench.TrainBenchParams()
     train = inner.add_parser(
         "train",
-        help="env and agent steps per second of full PPO iterations at n = 8 (Ray; mpe2 for setup c)",
+        help="agent-steps per second of sampling and of PPO iterations: team runner, RLlib's runner, mpe2",
         description=(
-            "Env and agent steps per second of full PPO iterations at n = 8, m = 2 with 2 env runners: "
-            "a) our env + our module, b) our env + RLlib's default MLP, c) mpe2 simple_spread_v3 + MLP "
-            f"(needs the bench extra: {BENCH_EXTRA}), t) a with --checkpoint's weights, u) a as it was "
-            "before team views were shared."
+            "Agent-steps per second of sampling alone and of whole PPO iterations at n = 8, m = 2 with 2 env "
+            "runners, all at TrainConfig's PPO settings: a) our team runner + our module, b) RLlib's "
+            "MultiAgentEnvRunner on our env + the same module, c) mpe2 simple_spread_v4 (N = 8) + RLlib's MLP "
+            f"(needs the bench extra: {BENCH_EXTRA}). Prints the ratios a/b and a/c beside their goals."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -109,6 +109,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="untimed PPO iterations per setup first",
     )
     train.add_argument(
+        "--sample-rounds",
+        type=bounded(int, 1, 10_000),
+        default=train_defaults.sample_rounds,
+        help="timed sampling rounds per setup (one train batch over all runners each)",
+    )
+    train.add_argument(
         "--setups",
         nargs="+",
         choices=sorted(train_bench.SETUPS),
@@ -116,10 +122,12 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="which setups",
     )
     train.add_argument(
-        "--num-envs-per-env-runner", type=bounded(int, 1, 1024), help="sub-envs per runner (default: TrainConfig's)"
+        "--train-batch", type=bounded(int, 16, 10**7), help="env steps per iteration, every setup (default: TrainConfig's)"
+    )
+    train.add_argument(
+        "--num-envs-per-env-runner", type=bounded(int, 1, 4096), help="sub-envs per runner (default: TrainConfig's)"
     )
     train.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
-    train.add_argument("--checkpoint", metavar="CKPT", help="trained module weights for setup t")
     train.set_defaults(run=run_train, subparser=train)
 
     waiting = inner.add_parser(
@@ -182,14 +190,15 @@ def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         params = train_bench.TrainBenchParams(
             iterations=args.iterations,
             warmup=args.warmup,
+            sample_rounds=args.sample_rounds,
             setups=tuple(args.setups),
+            train_batch=args.train_batch,
             num_envs_per_env_runner=args.num_envs_per_env_runner,
-            checkpoint=args.checkpoint,
         )
     except ValueError as err:
         parser.error(f"argument --setups: {err}" if "setup" in str(err) else str(err))
     rows, cfg = train_bench.run_bench(params)
-    print(train_bench.format_table(rows))
+    print(train_bench.format_table(rows, cfg))
     waiting = train_bench.waiting_label()
     print(f"learner threads' waiting: {waiting}")
     if args.json:

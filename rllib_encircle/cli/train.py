@@ -9,6 +9,7 @@ starts, so ``encircle --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -369,6 +370,43 @@ def check_with_rllib(recipe: Recipe) -> None:
                 raise ValueError(f"phase {phase.name}: RLlib refuses the PPO config: {reason}") from None
 
 
+def check_placement(recipe: Recipe, cpus: int | None = None) -> None:
+    """Refuse a train phase whose actors a local Ray instance could never place (it would wait forever).
+
+    A local run gets this machine's CPUs: the driver takes 1, each env runner ``num_cpus_per_env_runner``,
+    each learner actor ``num_cpus_per_learner`` (without GPUs), and learners asking for GPUs need them.
+    A run on a cluster (``--address``) is not checked here: its size is known only once Ray joins it.
+
+    Raises:
+        ValueError: naming the phase, the fields, what they need and what there is.
+    """
+    available = cpus if cpus is not None else len(os.sched_getaffinity(0))
+    for phase in recipe.phases:
+        if not isinstance(phase, TrainPhase):
+            continue
+        runners, learners = phase.config.env_runners, phase.config.learners
+        need = 1.0 + runners.num_env_runners * runners.num_cpus_per_env_runner
+        learner_cpus = learners.num_learners * learners.num_cpus_per_learner if learners.num_gpus_per_learner == 0 else 0
+        if need + learner_cpus > available + 1e-9:
+            parts = f"1 (driver) + env_runners.num_env_runners={runners.num_env_runners} x num_cpus_per_env_runner={runners.num_cpus_per_env_runner:g}"
+            if learner_cpus:
+                parts += f" + learners.num_learners={learners.num_learners} x num_cpus_per_learner={learners.num_cpus_per_learner:g}"
+            raise ValueError(
+                f"phase {phase.name}: {parts} = {need + learner_cpus:g} CPUs, this machine has {available}: "
+                "Ray could never place them (lower them, or run on a cluster with --address)"
+            )
+        if learners.num_gpus_per_learner > 0:
+            import torch  # only when GPUs are asked for
+
+            gpus = torch.cuda.device_count()
+            need_gpus = learners.num_gpus_per_learner * max(learners.num_learners, 1)
+            if need_gpus > gpus:
+                raise ValueError(
+                    f"phase {phase.name}: learners.num_gpus_per_learner={learners.num_gpus_per_learner:g} x "
+                    f"{max(learners.num_learners, 1)} learner(s) needs {need_gpus:g} GPUs, this machine has {gpus}"
+                )
+
+
 def run_location(args: argparse.Namespace) -> tuple[Path, str]:
     """(storage, name) of a new run from ``--out`` or ``--storage`` / ``--name``."""
     if args.out is not None:
@@ -404,6 +442,8 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
                 raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {RECIPE_FILE})")
         else:
             recipe = recipe_from_args(args)
+            if args.address is None:
+                check_placement(recipe)
             check_with_rllib(recipe)
             storage, name = run_location(args)
             if (storage / name / RECIPE_FILE).exists() or (storage / name / tune_run.CONFIG_FILE).exists():
