@@ -127,6 +127,9 @@ def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:
     }
     assert changed == {
         "env.noop_action": True,
+        "ppo.num_epochs": 3,
+        "ppo.minibatch_size": 512,
+        "curriculum.consecutive": 2,
         "curriculum.plateau_patience": 4,
         "curriculum.plateau_floor": 0.5,
         "stop.env_steps": 3_000_000,

@@ -105,7 +105,7 @@ def test_team_runner_steps_and_gae_equal_rllib_path_on_same_seeds_and_actions(tm
     runner = TeamEnvRunner(config=ppo, worker_index=0, num_workers=0)
     rollout = runner.sample(num_timesteps=STEPS, explore=True)[0]
     cols = rollout.columns
-    assert rollout.env_steps == STEPS
+    assert rollout.env_steps() == STEPS
     # The run covers each kind of ending (else the comparison below would skip a case).
     assert cols[Columns.TERMINATEDS].any() and cols[Columns.TRUNCATEDS].any()
 
@@ -129,7 +129,7 @@ def test_team_runner_steps_and_gae_equal_rllib_path_on_same_seeds_and_actions(tm
     assert len(keys) == len(mask) and [k is not None for k in keys] == mask.tolist()
     ours = {(int(t), int(s)): r for r, (t, s) in enumerate(zip(rollout.rows["step"], rollout.rows["slot"], strict=True))}
     order = np.array([ours[k] for k in keys if k is not None])
-    assert sorted(order.tolist()) == list(range(rollout.agent_steps))
+    assert sorted(order.tolist()) == list(range(rollout.agent_steps()))
 
     with torch.no_grad():
         rllib_values = learner.module[MODULE_ID].compute_values(batch).numpy()[mask]
@@ -155,7 +155,7 @@ def test_rollout_columns_cover_live_robots_of_every_world_with_their_task() -> N
     runner = TeamEnvRunner(config=build_ppo_config(cfg), worker_index=0, num_workers=0)
     runner.set_encircle_task({"n_robots": 4}, [{"n_robots": 2}], probability=0.5)
     out = runner.sample(num_timesteps=5 * 20)[0]
-    assert out.env_steps == 100
+    assert out.env_steps() == 100
     per_step = np.bincount(out.rows["step"] * 5 + out.rows["world"], minlength=100)
     # Every world steps every step, with the stage's team of 4 or a rehearsed team of 2.
     assert set(per_step.tolist()) == {2, 4}

@@ -16,6 +16,7 @@ weight sync and metrics). c needs mpe2, from the ``bench`` extra (``pip install 
 Usage:
     encircle bench train                   # a, b, c at TrainConfig's settings
     encircle bench train --setups a c --train-batch 512 --iterations 1 --warmup 0 --json out.json
+    encircle bench train --minibatch-size 512 --num-epochs 3   # the quick start's lean learner
 """
 
 from __future__ import annotations
@@ -64,6 +65,10 @@ class TrainBenchParams:
     """Keys of :data:`SETUPS`, measured in this order."""
     train_batch: int | None = None
     """Env steps per iteration for every setup (None: TrainConfig's); the minibatch is capped by it."""
+    minibatch_size: int | None = None
+    """Rows per minibatch for every setup (None: TrainConfig's)."""
+    num_epochs: int | None = None
+    """Epochs per update for every setup (None: TrainConfig's)."""
     num_envs_per_env_runner: int | None = None
     """Sub-envs (worlds) per runner, every setup (None: TrainConfig's)."""
 
@@ -115,10 +120,12 @@ def train_config(params: TrainBenchParams, runner: str = "team") -> TrainConfig:
     runners: dict[str, Any] = {"num_env_runners": NUM_ENV_RUNNERS, "runner": runner}
     if params.num_envs_per_env_runner is not None:
         runners["num_envs_per_env_runner"] = params.num_envs_per_env_runner
-    ppo: dict[str, Any] = {}
-    if params.train_batch is not None:
-        base = TrainConfig().ppo
-        ppo = {"train_batch_size_per_learner": params.train_batch, "minibatch_size": min(base.minibatch_size, params.train_batch)}
+    base = TrainConfig().ppo
+    batch = params.train_batch if params.train_batch is not None else base.train_batch_size_per_learner
+    minibatch = params.minibatch_size if params.minibatch_size is not None else base.minibatch_size
+    ppo: dict[str, Any] = {"train_batch_size_per_learner": batch, "minibatch_size": min(minibatch, batch)}
+    if params.num_epochs is not None:
+        ppo["num_epochs"] = params.num_epochs
     env, off = {"n_robots": N_ROBOTS, "n_obstacles": N_OBSTACLES}, {"interval": 0}
     return TrainConfig.from_dict(
         {"env": env, "env_runners": runners, "ppo": ppo, "evaluation": off, "record": {"enabled": False}}

@@ -12,6 +12,7 @@ from rllib_encircle.bench import model as model_bench
 from rllib_encircle.bench import train as train_bench
 from rllib_encircle.bench import waiting as waiting_bench
 from rllib_encircle.cli.common import check_output_file
+from rllib_encircle.training.config import TrainConfig
 
 BENCH_EXTRA = "pip install 'rllib-encircle[bench]'"
 
@@ -85,6 +86,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     model.set_defaults(run=run_model, subparser=model)
 
     train_defaults = train_bench.TrainBenchParams()
+    defaults_cfg = TrainConfig()  # the settings a training run starts from
     train = inner.add_parser(
         "train",
         help="agent-steps per second of sampling and of PPO iterations: team runner, RLlib's runner, mpe2",
@@ -122,10 +124,22 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="which setups",
     )
     train.add_argument(
-        "--train-batch", type=bounded(int, 16, 10**7), help="env steps per iteration, every setup (default: TrainConfig's)"
+        "--train-batch",
+        type=bounded(int, 16, 10**7),
+        default=defaults_cfg.ppo.train_batch_size_per_learner,
+        help="env steps per iteration, every setup",
     )
     train.add_argument(
-        "--num-envs-per-env-runner", type=bounded(int, 1, 4096), help="sub-envs per runner (default: TrainConfig's)"
+        "--minibatch-size", type=bounded(int, 1, 10**7), default=defaults_cfg.ppo.minibatch_size, help="rows per minibatch"
+    )
+    train.add_argument(
+        "--num-epochs", type=bounded(int, 1, 1000), default=defaults_cfg.ppo.num_epochs, help="epochs per update"
+    )
+    train.add_argument(
+        "--num-envs-per-env-runner",
+        type=bounded(int, 1, 4096),
+        default=defaults_cfg.env_runners.num_envs_per_env_runner,
+        help="sub-envs (worlds) per runner, every setup",
     )
     train.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
     train.set_defaults(run=run_train, subparser=train)
@@ -193,6 +207,8 @@ def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             sample_rounds=args.sample_rounds,
             setups=tuple(args.setups),
             train_batch=args.train_batch,
+            minibatch_size=args.minibatch_size,
+            num_epochs=args.num_epochs,
             num_envs_per_env_runner=args.num_envs_per_env_runner,
         )
     except ValueError as err:

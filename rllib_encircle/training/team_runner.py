@@ -55,6 +55,7 @@ from ray.rllib.utils.metrics import (
     NUM_MODULE_STEPS_SAMPLED_LIFETIME,
     WEIGHTS_SEQ_NO,
 )
+from ray.rllib.callbacks.utils import make_callback
 from ray.rllib.utils import force_list
 
 from rllib_encircle.envs import common
@@ -81,7 +82,7 @@ class TeamRollout:
             scaled, ``terminateds`` / ``truncateds`` (R,) bool (this step ended the robot's episode that
             way), ``value_targets`` (R,) and ``advantages`` (R,) *before* standardization.
         rows: (R,) int arrays ``step``, ``world``, ``slot`` (:data:`ROW_KEYS`).
-        env_steps: T x B.
+        num_env_steps: T x B.
         bootstrap_obs: observations the bootstrap values were computed on, for the rows that ended their
             episode by the time limit or at the rollout's end: (K, ...) per key, with ``bootstrap_rows``
             (K,) the row each belongs to.
@@ -89,11 +90,14 @@ class TeamRollout:
 
     columns: dict[str, Any]
     rows: dict[str, np.ndarray]
-    env_steps: int
+    num_env_steps: int
     bootstrap_obs: dict[str, np.ndarray] = field(default_factory=dict)
     bootstrap_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
-    @property
+    def env_steps(self) -> int:
+        """T x B, as RLlib's episodes count them (``on_sample_end`` callbacks may call it)."""
+        return self.num_env_steps
+
     def agent_steps(self) -> int:
         """R, the robot steps of the rollout."""
         return len(self.columns[Columns.ACTIONS])
@@ -115,7 +119,7 @@ def team_batch(rollouts: Sequence[TeamRollout], module_id: str) -> MultiAgentBat
     for key in (Columns.ACTIONS, Columns.ACTION_LOGP, Columns.ACTION_DIST_INPUTS, Postprocessing.VALUE_TARGETS):
         data[key] = np.concatenate([c[key] for c in cols])
     data[Postprocessing.ADVANTAGES] = standardize(np.concatenate([c[Postprocessing.ADVANTAGES] for c in cols]))
-    env_steps = sum(r.env_steps for r in rollouts)
+    env_steps = sum(r.env_steps() for r in rollouts)
     return MultiAgentBatch({module_id: SampleBatch(data)}, env_steps=env_steps)
 
 
@@ -136,11 +140,11 @@ def sample_rollouts(group: Any, env_steps: int) -> tuple[list[TeamRollout], list
         runner = group.local_env_runner
         rollouts = runner.sample(num_timesteps=env_steps)
         return rollouts, [runner.get_metrics()]
-    while sum(r.env_steps for r in rollouts) < env_steps:
+    while sum(r.env_steps() for r in rollouts) < env_steps:
         healthy = group.num_healthy_remote_workers()
         if healthy == 0:
             break
-        per = math.ceil((env_steps - sum(r.env_steps for r in rollouts)) / healthy)
+        per = math.ceil((env_steps - sum(r.env_steps() for r in rollouts)) / healthy)
         results = group.foreach_env_runner(
             lambda r, n=per: (r.sample(num_timesteps=n), r.get_metrics()), local_env_runner=False
         )
@@ -295,7 +299,14 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
             steps = max(1, math.ceil(num_timesteps / b))
         if force_reset or self._obs is None:
             self._obs = self._reset(np.ones(b, bool))
-        return [self._rollout(steps, explore, random_actions)]
+        rollouts = [self._rollout(steps, explore, random_actions)]
+        make_callback(
+            "on_sample_end",
+            callbacks_objects=self._callbacks,
+            callbacks_functions=self.config.callbacks_on_sample_end,
+            kwargs={"env_runner": self, "metrics_logger": self.metrics, "samples": rollouts},
+        )
+        return rollouts
 
     def _reset(self, mask: np.ndarray) -> dict[str, np.ndarray]:
         """Start new episodes in the worlds of ``mask`` (tasks drawn per world); all worlds' observations."""
@@ -430,7 +441,7 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
         return TeamRollout(
             columns=columns,
             rows={"step": where[:, 0], "world": where[:, 1], "slot": where[:, 2]},
-            env_steps=env_steps,
+            num_env_steps=env_steps,
             bootstrap_obs=bootstrap_obs,
             bootstrap_rows=row_of[boot[:, 0], boot[:, 1], boot[:, 2]] if len(boot) else np.zeros(0, np.int64),
         )
