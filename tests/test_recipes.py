@@ -129,6 +129,8 @@ def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:
         "env.noop_action": True,
         "ppo.num_epochs": 3,
         "ppo.minibatch_size": 512,
+        "evaluation.episodes": 200,
+        "curriculum.threshold": 0.92,
         "curriculum.consecutive": 2,
         "curriculum.plateau_patience": 4,
         "curriculum.plateau_floor": 0.5,
