@@ -406,9 +406,7 @@ def test_stage_advance_reaches_the_runners_and_survives_a_checkpoint(tmp_path: P
     cfg = TrainConfig.from_dict({**TINY, "evaluation": {**TINY["evaluation"], "interval": 1}, "env_runners": REMOTE})
 
     def runner_teams(algo) -> list[int]:
-        return algo.env_runner_group.foreach_env_runner(
-            lambda r: runner_task(r)[0].n_robots, local_env_runner=False
-        )
+        return algo.env_runner_group.foreach_env_runner(lambda r: runner_task(r)[0].n_robots, local_env_runner=False)
 
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:

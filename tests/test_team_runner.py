@@ -127,7 +127,9 @@ def test_team_runner_steps_and_gae_equal_rllib_path_on_same_seeds_and_actions(tm
             slot = common.agent_index(sa_ep.agent_id)
             keys += [(t0 + k, slot) for k in range(len(sa_ep) - 1)] + [None]
     assert len(keys) == len(mask) and [k is not None for k in keys] == mask.tolist()
-    ours = {(int(t), int(s)): r for r, (t, s) in enumerate(zip(rollout.rows["step"], rollout.rows["slot"], strict=True))}
+    ours = {
+        (int(t), int(s)): r for r, (t, s) in enumerate(zip(rollout.rows["step"], rollout.rows["slot"], strict=True))
+    }
     order = np.array([ours[k] for k in keys if k is not None])
     assert sorted(order.tolist()) == list(range(rollout.agent_steps()))
 
@@ -192,6 +194,7 @@ def test_two_cpu_learners_train_on_the_team_runners_batches_and_stay_in_step() -
     try:
         algo = build_ppo_config(cfg).build_algo()
         try:
+
             def weights(learner) -> dict:
                 return {k: np.array(v) for k, v in learner.module[MODULE_ID].get_state().items()}
 

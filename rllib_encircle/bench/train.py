@@ -168,14 +168,14 @@ def mpe2_config(cfg: TrainConfig) -> Any:
         .env_runners(
             num_env_runners=runners.num_env_runners,
             num_envs_per_env_runner=runners.num_envs_per_env_runner,
-            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,
+            num_cpus_per_env_runner=runners.num_cpus_per_env_runner,  # type: ignore[arg-type]  # hinted int, takes fractions
             episodes_to_numpy=False,  # 1.25x faster for mpe2 here (rllib-notes): be fair to it
             env_to_module_connector=_flatten,
         )
         .learners(num_learners=0, num_gpus_per_learner=0)
         .resources(num_cpus_for_main_process=1)
         .training(**{key: getattr(cfg.ppo, key) for key in BATCH_KEYS})
-        .callbacks([functools.partial(TorchThreadsCallback, cfg.torch_threads, cfg.learner_threads)])
+        .callbacks([functools.partial(TorchThreadsCallback, cfg.torch_threads, cfg.learner_threads)])  # type: ignore[list-item]  # RLlib calls it
         .debugging(seed=cfg.seed)
     )
 
@@ -204,15 +204,17 @@ def measure(setup: str, params: TrainBenchParams) -> Measurement:
     cfg = train_config(params, runner="rllib" if setup == "b" else "team")
     algo = (mpe2_config(cfg) if setup == "c" else build_ppo_config(cfg)).build_algo()
     build_seconds = time.perf_counter() - start
+    group = algo.env_runner_group
+    assert group is not None  # built by Algorithm.setup
     try:
         per_runner = -(-cfg.ppo.train_batch_size_per_learner // NUM_ENV_RUNNERS)
         sample_steps, sample_seconds = 0, 0.0
-        algo.env_runner_group.foreach_env_runner(
+        group.foreach_env_runner(
             functools.partial(_sample_agent_steps, env_steps=per_runner), local_env_runner=False
         )  # warm-up round
         for i in range(params.sample_rounds):
             t0 = time.perf_counter()
-            counts = algo.env_runner_group.foreach_env_runner(
+            counts = group.foreach_env_runner(
                 functools.partial(_sample_agent_steps, env_steps=per_runner), local_env_runner=False
             )
             sample_seconds += time.perf_counter() - t0
@@ -245,8 +247,16 @@ def measure(setup: str, params: TrainBenchParams) -> Measurement:
     finally:
         algo.stop()
     return Measurement(
-        setup, SETUPS[setup], sample_steps, sample_seconds, params.iterations, env_steps, agent_steps, seconds,
-        learn[0], build_seconds,
+        setup,
+        SETUPS[setup],
+        sample_steps,
+        sample_seconds,
+        params.iterations,
+        env_steps,
+        agent_steps,
+        seconds,
+        learn[0],
+        build_seconds,
     )
 
 

@@ -130,7 +130,10 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="env steps per iteration, every setup",
     )
     train.add_argument(
-        "--minibatch-size", type=bounded(int, 1, 10**7), default=defaults_cfg.ppo.minibatch_size, help="rows per minibatch"
+        "--minibatch-size",
+        type=bounded(int, 1, 10**7),
+        default=defaults_cfg.ppo.minibatch_size,
+        help="rows per minibatch",
     )
     train.add_argument(
         "--num-epochs", type=bounded(int, 1, 1000), default=defaults_cfg.ppo.num_epochs, help="epochs per update"

@@ -386,11 +386,19 @@ def check_placement(recipe: Recipe, cpus: int | None = None) -> None:
             continue
         runners, learners = phase.config.env_runners, phase.config.learners
         need = 1.0 + runners.num_env_runners * runners.num_cpus_per_env_runner
-        learner_cpus = learners.num_learners * learners.num_cpus_per_learner if learners.num_gpus_per_learner == 0 else 0
+        learner_cpus = (
+            learners.num_learners * learners.num_cpus_per_learner if learners.num_gpus_per_learner == 0 else 0
+        )
         if need + learner_cpus > available + 1e-9:
-            parts = f"1 (driver) + env_runners.num_env_runners={runners.num_env_runners} x num_cpus_per_env_runner={runners.num_cpus_per_env_runner:g}"
+            parts = (
+                f"1 (driver) + env_runners.num_env_runners={runners.num_env_runners} x "
+                f"num_cpus_per_env_runner={runners.num_cpus_per_env_runner:g}"
+            )
             if learner_cpus:
-                parts += f" + learners.num_learners={learners.num_learners} x num_cpus_per_learner={learners.num_cpus_per_learner:g}"
+                parts += (
+                    f" + learners.num_learners={learners.num_learners} x "
+                    f"num_cpus_per_learner={learners.num_cpus_per_learner:g}"
+                )
             raise ValueError(
                 f"phase {phase.name}: {parts} = {need + learner_cpus:g} CPUs, this machine has {available}: "
                 "Ray could never place them (lower them, or run on a cluster with --address)"

@@ -62,6 +62,9 @@ class EncirclePPO(PPO):
         and send the new weights back, as PPO does."""
         if not uses_team_runner(self.config):
             return super().training_step()
+        # Built by Algorithm.setup (hinted Optional until then).
+        assert self.metrics is not None and self.config is not None
+        assert self.learner_group is not None and self.env_runner_group is not None
         with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
             rollouts, runner_metrics = sample_rollouts(self.env_runner_group, self.config.total_train_batch_size)
             if not rollouts:  # every runner died: RLlib restores them before the next iteration
@@ -86,7 +89,7 @@ class EncirclePPO(PPO):
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
             self.env_runner_group.sync_weights(
                 from_worker_or_learner_group=self.learner_group,
-                policies=set(learner_results[0].keys()) - {ALL_MODULES},
+                policies=sorted(set(learner_results[0].keys()) - {ALL_MODULES}),
                 inference_only=True,
             )
         return None

@@ -48,10 +48,10 @@ import numpy as np
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.sim.world import Task
 from rllib_encircle.offline.module_dir import write_module_dir
 from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.world import Task
 from rllib_encircle.training.persist import persist_to_trial
 from rllib_encircle.training.plateau import PlateauRule, set_learning_rate
 from rllib_encircle.training.recording import eval_round_seed

@@ -108,7 +108,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
             num_cpus_per_env_runner=runners.num_cpus_per_env_runner,  # type: ignore[arg-type]  # hinted int, takes fractions
             rollout_fragment_length=runners.rollout_fragment_length,
             episodes_to_numpy=runners.episodes_to_numpy,
-            **({"env_runner_cls": TeamEnvRunner} if runners.runner == "team" else {}),
+            env_runner_cls=TeamEnvRunner if runners.runner == "team" else None,  # None: RLlib's own
         )
         .fault_tolerance(
             restart_failed_env_runners=runners.restart_failed,
@@ -116,8 +116,8 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
         )
         .learners(
             num_learners=cfg.learners.num_learners,
-            num_gpus_per_learner=cfg.learners.num_gpus_per_learner,  # type: ignore[arg-type]  # takes fractions
-            num_cpus_per_learner=cfg.learners.num_cpus_per_learner,  # type: ignore[arg-type]
+            num_gpus_per_learner=cfg.learners.num_gpus_per_learner,
+            num_cpus_per_learner=cfg.learners.num_cpus_per_learner,
             learner_class=EncirclePPOLearner,
             learner_config_dict={
                 "teacher_coeff": ppo.teacher_coeff,

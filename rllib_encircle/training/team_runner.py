@@ -35,12 +35,14 @@ import numpy as np
 import ray
 import torch
 from gymnasium import spaces as gym_spaces
+from ray.rllib.callbacks.utils import make_callback
 from ray.rllib.core import COMPONENT_RL_MODULE
 from ray.rllib.core.columns import Columns
 from ray.rllib.env import INPUT_ENV_SINGLE_SPACES, INPUT_ENV_SPACES
 from ray.rllib.env.env_runner import EnvRunner
 from ray.rllib.evaluation.postprocessing import Postprocessing
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils import force_list
 from ray.rllib.utils.checkpoints import Checkpointable
 from ray.rllib.utils.metrics import (
     EPISODE_LEN_MEAN,
@@ -55,8 +57,6 @@ from ray.rllib.utils.metrics import (
     NUM_MODULE_STEPS_SAMPLED_LIFETIME,
     WEIGHTS_SEQ_NO,
 )
-from ray.rllib.callbacks.utils import make_callback
-from ray.rllib.utils import force_list
 
 from rllib_encircle.envs import common
 from rllib_encircle.sim.config import EnvConfig
@@ -217,7 +217,8 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
         self._ep_reward = np.zeros(b)
         self._ep_return = np.zeros(b)
         self._ep_steps = np.zeros(b, np.int64)
-        self.env = self.world  # RLlib reads ``env`` to tell a sampling runner from an idle local one
+        # RLlib reads ``env`` to tell a sampling runner from an idle local one (hinted as a gym env).
+        self.env = self.world  # type: ignore[assignment]
 
     def make_module(self) -> None:
         """The shared module with its value head (the runner computes the values GAE needs)."""
@@ -404,8 +405,21 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
         ended_all = terminated | truncated
         ended_all[-1] = True  # the rollout's end is a chunk boundary: bootstrap[-1] holds its values
         targets = value_targets(rewards, values, ended_all, bootstrap, np.zeros((b, n)), self._gamma, self._lambda)
-        return self._pack(active, obs_buf, actions, logp, logits, values, rewards, terminated, truncated,
-                          targets, boot_obs, boot_at, steps * b)
+        return self._pack(
+            active,
+            obs_buf,
+            actions,
+            logp,
+            logits,
+            values,
+            rewards,
+            terminated,
+            truncated,
+            targets,
+            boot_obs,
+            boot_at,
+            steps * b,
+        )
 
     @property
     def _gamma(self) -> float:
@@ -413,10 +427,24 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
 
     @property
     def _lambda(self) -> float:
-        return float(self.config.lambda_)
+        return float(self.config.lambda_)  # type: ignore[attr-defined]  # PPOConfig's field, absent from the hints
 
-    def _pack(self, active, obs_buf, actions, logp, logits, values, rewards, terminated, truncated, targets,
-              boot_obs, boot_at, env_steps) -> TeamRollout:  # noqa: ANN001  (all (T, B, N, ...) arrays)
+    def _pack(
+        self,
+        active,
+        obs_buf,
+        actions,
+        logp,
+        logits,
+        values,
+        rewards,
+        terminated,
+        truncated,
+        targets,
+        boot_obs,
+        boot_at,
+        env_steps,
+    ) -> TeamRollout:  # noqa: ANN001  (all (T, B, N, ...) arrays)
         """The live rows of the rollout's arrays as a :class:`TeamRollout`; logs the step counters."""
         steps, b, n = active.shape
         where = np.argwhere(active)  # (R, 3) step, world, slot: time-major
