@@ -8,7 +8,8 @@ is RLlib's (Gymnasium's):
 - a step that *terminates* its episode (the target encircled) has no successor: its next value is 0;
 - a step that *truncates* it (the time limit) bootstraps from the value of its final observation;
 - the last step of a rollout that did not end its episode bootstraps from the value of the observation
-  the next rollout starts from, as RLlib does at an episode chunk's end;
+  the next rollout starts from, as RLlib does at an episode chunk's end (the caller marks that step
+  ``ended`` and puts the value in ``bootstrap``);
 - the advantage does not propagate across any of these boundaries.
 
 ``tests/test_team_runner.py`` checks the value targets and advantages against RLlib's own connector
@@ -25,7 +26,6 @@ def value_targets(
     values: np.ndarray,
     ended: np.ndarray,
     bootstrap: np.ndarray,
-    last_values: np.ndarray,
     gamma: float,
     lambda_: float,
 ) -> np.ndarray:
@@ -34,10 +34,10 @@ def value_targets(
     Args:
         rewards: (T, B, N) r_t of each robot slot (any value where a slot is inactive).
         values: (T, B, N) V(s_t) computed when the step was taken.
-        ended: (T, B) bool, world b's episode ended (terminated or truncated) at step t.
-        bootstrap: (T, B, N) the next value at the steps that ended an episode: 0 where it terminated,
-            V(final observation) where it was truncated (read only where ``ended``).
-        last_values: (B, N) V of the observations after the last step (the next rollout's first).
+        ended: (T, B) bool, world b's episode ended (terminated or truncated) at step t, or was cut there
+            by the rollout's end; the last step must be marked (nothing follows it).
+        bootstrap: (T, B, N) the next value at the steps marked in ``ended``: 0 where the episode
+            terminated, else V of the observation that followed (read only where ``ended``).
         gamma: discount factor.
         lambda_: GAE lambda.
 
@@ -47,20 +47,21 @@ def value_targets(
     Example:
         >>> r = np.array([[[1.0]], [[1.0]]])  # T = 2, B = 1, N = 1
         >>> v = np.zeros((2, 1, 1))
-        >>> value_targets(r, v, np.array([[False], [True]]), np.zeros((2, 1, 1)), np.zeros((1, 1)), 0.5, 1.0)[:, 0, 0]
+        >>> value_targets(r, v, np.array([[False], [True]]), np.zeros((2, 1, 1)), 0.5, 1.0)[:, 0, 0]
         array([1.5, 1. ], dtype=float32)
     """
     steps = rewards.shape[0]
     rewards, values = np.asarray(rewards, np.float64), np.asarray(values, np.float64)
     advantages = np.zeros(rewards.shape, np.float64)
     running = np.zeros(rewards.shape[1:], np.float64)  # (B, N)
+    if steps and not np.all(ended[-1]):
+        raise ValueError("value_targets: the last step of every world must be marked ended (cut)")
     for t in reversed(range(steps)):
         cut = ended[t][:, None]  # (B, 1)
-        following = last_values if t == steps - 1 else values[t + 1]
+        following = bootstrap[t] if t == steps - 1 else values[t + 1]
         next_value = np.where(cut, bootstrap[t], following)
         delta = rewards[t] + gamma * next_value - values[t]
-        carry = 0.0 if t == steps - 1 else gamma * lambda_
-        running = delta + carry * np.where(cut, 0.0, running)
+        running = delta + gamma * lambda_ * np.where(cut, 0.0, running)
         advantages[t] = running
     return (advantages + values).astype(np.float32)
 

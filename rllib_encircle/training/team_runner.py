@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -83,16 +83,11 @@ class TeamRollout:
             way), ``value_targets`` (R,) and ``advantages`` (R,) *before* standardization.
         rows: (R,) int arrays ``step``, ``world``, ``slot`` (:data:`ROW_KEYS`).
         num_env_steps: T x B.
-        bootstrap_obs: observations the bootstrap values were computed on, for the rows that ended their
-            episode by the time limit or at the rollout's end: (K, ...) per key, with ``bootstrap_rows``
-            (K,) the row each belongs to.
     """
 
     columns: dict[str, Any]
     rows: dict[str, np.ndarray]
     num_env_steps: int
-    bootstrap_obs: dict[str, np.ndarray] = field(default_factory=dict)
-    bootstrap_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def env_steps(self) -> int:
         """T x B, as RLlib's episodes count them (``on_sample_end`` callbacks may call it)."""
@@ -364,8 +359,6 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
         terminated = np.zeros((steps, b), bool)
         truncated = np.zeros((steps, b), bool)
         bootstrap = np.zeros((steps, b, n), np.float32)
-        boot_obs: list[dict[str, np.ndarray]] = []
-        boot_at: list[np.ndarray] = []  # (K_t, 3) step, world, slot of each bootstrap observation
         step_actions = np.zeros((b, n), np.int64)
         for t in range(steps):
             live = world.state.robot_active.copy()  # (B, N)
@@ -394,8 +387,6 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
                 where = np.argwhere(live & cut[:, None])  # (K, 2) world, slot
                 picked = {k: v[where[:, 0], where[:, 1]] for k, v in result.obs.items()}
                 bootstrap[t][where[:, 0], where[:, 1]] = self._values(picked)
-                boot_obs.append(picked)
-                boot_at.append(np.column_stack([np.full(len(where), t), where]))
             if ended.any():
                 self._log_episodes(np.flatnonzero(ended), result.terminated)
                 obs = self._reset(ended)
@@ -404,49 +395,7 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
         self._obs = obs
         ended_all = terminated | truncated
         ended_all[-1] = True  # the rollout's end is a chunk boundary: bootstrap[-1] holds its values
-        targets = value_targets(rewards, values, ended_all, bootstrap, np.zeros((b, n)), self._gamma, self._lambda)
-        return self._pack(
-            active,
-            obs_buf,
-            actions,
-            logp,
-            logits,
-            values,
-            rewards,
-            terminated,
-            truncated,
-            targets,
-            boot_obs,
-            boot_at,
-            steps * b,
-        )
-
-    @property
-    def _gamma(self) -> float:
-        return float(self.config.gamma)
-
-    @property
-    def _lambda(self) -> float:
-        return float(self.config.lambda_)  # type: ignore[attr-defined]  # PPOConfig's field, absent from the hints
-
-    def _pack(
-        self,
-        active,
-        obs_buf,
-        actions,
-        logp,
-        logits,
-        values,
-        rewards,
-        terminated,
-        truncated,
-        targets,
-        boot_obs,
-        boot_at,
-        env_steps,
-    ) -> TeamRollout:  # noqa: ANN001  (all (T, B, N, ...) arrays)
-        """The live rows of the rollout's arrays as a :class:`TeamRollout`; logs the step counters."""
-        steps, b, n = active.shape
+        targets = value_targets(rewards, values, ended_all, bootstrap, self._gamma, self._lambda)
         where = np.argwhere(active)  # (R, 3) step, world, slot: time-major
         sel = (where[:, 0], where[:, 1], where[:, 2])
         columns: dict[str, Any] = {
@@ -461,18 +410,17 @@ class TeamEnvRunner(EnvRunner, Checkpointable):
             Postprocessing.VALUE_TARGETS: targets[sel],
             Postprocessing.ADVANTAGES: (targets - values)[sel],
         }
-        row_of = np.full((steps, b, n), -1, np.int64)
-        row_of[sel] = np.arange(len(where))
-        boot = np.concatenate(boot_at) if boot_at else np.zeros((0, 3), np.int64)
-        bootstrap_obs = {k: np.concatenate([o[k] for o in boot_obs]) for k in obs_buf} if boot_obs else {}
-        self._log_steps(env_steps, active)
-        return TeamRollout(
-            columns=columns,
-            rows={"step": where[:, 0], "world": where[:, 1], "slot": where[:, 2]},
-            num_env_steps=env_steps,
-            bootstrap_obs=bootstrap_obs,
-            bootstrap_rows=row_of[boot[:, 0], boot[:, 1], boot[:, 2]] if len(boot) else np.zeros(0, np.int64),
-        )
+        self._log_steps(steps * b, active)
+        rows = {"step": where[:, 0], "world": where[:, 1], "slot": where[:, 2]}
+        return TeamRollout(columns=columns, rows=rows, num_env_steps=steps * b)
+
+    @property
+    def _gamma(self) -> float:
+        return float(self.config.gamma)
+
+    @property
+    def _lambda(self) -> float:
+        return float(self.config.lambda_)  # type: ignore[attr-defined]  # PPOConfig's field, absent from the hints
 
     # ---------------------------------------------------------------------------------- metrics
     def _log_steps(self, env_steps: int, active: np.ndarray) -> None:
