@@ -8,6 +8,7 @@ successful episodes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from tqdm import tqdm
 
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.disturbance import Disturbance, observe_disturbed
 from rllib_encircle.sim.geometry import obstacle_on_circle
 from rllib_encircle.sim.state import WorldState
 from rllib_encircle.sim.world import EncircleWorld
@@ -34,6 +36,7 @@ JSON_KEYS: tuple[str, ...] = (
     "episodes",
     "collisions",
     "config",
+    "faults",
 )
 
 
@@ -63,6 +66,7 @@ class EvalResult:
             that step; NaN without a contact.
         trajectory: the states of every step of the first episode (B = 1 each, the reset state first)
             when ``record_first``, else None.
+        disturbance: the faults of the run (``sim.disturbance``; all zero for a clean one).
     """
 
     success_rate: float
@@ -82,6 +86,7 @@ class EvalResult:
     first_contact_step: np.ndarray = field(repr=False)
     first_contact_distance: np.ndarray = field(repr=False)
     trajectory: list[WorldState] | None = field(default=None, repr=False)
+    disturbance: Disturbance = field(default_factory=Disturbance)
 
     @property
     def obstacle_on_circle_rate(self) -> float:
@@ -136,6 +141,7 @@ class EvalResult:
             "episodes": int(self.episodes),
             "collisions": self.collision_breakdown(),
             "config": self.config.to_dict(),
+            "faults": dataclasses.asdict(self.disturbance),
         }
 
     def format_table(self) -> str:
@@ -192,6 +198,7 @@ def evaluate(
     num_worlds: int | None = None,
     progress: bool = False,
     record_first: bool = False,
+    disturbance: Disturbance | None = None,
 ) -> EvalResult:
     """Run ``episodes`` episodes of ``policy`` on ``config``'s task and measure them.
 
@@ -203,6 +210,8 @@ def evaluate(
         num_worlds: worlds stepped together (default ``min(episodes, 100)``); results depend on it.
         progress: show a tqdm bar of finished episodes on stderr.
         record_first: keep the state of every step of the first episode, for rendering.
+        disturbance: lost messages, sensing noise or a robot that drops out (``sim.disturbance``), drawn from
+            a generator of its own seeded by ``seed``; None: a clean run.
 
     Returns:
         The metrics and per-episode arrays.
@@ -218,7 +227,18 @@ def evaluate(
         raise ValueError(f"num_worlds={num_worlds!r} is out of range [1, inf)")
     b = min(num_worlds, episodes)  # more worlds than episodes would only idle
     world = EncircleWorld(config, num_worlds=b, seed=seed)
-    obs = world.reset()
+    disturbance = disturbance or Disturbance()
+    if disturbance.dropout_step is not None and config.n_robots < 3:
+        raise ValueError(f"a robot can drop out only of teams of 3 or more, not n_robots={config.n_robots}")
+    fault_rng = np.random.default_rng([seed, 1])  # the disturbance's own draws: the layouts stay those of seed
+
+    def sensed() -> dict[str, np.ndarray]:
+        if not disturbance.changes_observation:
+            return world.observe()
+        return observe_disturbed(world.state, world.geometry, config, disturbance, fault_rng)
+
+    world.reset()
+    obs = sensed()
 
     success = np.zeros(episodes, bool)
     collided = np.zeros(episodes, bool)
@@ -244,7 +264,7 @@ def evaluate(
         actions = np.zeros(rows.shape, np.int64)
         actions[rows] = policy.compute_actions(flatten_robots(obs, rows))  # (R,) -> (B, N)
         result = world.step(actions)
-        obs = result.obs
+        obs = result.obs if not disturbance.changes_observation else sensed()
         if recording and trajectory is not None:
             trajectory.append(world.state.select(0))
 
@@ -261,6 +281,12 @@ def evaluate(
             first_step[first] = world.state.steps[first]
             first_distance[first] = mean_distance[first]
         done = running & (result.terminated | result.truncated)  # (B,)
+        if disturbance.dropout_step is not None:  # the first robot leaves the worlds that go on
+            leaving = np.zeros(rows.shape, bool)
+            leaving[:, 0] = running & ~done & (world.state.steps == disturbance.dropout_step)
+            if leaving.any():
+                world.remove_robots(leaving)
+                obs = sensed()
         if not done.any():
             continue
         finished = episode_of[done]
@@ -287,7 +313,8 @@ def evaluate(
             any_collision[restart] = False
             robot_contact[restart] = obstacle_contact[restart] = False
             first_step[restart], first_distance[restart] = 0, np.nan
-            obs = world.reset(restart)
+            world.reset(restart)
+            obs = sensed()
             on_circle[episode_of[restart]] = obstacle_on_circle(world.state, config)[restart]
     bar.close()
 
@@ -310,4 +337,5 @@ def evaluate(
         first_contact_step=first_contact_step,
         first_contact_distance=first_contact_distance,
         trajectory=trajectory,
+        disturbance=disturbance,
     )

@@ -109,6 +109,7 @@ def record_episode(
     *,
     compression: str = "zstd",
     check: Callable[[], None] | None = None,
+    mirror: Callable[[str, bytes, int], None] | None = None,
 ) -> Outcome:
     """Reset ``world`` (B = 1) with ``meta.episode_seed``, run ``policy`` to the episode's end, record it.
 
@@ -121,7 +122,7 @@ def record_episode(
     if world.num_worlds != 1:
         raise ValueError(f"world must have num_worlds=1, got {world.num_worlds}")
     obs = world.reset(seed=meta.episode_seed)
-    with EpisodeRecorder(path, world.config, meta, compression=compression) as recorder:
+    with EpisodeRecorder(path, world.config, meta, compression=compression, mirror=mirror) as recorder:
         recorder.record_reset(world.state)
         while not recorder.done:
             rows = world.state.robot_active  # (1, N) robots that act
@@ -151,6 +152,7 @@ def rollout_episodes(
     compression: str = "zstd",
     on_episode: Callable[[RolloutResult], None] | None = None,
     check: Callable[[], None] | None = None,
+    mirror: Callable[[str, bytes, int], None] | None = None,
 ) -> list[RolloutResult]:
     """Record ``episodes`` episodes of ``policy``, one file each, in ``out_dir``.
 
@@ -168,6 +170,7 @@ def rollout_episodes(
         compression: chunk compression (``zstd``, ``lz4`` or ``none``).
         on_episode: called after each finished episode (e.g. to print progress).
         check: called after every step, e.g. ``StopSignals.check`` of :func:`catch_stop_signals`.
+        mirror: gets every message written as well (``EpisodeRecorder``'s ``mirror``; a live view).
 
     Returns:
         One result per episode, in order.
@@ -194,7 +197,7 @@ def rollout_episodes(
             policy_kind=policy_kind,
         )
         path = folder / meta.file_name
-        outcome = record_episode(world, policy, path, meta, compression=compression, check=check)
+        outcome = record_episode(world, policy, path, meta, compression=compression, check=check, mirror=mirror)
         result = RolloutResult(path=path, outcome=outcome)
         results.append(result)
         if on_episode is not None:

@@ -11,6 +11,7 @@ One module per subcommand, each with a ``register(sub)`` that adds its parser an
   paper's figures;
 - ``plot`` (:mod:`~.plot`): a training run's evaluation curve;
 - ``mcap`` (:mod:`~.mcap`): check episode files, draw one;
+- ``export`` (:mod:`~.export`): a trained module as one robot's policy (ONNX graphs, safetensors);
 - ``bench`` (:mod:`~.bench`): throughput benchmarks.
 
 :mod:`~.common` holds the policy and task options they share. Importing the CLI loads neither torch, Ray
@@ -25,7 +26,7 @@ import sys
 from collections.abc import Sequence
 
 from rllib_encircle import __version__, cpu_waiting
-from rllib_encircle.cli import bench, imitate, mcap, plot, results, rollout, train
+from rllib_encircle.cli import bench, export, imitate, mcap, plot, results, rollout, train
 from rllib_encircle.cli import eval as eval_command
 from rllib_encircle.cli.common import Parser
 
@@ -34,7 +35,7 @@ BROKEN_PIPE_STATUS = 128 + 13
 TRAINING_COMMANDS = ("train", "imitate")
 """Commands whose own process (imitate) or Ray workers (train) learn: their torch threads spin (cpu_waiting).
 ``encircle bench model`` and ``bench train`` choose so themselves, as they measure a training's learner."""
-SUBCOMMANDS = (eval_command, rollout, train, imitate, results, plot, mcap, bench)
+SUBCOMMANDS = (eval_command, rollout, train, imitate, results, plot, mcap, export, bench)
 """The subcommand modules, in the order ``encircle --help`` lists them."""
 
 

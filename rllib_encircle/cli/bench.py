@@ -1,9 +1,12 @@
-"""``encircle bench env | model | train | waiting``: throughput of the simulator, the model and PPO."""
+"""``encircle bench env | model | train | robot | waiting``: throughput of the simulator, the model and PPO, and
+one robot's decision latency."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
@@ -11,7 +14,7 @@ from rllib_encircle.bench import env as env_bench
 from rllib_encircle.bench import model as model_bench
 from rllib_encircle.bench import train as train_bench
 from rllib_encircle.bench import waiting as waiting_bench
-from rllib_encircle.cli.common import check_output_file
+from rllib_encircle.cli.common import check_output_file, make_parent
 from rllib_encircle.training.config import TrainConfig
 
 BENCH_EXTRA = "pip install 'rllib-encircle[bench]'"
@@ -147,6 +150,26 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     train.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
     train.set_defaults(run=run_train, subparser=train)
 
+    robot = inner.add_parser(
+        "robot",
+        help="microseconds per robot decision through ONNX Runtime and torch, one thread (needs the export extra)",
+        description=(
+            "Latency of one robot's decision (sense, K rounds of messages, act: rllib_encircle.onboard.robot.Robot) "
+            "with the broadcasts its neighbours sent in a real team step of --checkpoint, through the exported "
+            "ONNX graphs in ONNX Runtime and through torch, one thread each; median, p99 and mean in microseconds. "
+            "Needs the export extra (pip install 'rllib-encircle[export]')."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    robot.add_argument("--checkpoint", default="rllib_encircle/pretrained/table1_best", help="the module to time")
+    robot.add_argument("--robots", type=bounded(int, 2, 64), default=8, help="team size n of the recorded step")
+    robot.add_argument("--obstacles", type=bounded(int, 0, 64), default=2, help="obstacles m of the recorded step")
+    robot.add_argument("--decisions", type=bounded(int, 1, 10**7), default=2000, help="timed decisions per runtime")
+    robot.add_argument("--warmup", type=bounded(int, 0, 10**6), default=200, help="untimed decisions first")
+    robot.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="seed of the recorded layout")
+    robot.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
+    robot.set_defaults(run=run_robot, subparser=robot)
+
     waiting = inner.add_parser(
         "waiting",
         help="milliseconds per minibatch with torch's threads waiting passively or spinning, alone and in pairs",
@@ -222,6 +245,36 @@ def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     print(f"learner threads' waiting: {waiting}")
     if args.json:
         train_bench.write_json(args.json, rows, cfg, params, waiting)
+    return 0
+
+
+def run_robot(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle bench robot``: time one robot's decision in ONNX Runtime and torch, print, write the JSON."""
+    check_output_file(parser, "--json", args.json)
+    if not os.path.isdir(args.checkpoint):
+        parser.error(f"argument --checkpoint: {args.checkpoint} is not a folder (a module dir)")
+    try:
+        # Lazy: torch and the ONNX exporter take seconds to import, and the export extra is optional.
+        import onnxruntime  # noqa: F401
+        import onnxscript  # noqa: F401
+
+        from rllib_encircle.bench import robot as robot_bench
+    except ImportError as err:
+        parser.error(f"encircle bench robot needs the export extra (pip install 'rllib-encircle[export]'): {err}")
+    params = robot_bench.RobotBenchParams(
+        checkpoint=args.checkpoint,
+        robots=args.robots,
+        obstacles=args.obstacles,
+        decisions=args.decisions,
+        warmup=args.warmup,
+        seed=args.seed,
+    )
+    result = robot_bench.run_robot_bench(params)
+    print(robot_bench.format_robot_bench(result))
+    if args.json:
+        make_parent(args.json)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
     return 0
 
 

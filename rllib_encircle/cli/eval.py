@@ -19,6 +19,7 @@ from rllib_encircle.cli.common import (
     policy_maker,
 )
 from rllib_encircle.evaluation import evaluate
+from rllib_encircle.sim.disturbance import MAX_NOISE, Disturbance
 from rllib_encircle.policies.base import BlindPolicy
 from rllib_encircle.reports.failures import MAX_EPISODES as MAX_REPORT_EPISODES
 from rllib_encircle.reports.failures import failure_modes, format_modes
@@ -61,6 +62,46 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="every robot observation with its obstacles masked out: a policy that steers around what it "
         "sees collides more blind (the obstacles are still there)",
     )
+    faults = ev.add_argument_group(
+        "faults (rllib_encircle/sim/disturbance.py; encircle results robustness runs a grid of them)"
+    )
+    faults.add_argument(
+        "--message-loss",
+        type=bounded(float, 0.0, 1.0),
+        default=0.0,
+        metavar="P",
+        help="each step each directed link is down with probability P, in [0, 1], for all K rounds (default 0)",
+    )
+    faults.add_argument(
+        "--position-noise",
+        type=bounded(float, 0.0, MAX_NOISE),
+        default=0.0,
+        metavar="SIGMA",
+        help=f"each robot senses its own position off by N(0, SIGMA^2) m per axis, SIGMA in [0, {MAX_NOISE:g}] (default 0)",
+    )
+    faults.add_argument(
+        "--velocity-noise",
+        type=bounded(float, 0.0, MAX_NOISE),
+        default=0.0,
+        metavar="SIGMA",
+        help=f"each robot senses its own velocity off by N(0, SIGMA^2) m/s per axis, SIGMA in [0, {MAX_NOISE:g}] "
+        "(default 0)",
+    )
+    faults.add_argument(
+        "--dropout-step",
+        type=bounded(int, 1, 100_000),
+        default=None,
+        metavar="STEP",
+        help="at this step the team's first robot stops and leaves; the others must encircle without it "
+        "(needs n >= 3)",
+    )
+    faults.add_argument(
+        "--comm-range",
+        type=bounded(float, 0.01, 100.0),
+        default=None,
+        metavar="M",
+        help="communication range in m, in [0.01, 100], replacing the task's (1 m): robots farther apart do not hear each other",
+    )
     ev.add_argument(
         "--report",
         choices=REPORTS,
@@ -87,8 +128,20 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``encircle eval``: evaluate, print the table, write JSON and the picture if asked, print the reports."""
     try:
         config = eval_config(args)
+        if args.comm_range is not None:
+            config = config.replace(comm_range=args.comm_range)
     except ValueError as err:
         parser.error(str(err))
+    disturbance = Disturbance(
+        message_loss=args.message_loss,
+        position_noise=args.position_noise,
+        velocity_noise=args.velocity_noise,
+        dropout_step=args.dropout_step,
+    )
+    if args.dropout_step is not None and config.n_robots < 3:
+        parser.error(f"argument --dropout-step: a robot can drop out only of teams of 3 or more, not --robots {config.n_robots}")
+    if args.report and (disturbance.label() != "clean" or args.comm_range is not None):
+        parser.error("argument --report: the reports run the clean task; leave out the fault options")
     check_output_file(parser, "--json", args.json)
     check_output_file(parser, "--render", args.render)
     if args.report and args.episodes > MAX_REPORT_EPISODES:
@@ -111,13 +164,16 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             num_worlds=args.num_worlds,
             progress=progress,
             record_first=args.render is not None,
+            disturbance=disturbance,
         )
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
         parser.error(f"arguments --robots/--obstacles: {err}")
     blind = " (obstacles hidden)" if args.hide_obstacles else ""
+    fault = "" if disturbance.label() == "clean" else f" faults: {disturbance.label()}"
+    radio = "" if args.comm_range is None else f" comm_range={config.comm_range:g}"
     print(
         f"policy={label}{actions_note(args)}{blind} n={config.n_robots} m={config.n_obstacles} "
-        f"v_T={config.target_speed} frame={config.frame} seed={args.seed}"
+        f"v_T={config.target_speed} frame={config.frame} seed={args.seed}{radio}{fault}"
     )
     print(result.format_table())
     if args.json is not None:

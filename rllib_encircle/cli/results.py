@@ -1,5 +1,5 @@
-"""``encircle results [run] RUN_DIR`` and ``encircle results grid``: a run's tables, or one policy on a grid of
-tasks, beside the paper's figures."""
+"""``encircle results [run] RUN_DIR``, ``encircle results grid`` and ``encircle results robustness``: a run's tables,
+one policy on a grid of tasks beside the paper's figures, or one policy under faults."""
 
 from __future__ import annotations
 
@@ -23,6 +23,7 @@ from rllib_encircle.cli.common import (
     policy_maker,
 )
 from rllib_encircle.reports.grid import GRIDS, grid_heading, grid_json, grid_tables, run_grid
+from rllib_encircle.reports.robustness import CONDITIONS, robustness_json, robustness_table, run_robustness
 from rllib_encircle.reports.paper import PAPERS
 from rllib_encircle.reports.run_log import ResultsError, recipe_paper
 from rllib_encircle.reports.run_tables import NO_PAPER, run_report
@@ -118,6 +119,31 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     add_setting_arguments(grid)
     grid.add_argument("--json", metavar="OUT", default=None, help="write every cell's figures to this file")
     grid.set_defaults(run=run_results_grid, subparser=grid)
+
+    robust = inner.add_parser(
+        "robustness",
+        help="test one policy under lost messages, sensing noise, a robot dropping out, shorter radio range",
+        description=(
+            "Evaluate one policy on one task under each fault of a fixed grid and print collision-free S%, S% and "
+            "the change in S% from the clean run: "
+            + "; ".join(c.label() for c in CONDITIONS)
+            + ". Every row runs the same episodes (the same --seed, so the same layouts); each is what 'encircle "
+            "eval' prints with the matching --message-loss, --position-noise, --velocity-noise, --dropout-step or "
+            "--comm-range (rllib_encircle/sim/disturbance.py says what each does)."
+        ),
+    )
+    add_policy_arguments(robust)
+    robust.add_argument("--robots", type=bounded(int, 3, MAX_TEAM), default=8, help="team size n (default 8)")
+    robust.add_argument("--obstacles", type=bounded(int, 0, MAX_TEAM), default=2, help="obstacles m (default 2)")
+    robust.add_argument(
+        "--target-speed", type=bounded(float, 0.0, 10.0), default=0.0, help="escape speed v_T in m/s (default 0)"
+    )
+    robust.add_argument(
+        "--episodes", type=bounded(int, 1, MAX_EPISODES), default=500, help="episodes per row (default %(default)s)"
+    )
+    add_setting_arguments(robust)
+    robust.add_argument("--json", metavar="OUT", default=None, help="write every row's figures to this file")
+    robust.set_defaults(run=run_results_robustness, subparser=robust)
     return results
 
 
@@ -157,6 +183,35 @@ def run_results_grid(args: argparse.Namespace, parser: argparse.ArgumentParser) 
         tmp = out.with_name(f".{out.name}.tmp")
         data = grid_json(label, args.checkpoint, args.paper, actions, args.seed, results)
         tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        tmp.replace(out)
+        print(f"\nwrote {out}")
+    return 0
+
+
+def run_results_robustness(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """Evaluate the policy under every condition, print the table, write the JSON if asked."""
+    check_output_file(parser, "--json", args.json)
+    try:
+        task = config_for(args, args.robots, args.obstacles, args.target_speed)
+    except ValueError as err:
+        parser.error(str(err))
+    make, label = policy_maker(args, task, parser)
+    try:
+        rows = run_robustness(make, task, args.episodes, args.seed, progress=True)
+    except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    actions = "sampled" if args.sample else "greedy"
+    print(
+        f"policy={label}{actions_note(args)} n={task.n_robots} m={task.n_obstacles} v_T={task.target_speed} "
+        f"{actions}, {args.episodes} episodes per row, seed {args.seed}\n"
+    )
+    print(robustness_table(rows))
+    if args.json is not None:
+        out = Path(args.json)
+        make_parent(out)
+        tmp = out.with_name(f".{out.name}.tmp")
+        tmp.write_text(json.dumps(robustness_json(label, task, args.seed, rows), indent=2, allow_nan=False) + "\n",
+                       encoding="utf-8")  # fmt: skip
         tmp.replace(out)
         print(f"\nwrote {out}")
     return 0

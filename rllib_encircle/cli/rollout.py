@@ -16,6 +16,7 @@ from rllib_encircle.cli.common import (
     eval_config,
     policy_of,
 )
+from rllib_encircle.episode_log.live import DEFAULT_HOST, DEFAULT_PORT, LiveView
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
 from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
@@ -60,6 +61,33 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     ro.add_argument(
         "--compression", choices=tuple(COMPRESSIONS), default="zstd", help="chunk compression (default %(default)s)"
     )
+    live = ro.add_argument_group("live view (Foxglove: Open connection -> Foxglove WebSocket -> the printed URL)")
+    live.add_argument(
+        "--live",
+        action="store_true",
+        help="also serve the episodes as they are recorded over Foxglove's WebSocket protocol (the same topics "
+        "and messages as the files)",
+    )
+    live.add_argument("--live-host", default=DEFAULT_HOST, help="address to listen on (default %(default)s: this "
+                      "machine only; the server has no authentication)")  # fmt: skip
+    live.add_argument(
+        "--live-port", type=bounded(int, 0, 65535), default=DEFAULT_PORT, help="TCP port, 0 for any free one "
+        "(default %(default)s)"
+    )  # fmt: skip
+    live.add_argument(
+        "--live-speed",
+        type=bounded(float, 0.0, 1000.0),
+        default=1.0,
+        help="pace of the live messages, x real time (default %(default)s; 0: as fast as they come)",
+    )
+    live.add_argument(
+        "--live-wait",
+        type=bounded(float, 0.0, 86_400.0),
+        default=60.0,
+        metavar="SECONDS",
+        help="wait this long for a viewer to subscribe before the first episode (default %(default)s; 0: start "
+        "at once)",
+    )
     ro.set_defaults(run=run_rollout, subparser=ro)
     return ro
 
@@ -71,7 +99,21 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     except ValueError as err:
         parser.error(str(err))
     check_output_folder(parser, "--out", args.out)
+    if not args.live and any(
+        getattr(args, name) != default
+        for name, default in (("live_host", DEFAULT_HOST), ("live_port", DEFAULT_PORT), ("live_speed", 1.0), ("live_wait", 60.0))
+    ):
+        parser.error("the --live-* options need --live")
     policy, label = policy_of(args, config, parser)
+    view = None
+    if args.live:
+        try:
+            view = LiveView(host=args.live_host, port=args.live_port, speed=args.live_speed)
+        except OSError as err:
+            parser.error(f"argument --live-port: {err}")
+        print(f"live view at {view.url} (Foxglove: Open connection -> Foxglove WebSocket)", flush=True)
+        if args.live_wait > 0 and not view.wait_for_viewer(args.live_wait):
+            print(f"no viewer subscribed within {args.live_wait:g} s; recording anyway", flush=True)
     if args.checkpoint is not None:
         kind = "checkpoint"
         folder, base = os.path.split(os.path.normpath(label))
@@ -106,7 +148,10 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
                 compression=args.compression,
                 on_episode=report,
                 check=stop.check,
+                mirror=None if view is None else view.mirror,
             )
+            if view is not None:
+                view.drain()
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
         parser.error(f"arguments --robots/--obstacles: {err}")
     except Interrupted as interrupted:
@@ -116,6 +161,9 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
             file=sys.stderr,
         )
         return 128 + interrupted.signum
+    finally:
+        if view is not None:
+            view.close()
     successes = sum(r.outcome.success for r in results)
     print(f"{len(results)} files in {args.out}, {successes} encircled")
     return 0

@@ -33,6 +33,7 @@ ended and the MCAP summary is written and synced to disk. So:
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -123,6 +124,7 @@ class EpisodeRecorder:
         *,
         compression: str = "zstd",
         chunk_size: int = DEFAULT_CHUNK_SIZE,
+        mirror: Callable[[str, bytes, int], None] | None = None,
     ) -> None:
         """Open ``NAME.mcap.part`` next to ``path`` and write the header and the metadata.
 
@@ -132,6 +134,8 @@ class EpisodeRecorder:
             meta: who wrote the episode (default ``EpisodeMeta()``).
             compression: chunk compression, one of ``zstd``, ``lz4``, ``none``.
             chunk_size: uncompressed bytes per chunk (>= 1024).
+            mirror: also called with (topic, message bytes, simulation time in ns) for every message written,
+                e.g. :meth:`~rllib_encircle.episode_log.live.LiveView.mirror`.
 
         Raises:
             ValueError: a bad path suffix, compression or chunk size.
@@ -144,6 +148,7 @@ class EpisodeRecorder:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1024:
             raise ValueError(f"chunk_size={chunk_size!r} is out of range [1024, inf)")
         self.config = config
+        self.mirror = mirror
         self.meta = EpisodeMeta() if meta is None else meta
         self.part_path = part_path(self.path)
         step_duration_ns(config.dt)  # fail now, not at the first step, on a dt below 1 ns
@@ -321,6 +326,8 @@ class EpisodeRecorder:
 
     def _write_bytes(self, topic: str, data: bytes, time_ns: int) -> None:
         self._writer.add_message(channel_id=self._channels[topic], log_time=time_ns, publish_time=time_ns, data=data)
+        if self.mirror is not None:
+            self.mirror(topic, data, time_ns)
 
     def _write_state(self, world: WorldState, numbers: StepNumbers | None, geom: TeamGeometry | None = None) -> int:
         """Write the scene and metrics of one world (B = 1) at its step; return the log time."""

@@ -82,7 +82,12 @@ class TeamEncoder(nn.Module):
         self.obstacle_position_scale = obstacle_position_scale
 
     def forward(
-        self, target: torch.Tensor, robots: torch.Tensor, obstacles: torch.Tensor, obstacle_mask: torch.Tensor
+        self,
+        target: torch.Tensor,
+        robots: torch.Tensor,
+        obstacles: torch.Tensor,
+        obstacle_mask: torch.Tensor,
+        unrolled: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode each robot row.
 
@@ -91,6 +96,8 @@ class TeamEncoder(nn.Module):
             robots: (B, N, 5) row states s_j^r.
             obstacles: (B, N, M, 4) obstacles each row's robot sees, nearest first.
             obstacle_mask: (B, N, M) 1 where the slot is real.
+            unrolled: run the obstacle LSTM step by step (:meth:`ObstacleLSTM.forward_unrolled`, exportable to
+                ONNX) instead of as a packed sequence; the same result.
 
         Returns:
             s_jn: (B, N, 32) processed states s̃^jn.
@@ -107,7 +114,8 @@ class TeamEncoder(nn.Module):
             scale = torch.ones(obstacles.shape[-1], dtype=obstacles.dtype, device=obstacles.device)
             scale[2:4] = self.obstacle_position_scale
             obstacles = obstacles * scale  # (B, N, M, 4)
-        s_obst = self.obstacles(obstacles.reshape(b * n, m, f), obstacle_mask.reshape(b * n, m))  # (B*N, 10)
+        lstm = self.obstacles.forward_unrolled if unrolled else self.obstacles
+        s_obst = lstm(obstacles.reshape(b * n, m, f), obstacle_mask.reshape(b * n, m))  # (B*N, 10)
         s_obst = s_obst.reshape(b, n, s_obst.shape[-1])  # (B*N, 10) -> (B, N, 10)
         # Process FC on [s_j^r ‖ s̃^T ‖ s̃^o]: the same Linear(35, 32), applied part by part so the target's
         # share is computed once per observation (B rows) and broadcast over N, not once per robot row.

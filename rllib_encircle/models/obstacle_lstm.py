@@ -90,3 +90,34 @@ class ObstacleLSTM(nn.Module):
         packed = pack_padded_sequence(seq, lengths.clamp_min(1).cpu(), batch_first=True, enforce_sorted=False)
         _, (h_n, _) = self.lstm(packed)  # h_n: (1, R, H), in the original row order
         return torch.where(lengths[:, None] > 0, h_n[0], 0.0)  # (R, H)
+
+    def forward_unrolled(self, obstacles: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` as M explicit LSTM steps, each applied only where its slot is real.
+
+        The same result (to float rounding): the slots run last to first, which feeds the real ones
+        farthest first, and a padding slot leaves the state as it is. No packed sequence and no
+        data-dependent length, so it exports to ONNX (:mod:`rllib_encircle.onboard.onnx_export`) with a
+        fixed number of slots; the batched module keeps the packed kernel, which is faster over many rows.
+
+        Args:
+            obstacles: (R, M, F) obstacle states, nearest first.
+            mask: (R, M) 1 where the slot holds a real obstacle.
+
+        Returns:
+            (R, H) final hidden state per row; zero for rows without obstacles.
+        """
+        lstm = self.lstm
+        rows, slots = obstacles.shape[:2]
+        h = obstacles.new_zeros(rows, self.hidden_size)  # (R, H)
+        c = obstacles.new_zeros(rows, self.hidden_size)
+        bias = lstm.bias_ih_l0 + lstm.bias_hh_l0  # (4H,) gates i, f, g, o (torch's order)
+        inputs = obstacles @ lstm.weight_ih_l0.T + bias  # (R, M, 4H): every slot's input share at once
+        real = mask > 0.5 if mask.dtype.is_floating_point else mask.bool()  # (R, M)
+        for t in range(slots - 1, -1, -1):  # nearest-first slots, run last to first: farthest first
+            gates = inputs[:, t] + h @ lstm.weight_hh_l0.T  # (R, 4H)
+            i, f, g, o = gates.chunk(4, dim=1)
+            c_next = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+            h_next = torch.sigmoid(o) * torch.tanh(c_next)
+            keep = real[:, t, None]  # (R, 1)
+            h, c = torch.where(keep, h_next, h), torch.where(keep, c_next, c)
+        return h

@@ -50,17 +50,21 @@ def observation_shapes(config: EnvConfig) -> dict[str, tuple[int, ...]]:
     }
 
 
-def observe(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[str, np.ndarray]:
-    """Every robot's observation, float32, with leading axes (B, N); rows of inactive robots are zero.
+def own_sensing(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[str, np.ndarray]:
+    """What each robot senses by itself, before any message: its own row of every team view.
+
+    This is the input of one robot's onboard policy (:mod:`rllib_encircle.onboard`); :func:`observe` builds
+    the team views from these rows and the communication graph.
 
     Returns:
-        dict with target (B, N, 4), robots (B, N, N, 5), obstacles (B, N, N, M, 4),
-        obstacle_mask (B, N, N, M), robot_mask (B, N, N), adjacency (B, N, N, N), self_index (B, N, N).
+        dict of float32 arrays with leading axes (B, N), zero for inactive robots: target (B, N, 4), robot
+        (B, N, 5) [v_x, v_y, p_x, p_y, distance to target], obstacles (B, N, M, 4) nearest first,
+        obstacle_mask (B, N, M).
     """
-    b, n = state.robot_active.shape
-    m = state.obstacle_pos.shape[1]
     f32 = np.float32
-    active = state.robot_active
+    active = state.robot_active  # (B, N)
+    b, n = active.shape
+    m = state.obstacle_pos.shape[1]
     origin = state.target_pos if config.frame == "target" else np.zeros_like(state.target_pos)  # (B, 2)
 
     target = np.concatenate([state.target_vel, state.target_pos], axis=1).astype(f32)  # (B, 4)
@@ -70,7 +74,7 @@ def observe(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[st
     local[..., 4] = np.where(active, geom.target_dist, 0.0)
     local *= active[..., None]
 
-    # Obstacles each robot j sees, nearest first: (B, N, M). Obstacles are static: velocity 0.
+    # Obstacles each robot sees, nearest first: (B, N, M). Obstacles are static: velocity 0.
     seen = geom.obstacle_dist <= config.obstacle_view_range
     order = np.argsort(np.where(seen, geom.obstacle_dist, np.inf), axis=2, kind="stable")
     seen_sorted = np.take_along_axis(seen, order, axis=2)
@@ -78,16 +82,37 @@ def observe(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[st
     obstacles = np.zeros((b, n, m, OBSTACLE_FEATURES), f32)
     obstacles[..., 2:4] = obstacle_xy[np.arange(b)[:, None, None], order]  # (B, N, M, 2)
     obstacles *= seen_sorted[..., None]
+    return {
+        "target": target[:, None, :] * active[..., None].astype(f32),  # (B, N, 4)
+        "robot": local,
+        "obstacles": obstacles,
+        "obstacle_mask": seen_sorted.astype(f32),
+    }
 
+
+def observe(state: WorldState, geom: TeamGeometry, config: EnvConfig) -> dict[str, np.ndarray]:
+    """Every robot's observation, float32, with leading axes (B, N); rows of inactive robots are zero.
+
+    Robot i's team view holds the :func:`own_sensing` rows of the robots it hears within K hops
+    (``geom.reach``) and the communication edges ``geom.comm`` among them.
+
+    Returns:
+        dict with target (B, N, 4), robots (B, N, N, 5), obstacles (B, N, N, M, 4),
+        obstacle_mask (B, N, N, M), robot_mask (B, N, N), adjacency (B, N, N, N), self_index (B, N, N).
+    """
+    f32 = np.float32
+    active = state.robot_active
+    n = active.shape[1]
+    own = own_sensing(state, geom, config)
     hidden_mask = ~geom.reach  # (B, N_i, N_j): robot j is beyond robot i's K hops
     hidden = np.flatnonzero(hidden_mask)
     adjacency = team_view(geom.comm.astype(f32), hidden)  # (B, N_i, N_j, N_k)
     adjacency.transpose(0, 1, 3, 2)[hidden_mask] = 0.0  # no edge into a hidden robot k either (a view)
     return {
-        "target": target[:, None, :] * active[..., None].astype(f32),  # (B, N, 4)
-        "robots": team_view(local, hidden),  # (B, N_i, N_j, 5)
-        "obstacles": team_view(obstacles, hidden),  # (B, N_i, N_j, M, 4)
-        "obstacle_mask": team_view(seen_sorted.astype(f32), hidden),  # (B, N_i, N_j, M)
+        "target": own["target"],  # (B, N, 4)
+        "robots": team_view(own["robot"], hidden),  # (B, N_i, N_j, 5)
+        "obstacles": team_view(own["obstacles"], hidden),  # (B, N_i, N_j, M, 4)
+        "obstacle_mask": team_view(own["obstacle_mask"], hidden),  # (B, N_i, N_j, M)
         "robot_mask": geom.reach.astype(f32),  # (B, N_i, N_j)
         "adjacency": adjacency,
         "self_index": np.eye(n, dtype=f32)[None] * active[..., None].astype(f32),  # (B, N_i, N_j)

@@ -108,6 +108,25 @@ class EncircleWorld:
         self.state = state.copy()
         self._geom = None
 
+    def remove_robots(self, leaving: np.ndarray) -> dict[str, np.ndarray]:
+        """Take the robots where ``leaving`` (B, N) is True out of their teams for the rest of their episodes
+        (a robot that stops and leaves the arena); the others go on, judged as a team of the rest.
+
+        Raises:
+            ValueError: a team would keep fewer than 2 robots.
+
+        Returns:
+            Observations of all B worlds without them.
+        """
+        leaving = np.asarray(leaving, bool) & self.state.robot_active
+        remaining = (self.state.robot_active & ~leaving).sum(axis=1)
+        if (leaving.any(axis=1) & (remaining < 2)).any():
+            raise ValueError("a team cannot drop below 2 robots")
+        self.state.robot_active = self.state.robot_active & ~leaving
+        self.state.robot_vel[leaving] = 0.0
+        self._geom = None
+        return self.observe()
+
     def reset(
         self, mask: np.ndarray | None = None, seed: int | None = None, tasks: Sequence[Task] | None = None
     ) -> dict[str, np.ndarray]:

@@ -216,12 +216,17 @@ class RecordParams:
     """Episodes recorded per recorded evaluation round (the round's first K)."""
     interval: int = 1
     """Record every this many evaluation rounds (rounds come every ``evaluation.interval`` iterations)."""
+    live_port: int | None = None
+    """Also serve the recorded episodes live to Foxglove over WebSocket on 127.0.0.1:PORT, from the process that
+    records them (``episode_log.live``; 0: any free port, logged); None: no live view."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
             raise ValueError(f"record.enabled must be a bool, got {self.enabled!r}")
         _check("record.episodes", self.episodes, 1, MAX_RECORD_EPISODES, integer=True)
         _check("record.interval", self.interval, 1, 10**6, integer=True)
+        if self.live_port is not None:
+            _check("record.live_port", self.live_port, 0, 65535, integer=True)
 
 
 @dataclass(frozen=True)

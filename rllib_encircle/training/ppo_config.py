@@ -84,6 +84,7 @@ def build_ppo_config(cfg: TrainConfig, trial_dir: str | os.PathLike[str] | None 
                 seed=cfg.seed,
                 module_id=MODULE_ID,
                 trial_dir=None if trial_dir is None else str(Path(trial_dir).resolve()),
+                live_port=cfg.record.live_port,
             )
         )
     # The runners' envs start at the first stage's task, not at the env section's: a curriculum whose

@@ -35,6 +35,7 @@ from typing import Any
 
 from ray.rllib.callbacks.callbacks import RLlibCallback
 
+from rllib_encircle.episode_log.live import LiveView
 from rllib_encircle.policies.learned import LearnedPolicy
 from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim.config import EnvConfig
@@ -109,6 +110,7 @@ class EpisodeRecordingCallback(RLlibCallback):
         seed: int,
         module_id: str,
         trial_dir: str | None = None,
+        live_port: int | None = None,
     ) -> None:
         """Store what a recording needs.
 
@@ -121,6 +123,8 @@ class EpisodeRecordingCallback(RLlibCallback):
             seed: the run's seed (``TrainConfig.seed``).
             module_id: the module to record.
             trial_dir: where ``episodes/`` goes; None: ``algorithm.logdir``.
+            live_port: also serve the episodes to Foxglove on 127.0.0.1 at this port (``episode_log.live``),
+                from this process, started at the first recording; None: no live view.
         """
         super().__init__()
         self.env = env
@@ -130,6 +134,24 @@ class EpisodeRecordingCallback(RLlibCallback):
         self.seed = seed
         self.module_id = module_id
         self.trial_dir = trial_dir
+        self.live_port = live_port
+        self._view: LiveView | None = None
+        self._view_failed = False
+
+    def live_view(self) -> LiveView | None:
+        """The live view, started on first use; None when not asked for, or when its port could not be bound
+        (logged once: a recording does not stop a training)."""
+        if self.live_port is None or self._view_failed:
+            return None
+        if self._view is None:
+            try:
+                self._view = LiveView(port=self.live_port)
+            except OSError as err:
+                self._view_failed = True
+                logger.warning("no live view: %s", err)
+                return None
+            logger.warning("live view of the recorded episodes at %s", self._view.url)
+        return self._view
 
     def on_train_result(self, *, algorithm: Any, metrics_logger: Any = None, result: dict, **kwargs: Any) -> None:
         """Record K episodes if this iteration ends a recorded evaluation round; note it in ``result``."""
@@ -163,6 +185,7 @@ class EpisodeRecordingCallback(RLlibCallback):
                 first_episode=iteration * EPISODE_SLOTS,
                 policy_label=f"training module {self.module_id!r} after iteration {iteration}",
                 policy_kind="training",
+                mirror=None if (view := self.live_view()) is None else view.mirror,
             )
         finally:
             module.train()  # LearnedPolicy put it in eval mode; leave it as found
