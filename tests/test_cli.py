@@ -164,10 +164,15 @@ COMMANDS = {
     "results": "paper",
     "plot": "evaluation success",
     "mcap": "episode MCAP files",
+    "export": "one robot's policy",
     "bench": "benchmarks",
 }
 """Every subcommand and a phrase its line in ``encircle --help`` says."""
-NESTED = {"mcap": ("info", "render"), "bench": ("env", "model", "train", "waiting"), "results": ("run", "grid")}
+NESTED = {
+    "mcap": ("info", "render"),
+    "bench": ("env", "model", "train", "robot", "waiting"),
+    "results": ("run", "grid", "robustness"),
+}
 
 
 def test_every_command_explains_itself(capsys: pytest.CaptureFixture[str]) -> None:

@@ -104,6 +104,7 @@ def test_json_dict_has_exactly_the_documented_keys(scripted_result: evaluation.E
             "episodes",
             "collisions",
             "config",
+            "faults",
         }
     )
     assert data["config"] == CONFIG.to_dict() and data["episodes"] == 37

@@ -2,7 +2,8 @@
 
 The decision is what :class:`~rllib_encircle.onboard.robot.Robot` runs each step: ``sense``, then ``receive``
 K times with the broadcasts its neighbours sent (recorded from a real team step of the module at n robots after
-``steps`` greedy steps of the batched module, by the robot that hears the most neighbours), through ONNX Runtime (the exported graphs, one thread) and through torch
+``steps`` greedy steps of the batched module, by the robot that hears the most neighbours), through ONNX
+Runtime (the exported graphs, one thread) and through torch
 (one thread), timed one decision at a time. Every figure is in microseconds; median and p99 over the decisions.
 
 Usage:

@@ -19,11 +19,11 @@ from rllib_encircle.cli.common import (
     policy_maker,
 )
 from rllib_encircle.evaluation import evaluate
-from rllib_encircle.sim.disturbance import MAX_NOISE, Disturbance
 from rllib_encircle.policies.base import BlindPolicy
 from rllib_encircle.reports.failures import MAX_EPISODES as MAX_REPORT_EPISODES
 from rllib_encircle.reports.failures import failure_modes, format_modes
 from rllib_encircle.reports.obstacles import obstacle_report
+from rllib_encircle.sim.disturbance import MAX_NOISE, Disturbance
 
 REPORTS = ("failures", "obstacles")
 """``--report`` choices: what blocks Definition 1 in the failed episodes; collisions with obstacles seen and hidden."""
@@ -77,7 +77,8 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         type=bounded(float, 0.0, MAX_NOISE),
         default=0.0,
         metavar="SIGMA",
-        help=f"each robot senses its own position off by N(0, SIGMA^2) m per axis, SIGMA in [0, {MAX_NOISE:g}] (default 0)",
+        help=f"each robot senses its own position off by N(0, SIGMA^2) m per axis, SIGMA in [0, {MAX_NOISE:g}] "
+        "(default 0)",
     )
     faults.add_argument(
         "--velocity-noise",
@@ -92,15 +93,15 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         type=bounded(int, 1, 100_000),
         default=None,
         metavar="STEP",
-        help="at this step the team's first robot stops and leaves; the others must encircle without it "
-        "(needs n >= 3)",
+        help="at this step the team's first robot stops and leaves; the others must encircle without it (needs n >= 3)",
     )
     faults.add_argument(
         "--comm-range",
         type=bounded(float, 0.01, 100.0),
         default=None,
         metavar="M",
-        help="communication range in m, in [0.01, 100], replacing the task's (1 m): robots farther apart do not hear each other",
+        help="communication range in m, in [0.01, 100], replacing the task's (1 m): robots farther apart do not "
+        "hear each other",
     )
     ev.add_argument(
         "--report",
@@ -139,7 +140,9 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         dropout_step=args.dropout_step,
     )
     if args.dropout_step is not None and config.n_robots < 3:
-        parser.error(f"argument --dropout-step: a robot can drop out only of teams of 3 or more, not --robots {config.n_robots}")
+        parser.error(
+            f"argument --dropout-step: a robot can drop out only of teams of 3 or more, not --robots {config.n_robots}"
+        )
     if args.report and (disturbance.label() != "clean" or args.comm_range is not None):
         parser.error("argument --report: the reports run the clean task; leave out the fault options")
     check_output_file(parser, "--json", args.json)

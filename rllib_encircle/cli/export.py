@@ -48,15 +48,16 @@ def run_export(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         check_output_folder(parser, "--onnx", args.onnx)
         try:
             # Lazy: the optional export extra, and the exporter takes seconds to import.
-            from rllib_encircle.onboard.onnx_export import OnnxPieces, export_onnx
             import onnxruntime  # noqa: F401  (checked now, before any work)
             import onnxscript  # noqa: F401
+
+            from rllib_encircle.onboard.onnx_export import OnnxPieces, export_onnx
         except ImportError as err:
             parser.error(f"argument --onnx: needs the export extra ({EXPORT_EXTRA}): {err}")
     check_output_file(parser, "--safetensors", args.safetensors)
     # Lazy: torch and Ray (the module class) take seconds; `encircle --help` loads this module.
-    from rllib_encircle.onboard.robot_policy import RobotPolicy
     from rllib_encircle.onboard.robot import TorchPieces
+    from rllib_encircle.onboard.robot_policy import RobotPolicy
     from rllib_encircle.onboard.team import largest_difference
     from rllib_encircle.onboard.weights import load_robot_policy, save_robot_policy
     from rllib_encircle.policies.learned import load_policy
@@ -70,7 +71,10 @@ def run_export(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         make_parent(args.safetensors)
         save_robot_policy(policy, args.safetensors)
         worst = largest_difference(TorchPieces(policy), TorchPieces(load_robot_policy(args.safetensors)))
-        print(f"wrote {args.safetensors} ({Path(args.safetensors).stat().st_size:,} bytes; reloaded: logits within {worst:.1e})")
+        print(
+            f"wrote {args.safetensors} ({Path(args.safetensors).stat().st_size:,} bytes; "
+            f"reloaded: logits within {worst:.1e})"
+        )
     if args.onnx is not None:
         export_onnx(policy, args.onnx, obstacle_slots=args.obstacle_slots, source=str(learned.source))
         worst = largest_difference(TorchPieces(policy), OnnxPieces(args.onnx))

@@ -23,8 +23,8 @@ from rllib_encircle.cli.common import (
     policy_maker,
 )
 from rllib_encircle.reports.grid import GRIDS, grid_heading, grid_json, grid_tables, run_grid
-from rllib_encircle.reports.robustness import CONDITIONS, robustness_json, robustness_table, run_robustness
 from rllib_encircle.reports.paper import PAPERS
+from rllib_encircle.reports.robustness import CONDITIONS, robustness_json, robustness_table, run_robustness
 from rllib_encircle.reports.run_log import ResultsError, recipe_paper
 from rllib_encircle.reports.run_tables import NO_PAPER, run_report
 

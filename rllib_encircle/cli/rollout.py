@@ -101,7 +101,12 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     check_output_folder(parser, "--out", args.out)
     if not args.live and any(
         getattr(args, name) != default
-        for name, default in (("live_host", DEFAULT_HOST), ("live_port", DEFAULT_PORT), ("live_speed", 1.0), ("live_wait", 60.0))
+        for name, default in (
+            ("live_host", DEFAULT_HOST),
+            ("live_port", DEFAULT_PORT),
+            ("live_speed", 1.0),
+            ("live_wait", 60.0),
+        )
     ):
         parser.error("the --live-* options need --live")
     policy, label = policy_of(args, config, parser)

@@ -20,11 +20,11 @@ import threading
 import time
 from typing import Any
 
-import foxglove
-from foxglove.websocket import ChannelView, Client
+from foxglove.websocket import ChannelView, Client, ServerListener
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
 
+import foxglove
 from rllib_encircle.episode_log.schema import (
     ENCODING,
     TOPIC_EPISODE,
@@ -40,7 +40,7 @@ DEFAULT_BACKLOG = 10_000
 SERVER_NAME = "rllib-encircle"
 
 
-class _Subscriptions:
+class _Subscriptions(ServerListener):
     """The server's listener: counts subscriptions to /scene, and wakes who waits for the first."""
 
     def __init__(self) -> None:
@@ -110,7 +110,11 @@ class LiveView:
                 message_encoding=ENCODING,
                 context=self._context,
             )
-            for topic, kind in ((TOPIC_SCENE, SceneUpdate), (TOPIC_METRICS, EpisodeMetrics), (TOPIC_EPISODE, EpisodeInfo))
+            for topic, kind in (
+                (TOPIC_SCENE, SceneUpdate),
+                (TOPIC_METRICS, EpisodeMetrics),
+                (TOPIC_EPISODE, EpisodeInfo),
+            )
         }
         self._queue: collections.deque[tuple[str, bytes, int]] = collections.deque(maxlen=backlog)
         self._wake = threading.Condition()
@@ -148,12 +152,19 @@ class LiveView:
         """Block until every queued message was sent (or ``timeout`` seconds); True if the queue is empty."""
         return self._idle.wait(timeout)
 
-    def close(self) -> None:
-        """Stop the sending thread (messages still queued are dropped) and the server."""
+    def close(self, linger: float = 1.0) -> None:
+        """Stop the sending thread (messages still queued are dropped) and the server.
+
+        Args:
+            linger: seconds to keep the server up first while a client is subscribed, so that the frames the SDK
+                still buffers for it go out (it has no flush).
+        """
         with self._wake:
             self._closing = True
             self._wake.notify()
         self._thread.join(timeout=5.0)
+        if linger > 0 and self._listener.count > 0 and self.sent:
+            time.sleep(linger)
         self._server.stop()
 
     def __enter__(self) -> LiveView:

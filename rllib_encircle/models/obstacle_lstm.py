@@ -6,6 +6,8 @@ Shapes: R rows (one per robot row of every observation, R = B*N), M obstacle slo
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 from torch import nn
 from torch.nn.utils.rnn import pack_padded_sequence
@@ -35,6 +37,10 @@ def farthest_first(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     step = torch.arange(slots, device=mask.device)[None, :]  # (1, M)
     pick = torch.where(step < lengths[:, None], lengths[:, None] - 1 - step, step)  # reverse the real prefix
     return torch.gather(compact, 1, pick), lengths
+
+
+LSTM_WEIGHTS = ("weight_ih_l0", "weight_hh_l0", "bias_ih_l0", "bias_hh_l0")
+"""``nn.LSTM``'s one-layer weights, which :meth:`ObstacleLSTM.forward_unrolled` applies step by step."""
 
 
 class ObstacleLSTM(nn.Module):
@@ -110,11 +116,11 @@ class ObstacleLSTM(nn.Module):
         rows, slots = obstacles.shape[:2]
         h = obstacles.new_zeros(rows, self.hidden_size)  # (R, H)
         c = obstacles.new_zeros(rows, self.hidden_size)
-        bias = lstm.bias_ih_l0 + lstm.bias_hh_l0  # (4H,) gates i, f, g, o (torch's order)
-        inputs = obstacles @ lstm.weight_ih_l0.T + bias  # (R, M, 4H): every slot's input share at once
+        w_ih, w_hh, b_ih, b_hh = (cast(torch.Tensor, getattr(lstm, name)) for name in LSTM_WEIGHTS)  # (4H, F), (4H, H)
+        inputs = obstacles @ w_ih.T + (b_ih + b_hh)  # (R, M, 4H), gates i, f, g, o: every slot's input share
         real = mask > 0.5 if mask.dtype.is_floating_point else mask.bool()  # (R, M)
         for t in range(slots - 1, -1, -1):  # nearest-first slots, run last to first: farthest first
-            gates = inputs[:, t] + h @ lstm.weight_hh_l0.T  # (R, 4H)
+            gates = inputs[:, t] + h @ w_hh.T  # (R, 4H)
             i, f, g, o = gates.chunk(4, dim=1)
             c_next = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
             h_next = torch.sigmoid(o) * torch.tanh(c_next)

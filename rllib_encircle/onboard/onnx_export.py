@@ -3,11 +3,10 @@
 ``export_onnx(policy, folder)`` writes (H = hidden, W = key width, S = obstacle slots, J = neighbours heard,
 dynamic, at least 1):
 
-| file            | inputs                                                           | outputs                      |
-| --------------- | ---------------------------------------------------------------- | ---------------------------- |
-| encode.onnx     | target (1, 4), robot (1, 5), obstacles (1, S, 4), obstacle_mask (1, S) | s, h, e, query, key     |
-| round_k.onnx    | h (1, H), query (1, W), heard_e (1, J, H), heard_key (1, J, W), heard_mask (1, J) | h_next, e, query_next, key |
-| decide.onnx     | s, h, query, heard_e, heard_key, heard_mask                      | logits (1, n_actions)        |
+- ``encode.onnx``: target (1, 4), robot (1, 5), obstacles (1, S, 4), obstacle_mask (1, S) → s, h, e, query, key;
+- ``round_k.onnx``: h (1, H), query (1, W), heard_e (1, J, H), heard_key (1, J, W), heard_mask (1, J) → h_next,
+  e, query_next, key;
+- ``decide.onnx``: s, h, query, heard_e, heard_key, heard_mask → logits (1, n_actions);
 
 one ``round_k.onnx`` per round k = 1 … K-1 (a module whose rounds share one layer has one ``round.onnx`` used for
 every round), and ``robot.json``, the manifest: the order of the calls, the sizes, the message layout and the
@@ -57,7 +56,12 @@ class _Round(nn.Module):
         self.policy, self.k = policy, k
 
     def forward(
-        self, h: torch.Tensor, query: torch.Tensor, heard_e: torch.Tensor, heard_key: torch.Tensor, heard_mask: torch.Tensor
+        self,
+        h: torch.Tensor,
+        query: torch.Tensor,
+        heard_e: torch.Tensor,
+        heard_key: torch.Tensor,
+        heard_mask: torch.Tensor,
     ) -> tuple[torch.Tensor, ...]:
         return self.policy.round(self.k, h, query, heard_e, heard_key, heard_mask)
 
@@ -100,7 +104,12 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
     j = torch.export.Dim("neighbours", min=1, max=4096)
     heard_example = (torch.zeros(1, 3, hid), torch.zeros(1, 3, width), torch.ones(1, 3))
     heard_shapes = ({1: j}, {1: j}, {1: j})
-    encode_example = (torch.zeros(1, 4), torch.zeros(1, 5), torch.zeros(1, obstacle_slots, 4), torch.zeros(1, obstacle_slots))
+    encode_example = (
+        torch.zeros(1, 4),
+        torch.zeros(1, 5),
+        torch.zeros(1, obstacle_slots, 4),
+        torch.zeros(1, obstacle_slots),
+    )
     own = (torch.zeros(1, hid), torch.zeros(1, width))
     graphs: list[tuple[str, nn.Module, tuple[torch.Tensor, ...], tuple[str, ...], tuple[str, ...], Any]] = [
         ("encode.onnx", _Encode(policy), encode_example, ENCODE_INPUTS, ("s", "h", *BROADCAST), None),
@@ -116,8 +125,9 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
     files = round_files(policy.rounds, policy.gacm.shared)
     for k, name in enumerate(files, start=1):
         if name not in {g[0] for g in graphs}:
-            graphs.append((name, _Round(policy, k), (*own, *heard_example), ROUND_INPUTS, ROUND_OUTPUTS,
-                           ({}, {}, *heard_shapes)))
+            graphs.append(
+                (name, _Round(policy, k), (*own, *heard_example), ROUND_INPUTS, ROUND_OUTPUTS, ({}, {}, *heard_shapes))
+            )
     for name, graph, example, inputs, outputs, dynamic in graphs:
         exporter_log = logging.getLogger("torch.onnx")
         level = exporter_log.level

@@ -9,6 +9,8 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from rllib_encircle.onboard.robot_policy import RobotPolicy
+
 
 @dataclass(frozen=True)
 class Message:
@@ -32,7 +34,9 @@ class RobotPieces(Protocol):
         self, target: np.ndarray, robot: np.ndarray, obstacles: np.ndarray, obstacle_mask: np.ndarray
     ) -> tuple[np.ndarray, ...]: ...
 
-    def round(self, k: int, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]: ...
+    def round(
+        self, k: int, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]
+    ) -> tuple[np.ndarray, ...]: ...
 
     def decide(self, s: np.ndarray, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]) -> np.ndarray: ...
 
@@ -40,7 +44,7 @@ class RobotPieces(Protocol):
 class TorchPieces:
     """A :class:`~rllib_encircle.onboard.robot_policy.RobotPolicy` behind :class:`RobotPieces` (numpy in and out)."""
 
-    def __init__(self, policy: torch.nn.Module) -> None:
+    def __init__(self, policy: RobotPolicy) -> None:
         self.policy = policy.eval()
         self.rounds = int(policy.rounds)
         self.n_actions = int(policy.n_actions)
@@ -82,9 +86,9 @@ def heard_arrays(
     j = max(count, 1) if slots is None else slots
     if count > j:
         raise ValueError(f"heard {count} broadcasts, but the policy has {j} neighbour slots")
-    e = np.zeros((1, j, hidden), dtype)
-    key = np.zeros((1, j, key_width), dtype)
-    mask = np.zeros((1, j), dtype)
+    e: np.ndarray = np.zeros((1, j, hidden), dtype)
+    key: np.ndarray = np.zeros((1, j, key_width), dtype)
+    mask: np.ndarray = np.zeros((1, j), dtype)
     for slot, message in enumerate(messages):
         e[0, slot], key[0, slot], mask[0, slot] = message.e, message.key, 1.0
     return e, key, mask
@@ -119,7 +123,9 @@ class Robot:
         self.neighbour_slots = neighbour_slots
         self.logits: np.ndarray | None = None
         self._round = 0
-        self._s = self._h = self._query = None
+        self._s: np.ndarray = np.zeros(0, np.float32)  # (1, 32) s̃^jn, (1, H) h and (1, W) query of this step
+        self._h: np.ndarray = np.zeros(0, np.float32)
+        self._query: np.ndarray = np.zeros(0, np.float32)
 
     @property
     def action(self) -> int:
@@ -128,9 +134,7 @@ class Robot:
             raise RuntimeError("the robot has not decided yet this step: sense, then receive K rounds")
         return int(np.argmax(self.logits))
 
-    def sense(
-        self, target: np.ndarray, robot: np.ndarray, obstacles: np.ndarray, obstacle_mask: np.ndarray
-    ) -> Message:
+    def sense(self, target: np.ndarray, robot: np.ndarray, obstacles: np.ndarray, obstacle_mask: np.ndarray) -> Message:
         """Start a step from the robot's own sensing; returns its round 1 broadcast.
 
         Args:
@@ -154,12 +158,12 @@ class Robot:
         wrong = [m.sender for m in messages if m.round != self._round]
         if wrong:
             raise ValueError(f"robot {self.index} is in round {self._round}; messages of senders {wrong} are not")
-        hidden, width = self._h.shape[1], self._query.shape[1]  # type: ignore[union-attr]
-        heard = heard_arrays(messages, self.neighbour_slots, hidden, width, self._h.dtype.type)  # type: ignore[union-attr]
+        hidden, width = self._h.shape[1], self._query.shape[1]
+        heard = heard_arrays(messages, self.neighbour_slots, hidden, width, self._h.dtype.type)
         if self._round == self.pieces.rounds:
-            self.logits = self.pieces.decide(self._s, self._h, self._query, heard)[0]  # type: ignore[arg-type]
+            self.logits = self.pieces.decide(self._s, self._h, self._query, heard)[0]
             self._round = 0
             return None
-        self._h, e, self._query, key = self.pieces.round(self._round, self._h, self._query, heard)  # type: ignore[arg-type]
+        self._h, e, self._query, key = self.pieces.round(self._round, self._h, self._query, heard)
         self._round += 1
         return Message(self.index, self._round, e[0], key[0])

@@ -90,8 +90,9 @@ class RobotPolicy(nn.Module):
             attention=config.gacm_attention,
             attention_hidden=config.attention_hidden,
         )
-        self.actor = ActorHead(config.process_hidden + config.broadcast_hidden, config.head_hidden, n_actions,
-                               config.activation)
+        self.actor = ActorHead(
+            config.process_hidden + config.broadcast_hidden, config.head_hidden, n_actions, config.activation
+        )
 
     @property
     def rounds(self) -> int:
@@ -140,10 +141,8 @@ class RobotPolicy(nn.Module):
         """
         layer = self.layer(k)
         e = layer.transform(h)  # (R, H)
-        if layer.attention_kind == "gat":
-            halves = e @ layer.attention.view(2, layer.hidden_size).T  # (R, 2)
-        else:
-            halves = layer.pair(e)  # (R, 2A)
+        gat = layer.attention_kind == "gat"
+        halves = e @ layer.attention.view(2, layer.hidden_size).T if gat else layer.pair(e)  # (R, 2) or (R, 2A)
         width = halves.shape[1] // 2
         return e, halves[:, :width], halves[:, width:]
 

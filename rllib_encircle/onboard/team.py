@@ -40,7 +40,9 @@ def team_step(
     """
     team = [int(i) for i in np.flatnonzero(active)]
     outbox: dict[int, Message | None] = {
-        i: robots[i].sense(sensing["target"][i], sensing["robot"][i], sensing["obstacles"][i], sensing["obstacle_mask"][i])
+        i: robots[i].sense(
+            sensing["target"][i], sensing["robot"][i], sensing["obstacles"][i], sensing["obstacle_mask"][i]
+        )
         for i in team
     }
     for _ in range(robots[team[0]].pieces.rounds):

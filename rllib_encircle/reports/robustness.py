@@ -106,9 +106,11 @@ def robustness_table(rows: Sequence[tuple[Condition, EvalResult]]) -> str:
     return "\n".join(lines)
 
 
-def robustness_json(label: str, task: EnvConfig, seed: int, rows: Sequence[tuple[Condition, EvalResult]]) -> dict[str, Any]:
+def robustness_json(
+    label: str, task: EnvConfig, seed: int, rows: Sequence[tuple[Condition, EvalResult]]
+) -> dict[str, Any]:
     """Every condition's figures (``EvalResult.to_json_dict`` with its faults, without the config), the task and
-the seed, JSON-safe."""
+    the seed, JSON-safe."""
     out = []
     for condition, r in rows:
         figures = r.to_json_dict()
