@@ -14,7 +14,8 @@ from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies import ScriptedPolicy
 from rllib_encircle.reports.robustness import CONDITIONS
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.sim.disturbance import Disturbance, observe_disturbed, sensed_world
+from rllib_encircle.sim.disturbance import Disturbance, observe_disturbed
+from rllib_encircle.sim.geometry import team_geometry
 from rllib_encircle.sim.world import EncircleWorld
 
 CONFIG = EnvConfig(n_robots=6, n_obstacles=2)
@@ -27,23 +28,25 @@ def world(seed: int = 0) -> EncircleWorld:
 
 
 def test_total_message_loss_leaves_every_robot_alone() -> None:
-    w = world()
-    obs = observe_disturbed(w.state, w.geometry, CONFIG, Disturbance(message_loss=1.0), np.random.default_rng(0))
-    active = w.state.robot_active
+    lossy = EncircleWorld(CONFIG.replace(message_loss=1.0), num_worlds=20, seed=0)
+    obs = lossy.reset()
+    active = lossy.state.robot_active
     assert np.array_equal(obs["robot_mask"].sum(-1)[active], np.ones(active.sum()))  # each hears only itself
     assert not obs["adjacency"].any()
-    assert w.geometry.comm.any()  # there were links to lose
+    assert world().geometry.comm.any()  # there were links to lose
 
 
 def test_message_loss_drops_about_p_of_the_links_each_step_in_one_direction() -> None:
-    w = world()
-    rng = np.random.default_rng(1)
+    clean, lossy = world(seed=1), EncircleWorld(CONFIG.replace(message_loss=0.3), num_worlds=20, seed=1)
+    lossy.reset()
+    assert np.array_equal(clean.state.robot_pos, lossy.state.robot_pos)  # the same layouts: drops draw apart
     kept, total, one_way = 0, 0, 0
     for _ in range(20):
-        _, geom = sensed_world(w.state, w.geometry, CONFIG, Disturbance(message_loss=0.3), rng)
-        assert not (geom.comm & ~w.geometry.comm).any()  # no link is made up
+        lossy._geom = None  # draw this step's links again (a new step would)
+        geom = lossy.geometry
+        assert not (geom.comm & ~clean.geometry.comm).any()  # no link is made up
         kept += int(geom.comm.sum())
-        total += int(w.geometry.comm.sum())
+        total += int(clean.geometry.comm.sum())
         one_way += int((geom.comm & ~geom.comm.transpose(0, 2, 1)).sum())
     assert 0.65 < kept / total < 0.75
     assert one_way > 0  # i may hear j while j misses i
@@ -79,9 +82,7 @@ def test_a_robot_drops_out_at_its_step_and_the_rest_are_judged_alone() -> None:
         w.remove_robots(np.eye(1, 8, 0, dtype=bool))
 
 
-@pytest.mark.parametrize(
-    ("field", "value"), [("message_loss", 1.5), ("position_noise", -0.1), ("velocity_noise", 2.0), ("dropout_step", 0)]
-)
+@pytest.mark.parametrize(("field", "value"), [("position_noise", -0.1), ("velocity_noise", 2.0), ("dropout_step", 0)])
 def test_bad_disturbance_names_its_field(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=field):
         Disturbance(**{field: value})
@@ -121,12 +122,27 @@ def test_eval_and_results_robustness_apply_the_faults(tmp_path: Path, capsys: py
     argv = ["eval", "--robots", "4", "--episodes", "10", "--message-loss", "0.5", "--comm-range", "0.5"]
     assert main([*argv, "--json", str(out)]) == 0
     data = json.loads(out.read_text())
-    assert data["faults"]["message_loss"] == 0.5 and data["config"]["comm_range"] == 0.5
-    assert "faults: message loss 0.5" in capsys.readouterr().out
+    assert data["config"]["message_loss"] == 0.5 and data["config"]["comm_range"] == 0.5
+    assert "message_loss=0.5" in capsys.readouterr().out
     table = tmp_path / "robust.json"
     assert main(["results", "robustness", "--robots", "3", "--episodes", "4", "--json", str(table)]) == 0
     rows = json.loads(table.read_text())["conditions"]
     assert [r["condition"] for r in rows] == [c.label() for c in CONDITIONS]
-    assert rows[-1]["comm_range"] == 0.4 and rows[1]["faults"]["message_loss"] == 0.1
+    assert rows[-1]["comm_range"] == 0.4 and rows[1]["message_loss"] == 0.1
     printed = capsys.readouterr().out
     assert printed.count("\n| ") == len(CONDITIONS) + 2  # the header, its rule and one row per condition
+
+
+def test_uniform_message_loss_draws_each_episode_its_own_level() -> None:
+    config = CONFIG.replace(message_loss=0.4, message_loss_uniform=True)
+    lossy = EncircleWorld(config, num_worlds=200, seed=6)
+    lossy.reset()
+    levels = lossy.message_loss.copy()
+    assert levels.min() >= 0.0 and levels.max() <= 0.4 and levels.std() > 0.08  # spread over [0, 0.4]
+    links = team_geometry(lossy.state, config).comm.sum(axis=(1, 2))  # (B,) true links
+    lost = 1.0 - lossy.geometry.comm.sum(axis=(1, 2)) / np.maximum(links, 1)  # (B,) share down this step
+    assert np.corrcoef(levels[links > 10], lost[links > 10])[0, 1] > 0.7  # each world drops at its own level
+    lossy.reset(np.arange(200) < 100)
+    assert np.array_equal(lossy.message_loss[100:], levels[100:]) and not np.array_equal(lossy.message_loss, levels)
+    with pytest.raises(ValueError, match="message_loss_uniform must be a bool"):
+        CONFIG.replace(message_loss_uniform="yes")

@@ -8,6 +8,8 @@ robots that hear it, and the actions and logits are compared with the batched mo
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -92,21 +94,23 @@ def test_decentralised_team_equals_the_batched_module(module_pair, n: int) -> No
 
 
 def test_lost_messages_equal_the_batched_module_on_the_surviving_graph(module_pair) -> None:
-    """Under message loss, the team hears over the links that stay up; the batched module's team views built
-    by ``sim.disturbance`` over the same links give the same logits (what ``eval --message-loss`` measures)."""
+    """Under message loss (and noisy self-sensing), the team hears over the links that stay up; the batched
+    module's team views over the same links give the same logits (what ``eval --message-loss`` measures)."""
     path, policy, policy64 = module_pair
-    config = task_config(8, 2, 0.0, checkpoint=path)
+    config = task_config(8, 2, 0.0, checkpoint=path).replace(message_loss=0.3)
     pieces64 = TorchPieces(RobotPolicy.from_module(policy64.module))
     robots = [Robot(pieces64, i) for i in range(8)]
     rng = np.random.default_rng(0)
     dropped = 0
+    lossy_world = EncircleWorld(config, num_worlds=1, seed=0)
     for state in record_episode(policy, config, seed=5)[:10]:
-        geom = team_geometry(state, config)
-        sensed, lossy = sensed_world(state, geom, config, Disturbance(message_loss=0.3), rng)
-        dropped += int((geom.comm & ~lossy.comm).sum())
-        sensing = {k: v[0] for k, v in own_sensing(sensed, lossy, config).items()}
+        lossy_world.load_state(state)
+        lossy = lossy_world.geometry  # this step's links that are up
+        dropped += int((team_geometry(state, config).comm & ~lossy.comm).sum())
+        sensed, sensed_geom = sensed_world(state, lossy, config, Disturbance(position_noise=0.01), rng)
+        sensing = {k: v[0] for k, v in own_sensing(sensed, sensed_geom, config).items()}
         mine = team_step(robots, sensing, lossy.comm[0], state.robot_active[0])[state.robot_active[0]]
-        theirs = batched_logits(policy64, observe(sensed, lossy, config), state.robot_active, double=True)
+        theirs = batched_logits(policy64, observe(sensed, sensed_geom, config), state.robot_active, double=True)
         assert np.abs(mine - theirs).max() < 1e-9
     assert dropped > 0
 
@@ -140,3 +144,19 @@ def test_robot_policy_file_round_trips_and_refuses_others(tmp_path: Path) -> Non
     garbage.write_bytes(b"not a safetensors file")
     with pytest.raises(ValueError, match="garbage.safetensors: not a readable safetensors file"):
         load_robot_policy(garbage)
+
+
+def test_the_robot_runtime_loads_and_acts_without_ray(tmp_path: Path) -> None:
+    path = tmp_path / "robot.safetensors"
+    save_robot_policy(RobotPolicy.from_module(load_policy(PRETRAINED / "table1_best").module), path)
+    script = (
+        "import sys, numpy as np\n"
+        "from rllib_encircle.onboard.robot import Robot, TorchPieces\n"
+        "from rllib_encircle.onboard.weights import load_robot_policy\n"
+        f"robot = Robot(TorchPieces(load_robot_policy({str(path)!r})), index=0)\n"
+        "robot.sense(np.zeros(4), np.ones(5), np.zeros((2, 4)), np.ones(2))\n"
+        "while robot.receive([]) is not None: pass\n"
+        "print(robot.action, sorted(m for m in ('ray', 'gymnasium', 'pettingzoo') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout.split()
+    assert int(out[0]) in range(4) and out[1:] == ["[]"]  # no Ray, no gymnasium: torch, numpy, safetensors

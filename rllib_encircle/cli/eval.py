@@ -131,10 +131,11 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         config = eval_config(args)
         if args.comm_range is not None:
             config = config.replace(comm_range=args.comm_range)
+        if args.message_loss:
+            config = config.replace(message_loss=args.message_loss)
     except ValueError as err:
         parser.error(str(err))
     disturbance = Disturbance(
-        message_loss=args.message_loss,
         position_noise=args.position_noise,
         velocity_noise=args.velocity_noise,
         dropout_step=args.dropout_step,
@@ -143,7 +144,7 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         parser.error(
             f"argument --dropout-step: a robot can drop out only of teams of 3 or more, not --robots {config.n_robots}"
         )
-    if args.report and (disturbance.label() != "clean" or args.comm_range is not None):
+    if args.report and (disturbance.label() != "clean" or args.comm_range is not None or args.message_loss):
         parser.error("argument --report: the reports run the clean task; leave out the fault options")
     check_output_file(parser, "--json", args.json)
     check_output_file(parser, "--render", args.render)
@@ -174,6 +175,7 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     blind = " (obstacles hidden)" if args.hide_obstacles else ""
     fault = "" if disturbance.label() == "clean" else f" faults: {disturbance.label()}"
     radio = "" if args.comm_range is None else f" comm_range={config.comm_range:g}"
+    radio += f" message_loss={config.message_loss:g}" if config.message_loss else ""
     print(
         f"policy={label}{actions_note(args)}{blind} n={config.n_robots} m={config.n_obstacles} "
         f"v_T={config.target_speed} frame={config.frame} seed={args.seed}{radio}{fault}"

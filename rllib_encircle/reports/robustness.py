@@ -28,28 +28,34 @@ from rllib_encircle.sim.disturbance import Disturbance
 
 @dataclass(frozen=True)
 class Condition:
-    """A disturbance, and optionally a communication range replacing the task's (m)."""
+    """A disturbance, a message loss (``EnvConfig.message_loss``) and optionally a communication range replacing the
+    task's (m)."""
 
     disturbance: Disturbance = Disturbance()
+    message_loss: float = 0.0
     comm_range: float | None = None
 
     def label(self) -> str:
         """What is disturbed, for the table ("clean" for nothing)."""
-        parts = [] if self.disturbance.label() == "clean" else [self.disturbance.label()]
+        parts = [f"message loss {self.message_loss:g}"] if self.message_loss else []
+        parts += [] if self.disturbance.label() == "clean" else [self.disturbance.label()]
         if self.comm_range is not None:
             parts.append(f"communication range {self.comm_range:g} m")
         return ", ".join(parts) or "clean"
 
     def config(self, task: EnvConfig) -> EnvConfig:
         """The task under this condition."""
-        return task if self.comm_range is None else task.replace(comm_range=self.comm_range)
+        changes: dict[str, float] = {"message_loss": self.message_loss} if self.message_loss else {}
+        if self.comm_range is not None:
+            changes["comm_range"] = self.comm_range
+        return task.replace(**changes) if changes else task
 
 
 CONDITIONS: tuple[Condition, ...] = (
     Condition(),
-    Condition(Disturbance(message_loss=0.1)),
-    Condition(Disturbance(message_loss=0.2)),
-    Condition(Disturbance(message_loss=0.4)),
+    Condition(message_loss=0.1),
+    Condition(message_loss=0.2),
+    Condition(message_loss=0.4),
     Condition(Disturbance(position_noise=0.01)),
     Condition(Disturbance(position_noise=0.02)),
     Condition(Disturbance(velocity_noise=0.05)),
@@ -115,6 +121,11 @@ def robustness_json(
     for condition, r in rows:
         figures = r.to_json_dict()
         figures.pop("config")
-        comm_range = condition.comm_range if condition.comm_range is not None else task.comm_range
-        out.append({"condition": condition.label(), "comm_range": comm_range, **figures})
+        config = condition.config(task)
+        out.append({
+            "condition": condition.label(),
+            "message_loss": config.message_loss,
+            "comm_range": config.comm_range,
+            **figures,
+        })  # fmt: skip
     return {"policy": label, "task": task.to_dict(), "seed": seed, "conditions": out}

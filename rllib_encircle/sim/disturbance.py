@@ -1,12 +1,12 @@
-"""Faults a deployed team meets, for robustness tests: lost messages, sensing noise, a robot that drops out.
+"""Faults a deployed team meets, for robustness tests: sensing noise and a robot that drops out.
 
-The simulator's physics, reward and success test stay exact; a :class:`Disturbance` changes only what the robots
-observe (and, for a drop-out, who is in the team):
+Lost messages are the environment's own ``EnvConfig.message_loss`` (each step, each directed link is down with
+probability p for all K rounds: a robot's team view then holds the robots whose broadcasts still reach it within
+K hops over the links that are up, exactly what the decentralised runtime computes over the same graph,
+``tests/test_onboard.py``), so that a policy can also be trained with them; a shorter radio is its
+``comm_range``. The simulator's physics, reward and success test stay exact; a :class:`Disturbance` changes only
+what the robots observe (and, for a drop-out, who is in the team):
 
-- ``message_loss`` p: each step, each directed link (robot i hearing robot j) is down with probability p, for
-  all K rounds of that step. A robot's team view then holds the robots whose broadcasts still reach it within
-  K hops over the links that are up, and only those links: exactly what the decentralised runtime computes over
-  the same graph (``tests/test_onboard.py``).
 - ``position_noise`` / ``velocity_noise`` σ: each step each robot's own position and velocity, as it senses
   and broadcasts them, are off by N(0, σ²) per axis (localisation and odometry error); its distance to the
   target and which obstacles it sees follow the noisy position. Who hears whom stays the true geometry.
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rllib_encircle.sim.config import EnvConfig, check_range
-from rllib_encircle.sim.geometry import TeamGeometry, k_hop_reach, team_geometry
+from rllib_encircle.sim.geometry import TeamGeometry, team_geometry
 from rllib_encircle.sim.observe import observe
 from rllib_encircle.sim.state import WorldState
 
@@ -35,8 +35,6 @@ MAX_NOISE = 1.0
 class Disturbance:
     """What goes wrong during an evaluation (see the module docstring); the defaults are a clean run."""
 
-    message_loss: float = 0.0
-    """Probability in [0, 1] that a directed communication link is down for a step."""
     position_noise: float = 0.0
     """σ (m) of each robot's sensed own position, per axis, each step."""
     velocity_noise: float = 0.0
@@ -45,7 +43,6 @@ class Disturbance:
     """Step (>= 1) at which the team's first robot leaves; None: nobody leaves."""
 
     def __post_init__(self) -> None:
-        check_range("message_loss", self.message_loss, 0.0, 1.0)
         check_range("position_noise", self.position_noise, 0.0, MAX_NOISE)
         check_range("velocity_noise", self.velocity_noise, 0.0, MAX_NOISE)
         if self.dropout_step is not None:
@@ -54,12 +51,11 @@ class Disturbance:
     @property
     def changes_observation(self) -> bool:
         """Whether observations differ from the clean simulator's."""
-        return bool(self.message_loss or self.position_noise or self.velocity_noise)
+        return bool(self.position_noise or self.velocity_noise)
 
     def label(self) -> str:
         """A short name of what is disturbed ("clean" for nothing), for tables."""
         parts = [
-            f"message loss {self.message_loss:g}" if self.message_loss else "",
             f"position noise {self.position_noise:g} m" if self.position_noise else "",
             f"velocity noise {self.velocity_noise:g} m/s" if self.velocity_noise else "",
             f"robot drops out at step {self.dropout_step}" if self.dropout_step is not None else "",
@@ -67,33 +63,25 @@ class Disturbance:
         return ", ".join(p for p in parts if p) or "clean"
 
 
-def links_up(comm: np.ndarray, loss: float, rng: np.random.Generator) -> np.ndarray:
-    """(B, N, N) bool: the links of ``comm`` (B, N, N) that carry messages this step, each down with probability
-    ``loss`` independently (directed: i may hear j while j misses i)."""
-    if loss <= 0.0:
-        return comm
-    return comm & (rng.random(comm.shape) >= loss)
-
-
 def sensed_world(
     state: WorldState, geom: TeamGeometry, config: EnvConfig, disturbance: Disturbance, rng: np.random.Generator
 ) -> tuple[WorldState, TeamGeometry]:
     """The state and geometry the robots' observations are built from this step, under ``disturbance``.
 
+    Args:
+        geom: the world's geometry of ``state`` (its communication graph: who hears whom this step).
+
     Returns:
-        (state, geometry): noisy own positions and velocities where asked, the true communication graph with
-        this step's lost links removed, and the K-hop reach over what is left.
+        (state, geometry): noisy own positions and velocities where asked, with ``geom``'s communication graph
+        and reach (who hears whom follows the true positions, not what the robots think they are).
     """
-    sensed, sensed_geom = state, geom
-    if disturbance.position_noise or disturbance.velocity_noise:
-        active = state.robot_active[..., None]  # (B, N, 1)
-        sensed = state.copy()
-        sensed.robot_pos += disturbance.position_noise * rng.standard_normal(state.robot_pos.shape) * active
-        sensed.robot_vel += disturbance.velocity_noise * rng.standard_normal(state.robot_vel.shape) * active
-        sensed_geom = team_geometry(sensed, config)
-    comm = links_up(geom.comm, disturbance.message_loss, rng)  # (B, N, N) who hears whom: the true distances
-    reach = k_hop_reach(comm, state.robot_active, config.comm_hops) if comm is not geom.comm else geom.reach
-    return sensed, dataclasses.replace(sensed_geom, comm=comm, reach=reach)
+    if not disturbance.changes_observation:
+        return state, geom
+    active = state.robot_active[..., None]  # (B, N, 1)
+    sensed = state.copy()
+    sensed.robot_pos += disturbance.position_noise * rng.standard_normal(state.robot_pos.shape) * active
+    sensed.robot_vel += disturbance.velocity_noise * rng.standard_normal(state.robot_vel.shape) * active
+    return sensed, dataclasses.replace(team_geometry(sensed, config), comm=geom.comm, reach=geom.reach)
 
 
 def observe_disturbed(

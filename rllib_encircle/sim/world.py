@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rllib_encircle.sim.config import EnvConfig
-from rllib_encircle.sim.geometry import TeamGeometry, team_geometry
+from rllib_encircle.sim.geometry import TeamGeometry, drop_links, team_geometry
 from rllib_encircle.sim.observe import observe
 from rllib_encircle.sim.physics import step_robots
 from rllib_encircle.sim.reward import RewardTerms, encircled, reward_terms
@@ -70,6 +70,8 @@ class EncircleWorld:
         self.num_worlds = num_worlds
         self.task = Task(config.n_robots, config.n_obstacles, config.target_speed)
         self.rng = np.random.default_rng(seed)
+        self.link_rng = _link_generator(seed)  # lost messages (config.message_loss) draw apart: same layouts
+        self.message_loss = np.full(num_worlds, config.message_loss)  # (B,) each episode's (message_loss_uniform)
         self.state = WorldState.zeros(num_worlds, config.max_robots, config.max_obstacles)
         self._geom: TeamGeometry | None = None
 
@@ -96,9 +98,11 @@ class EncircleWorld:
 
     @property
     def geometry(self) -> TeamGeometry:
-        """Geometry of the current state (computed once per step or reset)."""
+        """Geometry of the current state (computed once per step or reset); with ``config.message_loss``, the
+        communication graph of this step's links that are up (``sim.geometry.drop_links``)."""
         if self._geom is None:
-            self._geom = team_geometry(self.state, self.config)
+            geom = team_geometry(self.state, self.config)
+            self._geom = drop_links(geom, self.state.robot_active, self.config, self.link_rng, self.message_loss)
         return self._geom
 
     def load_state(self, state: WorldState) -> None:
@@ -144,6 +148,7 @@ class EncircleWorld:
         """
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.link_rng = _link_generator(seed)
         mask = np.ones(self.num_worlds, bool) if mask is None else np.asarray(mask, bool)
         count = int(mask.sum())
         if tasks is not None and len(tasks) != count:
@@ -158,6 +163,8 @@ class EncircleWorld:
                 self.config,
             )
             self.state.assign(mask, fresh)
+            if self.config.message_loss_uniform:
+                self.message_loss[mask] = self.link_rng.uniform(0.0, self.config.message_loss, count)
             self._geom = None
         return self.observe()
 
@@ -200,3 +207,9 @@ class EncircleWorld:
             encircled=done,
             collided=terms.collided,
         )
+
+
+def _link_generator(seed: int | None) -> np.random.Generator:
+    """The generator of a world's lost messages: its own stream of ``seed``, so that lossy and lossless runs of
+    one seed spawn the same layouts."""
+    return np.random.default_rng(None if seed is None else np.random.SeedSequence([seed, 7]))
