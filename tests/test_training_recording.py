@@ -7,13 +7,18 @@ batch, the simulator's evaluation every iteration) and read the files back with 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import threading
 from pathlib import Path
 
 import pytest
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from rllib_encircle.episode_log.schema import TOPIC_SCENE
 from rllib_encircle.training.config import TrainConfig
 from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.recording import EPISODE_SLOTS, RUN, EpisodeRecordingCallback, recording_due, stage_of
+from tests.foxglove_client import free_port, receive
 
 K = 2
 ITERATIONS = 2
@@ -97,7 +102,15 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     ray = pytest.importorskip("ray")
 
     out = {"on": tmp_path_factory.mktemp("record_on")}
-    configs = {"on": TrainConfig.from_dict(TINY)}
+    port = free_port()
+    configs = {"on": TrainConfig.from_dict({**TINY, "record": {**TINY["record"], "live_port": port}})}
+    viewer: dict[str, object] = {}  # a real Foxglove WebSocket client, waiting for the live view to come up
+
+    def watch() -> None:
+        viewer["got"] = asyncio.run(receive(port, (TOPIC_SCENE,), until_idle=20.0, at_most=3, connect_for=300.0))[1]
+
+    client = threading.Thread(target=watch, daemon=True)
+    client.start()
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         for name, cfg in configs.items():
@@ -109,6 +122,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                 algo.stop()
     finally:
         ray.shutdown()
+    client.join(timeout=120)
+    out["live"] = viewer.get("got")  # type: ignore[assignment]
     return out
 
 
@@ -131,5 +146,19 @@ def test_training_writes_the_expected_episode_files(runs: dict[str, Path]) -> No
     assert episode.meta.seed == cfg.seed * 100_003 + ITERATIONS, "files carry the evaluation round's seed"
 
 
+def test_training_serves_its_recorded_episodes_live(runs: dict) -> None:
+    """record.live_port: the recorded evaluation episodes also reach a Foxglove WebSocket client as they are written."""
+    got = runs["live"]
+    assert got is not None and len(got[TOPIC_SCENE]) == 3, "the viewer got no /scene messages from the training"
+    scene = SceneUpdate()
+    scene.ParseFromString(got[TOPIC_SCENE][-1])
+    assert sum(e.id.startswith("robot") for e in scene.entities) == TrainConfig.from_dict(TINY).env.n_robots
+
+
 def test_no_part_files(runs: dict[str, Path]) -> None:
     assert not list(runs["on"].rglob("*.part")), "every recording must be complete"
+
+
+def test_bad_live_port_is_refused() -> None:
+    with pytest.raises(ValueError, match="record.live_port"):
+        TrainConfig.from_dict({"record": {"live_port": 70000}})
