@@ -334,3 +334,43 @@ def test_validating_a_recipe_loads_neither_torch_nor_ray() -> None:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]", f"validating a recipe imported {done.stdout.strip()}"
+
+
+def test_a_run_stopped_with_ctrl_c_is_not_marked_finished_and_resumes_where_it_stopped(tmp_path: Path) -> None:
+    """SIGINT (Ctrl-C) to the driver: Tune saves its state and returns early. That must not count as the phase's
+    end (no phase.json, no final test, exit status 130 and a line that says --resume), and --resume must continue
+    from there: every update once, the curriculum done."""
+    recipe = tmp_path / "tiny.yaml"
+    recipe.write_text(yaml.safe_dump({**TINY_TRAIN, "phases": [{"name": "first", "train": {}}]}))
+    run_dir = tmp_path / "run"
+    argv = [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(recipe), "--out", str(run_dir)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+                            start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 300
+    try:
+        while True:
+            results = list((run_dir / "first").glob("trial_*/result.json"))
+            if results and len(results[0].read_text().splitlines()) >= 2:
+                break
+            assert proc.poll() is None, "the run ended before it could be interrupted"
+            assert time.monotonic() < deadline, "the train phase made no 2 updates in 300 s"
+            time.sleep(0.2)
+        os.kill(proc.pid, signal.SIGINT)  # the driver only, as `kill -INT`
+        output, _ = proc.communicate(timeout=180)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+    assert proc.returncode == 130, output[-3000:]
+    assert f"continue it with: encircle train --resume {run_dir}\n" in output, output[-3000:]
+    assert "Traceback" not in output.split("Stop signal received")[-1], output[-3000:]
+    assert not (run_dir / "first" / "phase.json").exists(), "an interrupted phase must not be marked finished"
+    (trial,) = (run_dir / "first").glob("trial_*")
+    before = _results(trial)
+    assert 2 <= len(before) < 6 and not (trial / "final_test.json").exists()
+    done = _cli("--resume", str(run_dir))
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    rows = _results(trial)
+    assert sorted(rows) == [1, 2, 3, 4, 5, 6], "every update once: none lost, none repeated"
+    assert rows[6]["curriculum"]["done"] and (trial / "final_test.json").is_file()
+    assert (run_dir / "first" / "phase.json").is_file()

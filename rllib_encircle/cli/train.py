@@ -61,6 +61,10 @@ class _Defaults:
     seed = TrainConfig.__dataclass_fields__["seed"].default
 
 
+INTERRUPTED_STATUS = 130
+"""Exit status of a run stopped by Ctrl-C before its end (a shell's for SIGINT): resume it with --resume."""
+
+
 def add_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the ``encircle train`` options to ``parser``; unset options leave the config's values."""
     d = _Defaults()
@@ -469,6 +473,10 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
             tune_run.resume(args.resume, use_wandb=args.wandb, address=args.address)
         else:
             run_recipe(recipe, storage / name, use_wandb=args.wandb, address=args.address)
+    except tune_run.TrainingInterrupted as stopped:
+        folder = args.resume if args.resume is not None else storage / name
+        print(f"encircle train: {stopped}; continue it with: encircle train --resume {folder}", file=sys.stderr)
+        return INTERRUPTED_STATUS
     finally:
         signal.signal(signal.SIGTERM, previous)
     return 0

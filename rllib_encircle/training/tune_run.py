@@ -76,6 +76,11 @@ class TuneOutcome:
     final_test: dict[str, Any] | None
 
 
+class TrainingInterrupted(KeyboardInterrupt):
+    """Tune returned before the run reached its end (Ctrl-C: Tune saves its state and stops the trial): nothing is
+    marked finished and no final test runs, so ``encircle train --resume`` continues where it stopped."""
+
+
 class EncircleStopper(tune.Stopper):
     """Stop a trial when its curriculum is done or a :class:`StopParams` limit is reached."""
 
@@ -291,12 +296,17 @@ def _module_dir(restore: str | Path) -> Path:
 
 
 def _finish(results: Any, run_dir: Path, cfg: TrainConfig, verbose: bool) -> TuneOutcome:
-    """Raise a trial's error, else run the final test of its last checkpoint and write final_test.json."""
+    """Raise a trial's error (or :class:`TrainingInterrupted` when it stopped before its end), else run the final test
+    of its last checkpoint and write final_test.json."""
     result = results[0]
     if result.error is not None:
         raise RuntimeError(f"training failed: {result.error}") from result.error
     trial_dir = Path(result.path)
     metrics = result.metrics or {}
+    if not EncircleStopper(cfg.stop)("", metrics):  # a finished run's last result meets its stop rule
+        raise TrainingInterrupted(
+            f"{run_dir} stopped after {metrics.get('training_iteration', 0)} updates, before its end"
+        )
     last = summarize(metrics, float(metrics.get("time_this_iter_s", 0.0)), float(metrics.get("time_total_s", 0.0)))
     checkpoint = Path(result.checkpoint.path) if result.checkpoint is not None else None
     final = None
