@@ -15,7 +15,6 @@ from rllib_encircle.policies import ScriptedPolicy
 from rllib_encircle.reports.robustness import CONDITIONS
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.disturbance import Disturbance, observe_disturbed
-from rllib_encircle.sim.geometry import team_geometry
 from rllib_encircle.sim.world import EncircleWorld
 
 CONFIG = EnvConfig(n_robots=6, n_obstacles=2)
@@ -131,18 +130,3 @@ def test_eval_and_results_robustness_apply_the_faults(tmp_path: Path, capsys: py
     assert rows[-1]["comm_range"] == 0.4 and rows[1]["message_loss"] == 0.1
     printed = capsys.readouterr().out
     assert printed.count("\n| ") == len(CONDITIONS) + 2  # the header, its rule and one row per condition
-
-
-def test_uniform_message_loss_draws_each_episode_its_own_level() -> None:
-    config = CONFIG.replace(message_loss=0.4, message_loss_uniform=True)
-    lossy = EncircleWorld(config, num_worlds=200, seed=6)
-    lossy.reset()
-    levels = lossy.message_loss.copy()
-    assert levels.min() >= 0.0 and levels.max() <= 0.4 and levels.std() > 0.08  # spread over [0, 0.4]
-    links = team_geometry(lossy.state, config).comm.sum(axis=(1, 2))  # (B,) true links
-    lost = 1.0 - lossy.geometry.comm.sum(axis=(1, 2)) / np.maximum(links, 1)  # (B,) share down this step
-    assert np.corrcoef(levels[links > 10], lost[links > 10])[0, 1] > 0.7  # each world drops at its own level
-    lossy.reset(np.arange(200) < 100)
-    assert np.array_equal(lossy.message_loss[100:], levels[100:]) and not np.array_equal(lossy.message_loss, levels)
-    with pytest.raises(ValueError, match="message_loss_uniform must be a bool"):
-        CONFIG.replace(message_loss_uniform="yes")

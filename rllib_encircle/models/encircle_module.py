@@ -24,10 +24,8 @@ from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 
 from rllib_encircle.models.config import EncircleModelConfig
-from rllib_encircle.models.encoders import TeamEncoder
 from rllib_encircle.models.fast_forward import fast_embeddings
-from rllib_encircle.models.gacm import GACM
-from rllib_encircle.models.heads import ActorHead, CriticHead
+from rllib_encircle.models.parts import build_actor, build_critic, build_encoder, build_gacm
 from rllib_encircle.sim.observe import OBS_KEYS
 
 
@@ -121,32 +119,11 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
             raise ValueError(f"observation_space must be a Dict with keys {sorted(OBS_KEYS)}, got {got}")
         if not isinstance(self.action_space, spaces.Discrete):
             raise ValueError(f"action_space must be Discrete, got {self.action_space}")
-        feature_sizes = {key: _features(obs_space, key) for key in ("robots", "target", "obstacles")}
-        self.encoder = TeamEncoder(
-            robot_features=feature_sizes["robots"],
-            target_features=feature_sizes["target"],
-            obstacle_features=feature_sizes["obstacles"],
-            target_hidden=cfg.target_hidden,
-            obstacle_hidden=cfg.obstacle_hidden,
-            process_hidden=cfg.process_hidden,
-            broadcast_hidden=cfg.broadcast_hidden,
-            activation=cfg.activation,
-            obstacles_relative=cfg.obstacles_relative,
-            obstacle_position_scale=float(cfg.obstacle_position_scale),
-        )
-        self.gacm = GACM(
-            hidden_size=cfg.broadcast_hidden,
-            rounds=cfg.gacm_rounds,
-            shared=cfg.gacm_shared_weights,
-            negative_slope=cfg.attention_slope,
-            activation=cfg.activation,
-            sigma=cfg.gacm_sigma,
-            attention=cfg.gacm_attention,
-            attention_hidden=cfg.attention_hidden,
-        )
-        embedding = cfg.process_hidden + cfg.broadcast_hidden  # s^l = [s̃^jn ‖ h̃]
-        self.actor = ActorHead(embedding, cfg.head_hidden, int(self.action_space.n), cfg.activation)
-        self.critic = CriticHead(embedding, cfg.head_hidden, cfg.activation)
+        sizes = (_features(obs_space, key) for key in ("robots", "target", "obstacles"))
+        self.encoder = build_encoder(cfg, *sizes)
+        self.gacm = build_gacm(cfg)
+        self.actor = build_actor(cfg, int(self.action_space.n))
+        self.critic = build_critic(cfg)
 
     def _embeddings(self, batch: dict[str, Any]) -> torch.Tensor:
         """s^l of each observation's own robot: (B, process_hidden + broadcast_hidden)."""

@@ -123,11 +123,11 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
         ),
     ]
     files = round_files(policy.rounds, policy.gacm.shared)
-    for k, name in enumerate(files, start=1):
-        if name not in {g[0] for g in graphs}:
-            graphs.append(
-                (name, _Round(policy, k), (*own, *heard_example), ROUND_INPUTS, ROUND_OUTPUTS, ({}, {}, *heard_shapes))
-            )
+    first_round = {name: files.index(name) + 1 for name in files}  # a shared round.onnx is exported once
+    for name, k in first_round.items():
+        graphs.append(
+            (name, _Round(policy, k), (*own, *heard_example), ROUND_INPUTS, ROUND_OUTPUTS, ({}, {}, *heard_shapes))
+        )
     for name, graph, example, inputs, outputs, dynamic in graphs:
         exporter_log = logging.getLogger("torch.onnx")
         level = exporter_log.level

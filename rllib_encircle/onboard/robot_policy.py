@@ -27,9 +27,8 @@ from torch import nn
 from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 
 from rllib_encircle.models.config import EncircleModelConfig
-from rllib_encircle.models.encoders import TeamEncoder
-from rllib_encircle.models.gacm import GACM, GACMLayer, masked_softmax
-from rllib_encircle.models.heads import ActorHead
+from rllib_encircle.models.gacm import GACMLayer, masked_softmax
+from rllib_encircle.models.parts import build_actor, build_encoder, build_gacm
 from rllib_encircle.sim.observe import OBSTACLE_FEATURES, ROBOT_FEATURES, TARGET_FEATURES
 
 Broadcast = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
@@ -68,31 +67,9 @@ class RobotPolicy(nn.Module):
         super().__init__()
         self.config = config
         self.n_actions = n_actions
-        self.encoder = TeamEncoder(
-            robot_features=robot_features,
-            target_features=target_features,
-            obstacle_features=obstacle_features,
-            target_hidden=config.target_hidden,
-            obstacle_hidden=config.obstacle_hidden,
-            process_hidden=config.process_hidden,
-            broadcast_hidden=config.broadcast_hidden,
-            activation=config.activation,
-            obstacles_relative=config.obstacles_relative,
-            obstacle_position_scale=float(config.obstacle_position_scale),
-        )
-        self.gacm = GACM(
-            hidden_size=config.broadcast_hidden,
-            rounds=config.gacm_rounds,
-            shared=config.gacm_shared_weights,
-            negative_slope=config.attention_slope,
-            activation=config.activation,
-            sigma=config.gacm_sigma,
-            attention=config.gacm_attention,
-            attention_hidden=config.attention_hidden,
-        )
-        self.actor = ActorHead(
-            config.process_hidden + config.broadcast_hidden, config.head_hidden, n_actions, config.activation
-        )
+        self.encoder = build_encoder(config, robot_features, target_features, obstacle_features)
+        self.gacm = build_gacm(config)
+        self.actor = build_actor(config, n_actions)
 
     @property
     def rounds(self) -> int:

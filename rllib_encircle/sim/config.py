@@ -100,9 +100,6 @@ class EnvConfig:
     """Probability in [0, 1] that a directed communication link is down for a step (for all K rounds): robot i
     then misses robot j's broadcasts, and hears of robots only over the links still up (the observation only; the
     physics and reward are unchanged). 0: the paper's lossless radio. For robustness tests and training."""
-    message_loss_uniform: bool = False
-    """Each episode draws its own loss uniformly from [0, ``message_loss``] instead (training across loss levels,
-    so that a module hardened against lost messages still acts on a lossless radio)."""
     obstacle_view_range: float = 1.0
     """A robot sees obstacles whose centre is within this distance (m)."""
     arena_half_size: float = 1.0
@@ -167,8 +164,6 @@ class EnvConfig:
         check_range("comm_range", self.comm_range, 0.0, low_open=True)
         check_range("comm_hops", self.comm_hops, 1, 64, integer=True)
         check_range("message_loss", self.message_loss, 0.0, 1.0)
-        if not isinstance(self.message_loss_uniform, bool):
-            raise ValueError(f"message_loss_uniform must be a bool, got {self.message_loss_uniform!r}")
         check_range("obstacle_view_range", self.obstacle_view_range, 0.0)
         check_range("arena_half_size", self.arena_half_size, 0.0, 100.0, low_open=True)
         check_range("robot_radius", self.robot_radius, 0.0, 1.0, low_open=True)

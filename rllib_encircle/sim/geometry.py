@@ -135,20 +135,16 @@ def obstacle_on_circle(state: WorldState, config: EnvConfig) -> np.ndarray:
     return (state.obstacle_active & (off < config.blocking_band)).any(axis=1)
 
 
-def drop_links(
-    geom: TeamGeometry, active: np.ndarray, config: EnvConfig, rng: np.random.Generator, loss: np.ndarray | None = None
-) -> TeamGeometry:
+def drop_links(geom: TeamGeometry, active: np.ndarray, config: EnvConfig, rng: np.random.Generator) -> TeamGeometry:
     """``geom`` with each directed link of ``comm`` down with probability ``config.message_loss`` (i may hear j
     while j misses i) and the K-hop reach recomputed over the links still up; ``geom`` itself when lossless.
 
     Args:
         geom: the true geometry; active: (B, N) robots in the team; rng: the draws of the links.
-        loss: (B,) each world's own loss probability (``message_loss_uniform``); None: ``config.message_loss``.
     """
     if config.message_loss <= 0.0:
         return geom
-    p = np.full(geom.comm.shape[0], config.message_loss) if loss is None else loss  # (B,)
-    comm = geom.comm & (rng.random(geom.comm.shape) >= p[:, None, None])  # (B, N, N)
+    comm = geom.comm & (rng.random(geom.comm.shape) >= config.message_loss)  # (B, N, N)
     return dataclasses.replace(geom, comm=comm, reach=k_hop_reach(comm, active, config.comm_hops))
 
 

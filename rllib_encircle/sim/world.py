@@ -71,7 +71,6 @@ class EncircleWorld:
         self.task = Task(config.n_robots, config.n_obstacles, config.target_speed)
         self.rng = np.random.default_rng(seed)
         self.link_rng = _link_generator(seed)  # lost messages (config.message_loss) draw apart: same layouts
-        self.message_loss = np.full(num_worlds, config.message_loss)  # (B,) each episode's (message_loss_uniform)
         self.state = WorldState.zeros(num_worlds, config.max_robots, config.max_obstacles)
         self._geom: TeamGeometry | None = None
 
@@ -102,7 +101,7 @@ class EncircleWorld:
         communication graph of this step's links that are up (``sim.geometry.drop_links``)."""
         if self._geom is None:
             geom = team_geometry(self.state, self.config)
-            self._geom = drop_links(geom, self.state.robot_active, self.config, self.link_rng, self.message_loss)
+            self._geom = drop_links(geom, self.state.robot_active, self.config, self.link_rng)
         return self._geom
 
     def load_state(self, state: WorldState) -> None:
@@ -163,8 +162,6 @@ class EncircleWorld:
                 self.config,
             )
             self.state.assign(mask, fresh)
-            if self.config.message_loss_uniform:
-                self.message_loss[mask] = self.link_rng.uniform(0.0, self.config.message_loss, count)
             self._geom = None
         return self.observe()
 
