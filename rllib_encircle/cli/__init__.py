@@ -65,7 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     try:
         parser = build_parser()
-        args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
+        args, unknown = parser.parse_known_args(sys.argv[1:] if argv is None else list(argv))
+        if unknown:  # named by the subcommand's parser, as its other errors are
+            getattr(args, "subparser", parser).error(f"unrecognized arguments: {' '.join(unknown)}")
         if args.command in TRAINING_COMMANDS:
             cpu_waiting.spin_in_this_process()  # before torch loads: this process does the heavy work
         return int(args.run(args, args.subparser))

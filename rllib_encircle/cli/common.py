@@ -65,6 +65,10 @@ class Parser(argparse.ArgumentParser):
     def _subparsers_actions(self) -> list[argparse._SubParsersAction[Any]]:
         return [a for a in self._actions if isinstance(a, argparse._SubParsersAction)]
 
+    def error(self, message: str) -> NoReturn:
+        """Exit with status 2 and one line, ``PROG: error: MESSAGE`` (no usage block: ``--help`` has it)."""
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
 
 def add_policy_arguments(sub: argparse.ArgumentParser) -> None:
     """``--policy`` or ``--checkpoint``: which policy acts (read by :func:`policy_of`)."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +47,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         description=(
             "Rebuild the world states of FILE from its messages and draw them as encircle eval --render does "
             "(robots green, target red, obstacles black, communication edges blue, rho dashed). A file that "
-            "does not read is a one-line error (exit 1)."
+            "does not read is a one-line error (exit 2)."
         ),
     )
     render.add_argument("file", metavar="FILE", help="an episode file (.mcap, or a finished .mcap.part)")
@@ -81,6 +80,10 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
 
 def run_info(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Check each FILE, print its report; 0 only if every file is a complete, valid episode, else 1."""
+    missing = next((name for name in args.files if not Path(name).is_file()), None)
+    if missing is not None:  # a typo, before any file is checked: the checker's verdicts are for files
+        what = "is a folder" if Path(missing).is_dir() else "does not exist"
+        parser.error(f"argument FILE: {missing} {what}")
     statuses = []
     for name in args.files:
         try:
@@ -98,7 +101,7 @@ def run_info(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def run_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    """Read FILE and write the picture; a file that does not read is a one-line error (exit 1)."""
+    """Read FILE and write the picture; a file that does not read is a one-line error (exit 2)."""
     # Lazy: drawing imports matplotlib, which takes a second that 'encircle --help' and 'mcap info' skip.
     from rllib_encircle.episode_log.replay import render_episode_trajectory, render_gif, render_png, render_strip
 
@@ -107,9 +110,12 @@ def run_render(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     check_output_file(parser, "--out", out)
     try:
         episode = read_episode(source)
-    except Exception as err:  # a truncated or foreign file: say so in one line
-        print(f"encircle mcap render: cannot read {source}: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+    except OSError as err:
+        parser.error(f"argument FILE: cannot read {source}: {err.strerror or err}")
+    except Exception as err:  # a truncated or foreign file: the checker's words for what is wrong with it
+        report = check_file(source)
+        problems = report.problems or report.incomplete or [f"{type(err).__name__}: {err}"]
+        parser.error(f"argument FILE: {source} is not a complete episode file: {problems[0]}")
     make_parent(out)
     if args.mode == "png":
         try:

@@ -9,6 +9,7 @@ starts, so ``encircle --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
+from rllib_encircle.cli.common import check_output_folder
 from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.sim.config import FRAMES
@@ -365,13 +367,19 @@ def check_with_rllib(recipe: Recipe) -> None:
     # RLlib loads here, as it would a moment later for the run itself; `encircle --help` does not load it.
     from rllib_encircle.training.ppo_config import build_ppo_config
 
-    for phase in recipe.phases:
-        if isinstance(phase, TrainPhase):
-            try:
-                build_ppo_config(phase.config).validate()
-            except ValueError as err:
-                reason = " ".join(str(err).split())
-                raise ValueError(f"phase {phase.name}: RLlib refuses the PPO config: {reason}") from None
+    rllib_logger = logging.getLogger("ray.rllib")
+    level = rllib_logger.level
+    rllib_logger.setLevel(logging.ERROR)  # its notes on building a config ("new API stack") come with the run
+    try:
+        for phase in recipe.phases:
+            if isinstance(phase, TrainPhase):
+                try:
+                    build_ppo_config(phase.config).validate()
+                except ValueError as err:
+                    reason = " ".join(str(err).split())
+                    raise ValueError(f"phase {phase.name}: RLlib refuses the PPO config: {reason}") from None
+    finally:
+        rllib_logger.setLevel(level)
 
 
 def check_placement(recipe: Recipe, cpus: int | None = None) -> None:
@@ -454,10 +462,12 @@ def run_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser | No
                 raise ValueError(f"argument --resume: {run_dir} is not a run folder (no {RECIPE_FILE})")
         else:
             recipe = recipe_from_args(args)
+            storage, name = run_location(args)
+            if parser is not None:
+                check_output_folder(parser, "--out" if args.out is not None else "--storage", storage / name)
             if args.address is None:
                 check_placement(recipe)
             check_with_rllib(recipe)
-            storage, name = run_location(args)
             if (storage / name / RECIPE_FILE).exists() or (storage / name / tune_run.CONFIG_FILE).exists():
                 raise ValueError(f"{storage / name} already holds a run: resume it with --resume {storage / name}")
     except ValueError as err:

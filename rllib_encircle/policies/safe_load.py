@@ -16,12 +16,17 @@ the learner's optimizer state) are plain pickles that ``Algorithm.from_checkpoin
 from __future__ import annotations
 
 import io
+import json
 import pickle
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 CTOR_FILE = "class_and_ctor_args.pkl"
 STATE_FILE = "module_state.pkl"
+SIDECAR_FILES = ("metadata.json", "card.json")
+"""JSON files a module dir may hold beside its pickles: RLlib's metadata, a shipped module's card."""
 
 ALLOWED: frozenset[tuple[str, str]] = frozenset(
     {
@@ -74,6 +79,26 @@ def restricted_load(path: Path) -> Any:
         raise CheckpointRefused(f"{path} is not a readable module checkpoint file ({err})") from None
 
 
+def check_sidecars(folder: Path) -> None:
+    """Refuse a module dir whose JSON files (:data:`SIDECAR_FILES`, where present) are not JSON objects.
+
+    Raises:
+        CheckpointRefused: naming the file and what is wrong with it.
+    """
+    for name in SIDECAR_FILES:
+        path = folder / name
+        if not path.exists():
+            continue
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as err:
+            raise CheckpointRefused(f"{path} cannot be read ({err.strerror or err})") from None
+        except ValueError as err:  # JSONDecodeError and UnicodeDecodeError
+            raise CheckpointRefused(f"{path} is not valid JSON ({err}); the module dir is damaged") from None
+        if not isinstance(data, dict):
+            raise CheckpointRefused(f"{path} holds a {type(data).__name__}, not a JSON object")
+
+
 def load_module(module_dir: str | Path) -> Any:
     """The ``EncircleRLModule`` of an RLlib module checkpoint dir, built and filled without free unpickling.
 
@@ -87,6 +112,7 @@ def load_module(module_dir: str | Path) -> Any:
     from rllib_encircle.models.encircle_module import EncircleRLModule
 
     folder = Path(module_dir)
+    check_sidecars(folder)
     info = restricted_load(folder / CTOR_FILE)
     if not isinstance(info, dict) or info.get("class") is not EncircleRLModule:
         got = info.get("class") if isinstance(info, dict) else type(info)
@@ -96,6 +122,10 @@ def load_module(module_dir: str | Path) -> Any:
     state = restricted_load(folder / STATE_FILE)
     if not isinstance(state, dict):
         raise CheckpointRefused(f"{folder / STATE_FILE} holds a {type(state).__name__}, not a state dict")
+    for key, value in state.items():
+        if not isinstance(value, np.ndarray) or value.dtype.kind not in "fiub":
+            what = f"a {value.dtype} array" if isinstance(value, np.ndarray) else f"a {type(value).__name__}"
+            raise CheckpointRefused(f"{folder / STATE_FILE}: {key!r} holds {what}, not an array of numbers")
     try:
         module.load_state_dict({k: torch.as_tensor(v) for k, v in state.items()}, strict=True)
     except RuntimeError as err:
