@@ -3,9 +3,18 @@
 #
 #   kubectl create secret generic wandb --from-literal=api-key="$WANDB_API_KEY"   # optional
 #   kubectl apply -f deploy/kuberay-rayjob.yaml
-#   kubectl logs -f job/encircle-stationary
+#   kubectl logs -f -l app.kubernetes.io/instance=encircle-stationary,ray.io/node-type=head -c ray-job-submitter
+#   kubectl port-forward "$HEAD_POD" 8265:8265   # the dashboard on localhost:8265 (docs/cluster.md)
 #
-# Needs the KubeRay operator (ray.io/v1 API, KubeRay >= 1.1). docs/cluster.md explains the sizing.
+# Needs the KubeRay operator (ray.io/v1 API; KubeRay >= 1.5 for submissionMode SidecarMode) and, for the
+# NetworkPolicy (the third document) to take effect, a network plugin that enforces NetworkPolicies.
+# docs/cluster.md explains the sizing and the network design.
+#
+# Network: closed by default. The Ray dashboard's Jobs API runs any command for whoever reaches port 8265
+# (and the Ray client port 10001 and the GCS 6379 run code as well), so only the cluster's own pods may
+# connect to its pods, plus the KubeRay operator to the dashboard port, and nothing else (NetworkPolicy
+# encircle-stationary-ray below). The head Service is a ClusterIP and no Ingress is made. You reach the
+# dashboard with `kubectl port-forward`, which enters the pod's own network namespace and so needs no rule.
 #
 # IMAGE: ghcr.io/rllib-encircle/rllib-encircle:0.1.0 is a placeholder for wherever you pushed the image
 # built from ./Dockerfile (`docker build -t REGISTRY/rllib-encircle:0.1.0 .`); it appears twice below
@@ -28,6 +37,10 @@ spec:
   # Runs on the head pod, in the image's working dir /home/ray/rllib-encircle (tune_configs/ is there);
   # the run goes to /mnt/runs/NAME (see `encircle train --help`). Add --wandb to log to W&B.
   entrypoint: encircle train --config tune_configs/table1_best.yaml --out /mnt/runs/table1_best --address auto --num-env-runners 9 --num-cpus-per-env-runner 1
+  # The submitter (`ray job submit` + `ray job logs --follow`) runs as the container ray-job-submitter inside
+  # the head pod and reaches the dashboard at 127.0.0.1:8265, so no submitter pod needs the network
+  # (the default K8sJobMode starts a Kubernetes Job that calls http://HEAD-SVC:8265 from another pod).
+  submissionMode: SidecarMode
   shutdownAfterJobFinishes: true
   # Keep the finished cluster 10 minutes for a look at the dashboard and logs, then delete it.
   ttlSecondsAfterFinished: 600
@@ -37,11 +50,21 @@ spec:
   rayClusterSpec:
     rayVersion: "2.60.1"
     headGroupSpec:
+      serviceType: ClusterIP # reachable inside the Kubernetes cluster only (no NodePort, no LoadBalancer)
       rayStartParams:
         # Ray's CPUs: 2 + 2 x 4 = 10 = 1 (the trial's algorithm + learner) + up to 9 runners at 1 CPU.
         num-cpus: "2"
+        # Why not 127.0.0.1: in every submission mode the KubeRay operator reads the job's status from the
+        # dashboard over the pod network, at the head Service (RayJob status.dashboardURL), and without an
+        # answer it marks a finished job Failed 30 s after the submitter ends (KubeRay 1.5-1.7,
+        # rayjob_controller.go). Left out, KubeRay binds it to all interfaces anyway. So the dashboard listens
+        # on the pod network and the NetworkPolicy below admits only the operator (and the cluster's pods).
         dashboard-host: "0.0.0.0"
       template:
+        metadata:
+          labels: # the NetworkPolicy selects the cluster's pods by these two labels
+            app.kubernetes.io/name: rllib-encircle
+            app.kubernetes.io/instance: encircle-stationary
         spec:
           securityContext:
             runAsNonRoot: true
@@ -99,6 +122,10 @@ spec:
         rayStartParams:
           num-cpus: "4"
         template:
+          metadata:
+            labels:
+              app.kubernetes.io/name: rllib-encircle
+              app.kubernetes.io/instance: encircle-stationary
           spec:
             securityContext:
               runAsNonRoot: true
@@ -147,3 +174,38 @@ spec:
   resources:
     requests:
       storage: 10Gi
+---
+# Who may connect to the Ray pods of this job (head and workers, by the labels of their pod templates):
+# - the cluster's own pods, on any port: Ray's GCS, raylets, object managers and workers talk on many ports;
+# - the KubeRay operator (its Helm chart labels its pod app.kubernetes.io/name: kuberay-operator), to the
+#   dashboard port 8265 only, where it reads the job's status (only the head listens there).
+# Nothing else: no other pod, no node, no load balancer. If the operator runs with useKubernetesProxy, its
+# requests come from the API server instead; allow that source here. To pin the operator's namespace, add
+# matchLabels kubernetes.io/metadata.name: NAMESPACE to its namespaceSelector. Egress stays open (W&B).
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
+metadata:
+  name: encircle-stationary-ray
+  labels:
+    app.kubernetes.io/name: rllib-encircle
+spec:
+  podSelector:
+    matchLabels:
+      app.kubernetes.io/name: rllib-encircle
+      app.kubernetes.io/instance: encircle-stationary
+  policyTypes:
+    - Ingress
+  ingress:
+    - from:
+        - podSelector:
+            matchLabels:
+              app.kubernetes.io/name: rllib-encircle
+              app.kubernetes.io/instance: encircle-stationary
+    - from:
+        - namespaceSelector: {}
+          podSelector:
+            matchLabels:
+              app.kubernetes.io/name: kuberay-operator
+      ports:
+        - protocol: TCP
+          port: 8265

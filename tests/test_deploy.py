@@ -8,6 +8,7 @@ Ray's own schema) and the commands of ``docs/cluster.md``. No Docker daemon or c
 from __future__ import annotations
 
 import contextlib
+import copy
 import importlib.util
 import io
 import json
@@ -16,7 +17,7 @@ import shlex
 import shutil
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -329,6 +330,179 @@ def test_no_secret_values_in_deploy_files(rayjob_docs: list[dict[str, Any]], clu
     for path in (RAYJOB, CLUSTER, DOCKERFILE, CLUSTER_DOC):
         text = path.read_text(encoding="utf-8")
         assert not re.search(r"\b[0-9a-f]{40}\b", text), f"{path.name} holds a 40-hex-digit string (an API key?)"
+
+
+DEPLOY = ROOT / "deploy"
+ALL_INTERFACES = "0.0.0.0"
+OPERATOR_POD = {"app.kubernetes.io/name": "kuberay-operator"}  # the label of the operator's pod (its Helm chart)
+LOOKS_LIKE_KEY = re.compile(r"^[A-Za-z0-9_+/=-]{32,}$")  # a long token with no spaces: an API key, a token
+
+
+def selects(selector: dict[str, Any], labels: dict[str, str]) -> bool:
+    """Whether a Kubernetes label selector (matchLabels only) selects a pod with ``labels``."""
+    assert set(selector) <= {"matchLabels"}, f"only matchLabels selectors are checked here, got {selector}"
+    return all(labels.get(key) == value for key, value in selector.get("matchLabels", {}).items())
+
+
+def template_labels(group: dict[str, Any]) -> dict[str, str]:
+    return group["template"].get("metadata", {}).get("labels", {})
+
+
+def dashboard_problems(rayjob_docs: list[dict[str, Any]], cluster: dict[str, Any]) -> list[str]:
+    """Why the dashboard (and its Jobs API, which runs code) of a deploy file is open; empty when closed.
+
+    Cluster launcher: the head's ``ray start`` binds it to 127.0.0.1 (``ray dashboard`` forwards it over SSH).
+    RayJob: 127.0.0.1 does not work there, since the KubeRay operator reads the job's status from the dashboard
+    over the pod network. So the file must bind it to all interfaces *only* behind a fence: the submitter in
+    the head pod (SidecarMode), a ClusterIP head Service, no Ingress, and a NetworkPolicy over every Ray pod
+    that admits the cluster's own pods and, on the dashboard port only, the KubeRay operator.
+    """
+    problems = []
+    hosts = re.findall(r"--dashboard-host[= ](\S+)", " ".join(cluster.get("head_start_ray_commands", [])))
+    if hosts != ["127.0.0.1"]:
+        problems.append(f"cluster.yaml: expected ray start --dashboard-host=127.0.0.1 on the head, got {hosts}")
+    (job,) = [d for d in rayjob_docs if d.get("kind") == "RayJob"]
+    if job["spec"].get("submissionMode") != "SidecarMode":
+        problems.append(
+            f"RayJob: submissionMode {job['spec'].get('submissionMode')!r}, expected SidecarMode "
+            "(K8sJobMode's submitter pod calls the dashboard over the network)"
+        )
+    head = job["spec"]["rayClusterSpec"]["headGroupSpec"]
+    host = head["rayStartParams"].get("dashboard-host")
+    if host == "127.0.0.1":
+        return problems
+    if host != ALL_INTERFACES:
+        return [*problems, f"RayJob: dashboard-host {host!r}, expected 127.0.0.1 or {ALL_INTERFACES} behind a policy"]
+    if head.get("serviceType", "ClusterIP") != "ClusterIP" or head.get("enableIngress"):
+        problems.append(
+            f"RayJob: head Service {head.get('serviceType')}, enableIngress {head.get('enableIngress')}; "
+            "expected a ClusterIP and no Ingress"
+        )
+    exposed = [d["kind"] for d in rayjob_docs if d.get("kind") in ("Ingress", "Service", "Route", "Gateway")]
+    if exposed:
+        problems.append(f"kuberay-rayjob.yaml exposes the cluster: {exposed}")
+    ports = {p.get("name"): p["containerPort"] for p in head["template"]["spec"]["containers"][0].get("ports", [])}
+    dashboard_port = ports.get("dashboard", 8265)
+    policies = [
+        d["spec"]
+        for d in rayjob_docs
+        if d.get("kind") == "NetworkPolicy" and "Ingress" in d["spec"].get("policyTypes", [])
+    ]
+    operator_rules = 0
+    for name, group in pod_groups(job).items():
+        labels = template_labels(group)
+        fencing = [p for p in policies if selects(p["podSelector"], labels)]
+        if not fencing:
+            problems.append(f"RayJob {name} pods (labels {labels}): no ingress NetworkPolicy selects them")
+        for policy in fencing:
+            own = policy["podSelector"]
+            for rule in policy.get("ingress", []):
+                if not rule.get("from"):
+                    problems.append(f"NetworkPolicy rule {rule} has no `from`: it admits every source")
+                for peer in rule.get("from", []):
+                    if "namespaceSelector" in peer or "ipBlock" in peer:  # from outside the cluster's pods
+                        ok = (
+                            "ipBlock" not in peer
+                            and peer.get("podSelector") == {"matchLabels": OPERATOR_POD}
+                            and rule.get("ports") == [{"protocol": "TCP", "port": dashboard_port}]
+                        )
+                        operator_rules += ok
+                        if not ok:
+                            problems.append(
+                                f"NetworkPolicy admits {peer} on {rule.get('ports')}; only the "
+                                f"KubeRay operator {OPERATOR_POD} on TCP {dashboard_port} may come in"
+                            )
+                    elif peer.get("podSelector") != own:
+                        problems.append(f"NetworkPolicy admits pods {peer}, expected only the cluster's own {own}")
+    if not operator_rules:
+        problems.append(f"no NetworkPolicy rule lets the KubeRay operator reach the dashboard ({dashboard_port})")
+    return problems
+
+
+def test_dashboard_closed_by_default(rayjob_docs: list[dict[str, Any]], cluster: dict[str, Any]) -> None:
+    problems = dashboard_problems(rayjob_docs, cluster)
+    assert not problems, "the dashboard is open:\n" + "\n".join(problems)
+    # All interfaces appear once in deploy/: the RayJob's dashboard-host, behind its NetworkPolicy.
+    found = [
+        (path.name, n)
+        for path in sorted(DEPLOY.iterdir())
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+        if ALL_INTERFACES in line
+    ]
+    assert [f for f, _ in found] in ([], [RAYJOB.name]), f"{ALL_INTERFACES} in deploy/ at {found}"
+    if found:
+        line = RAYJOB.read_text(encoding="utf-8").splitlines()[found[0][1] - 1]
+        assert line.split("#")[0].split() == ["dashboard-host:", f'"{ALL_INTERFACES}"'], (
+            f"{ALL_INTERFACES} only as the RayJob's dashboard-host, got {line.strip()!r}"
+        )
+
+
+def test_dashboard_check_catches_open_files(rayjob_docs: list[dict[str, Any]], cluster: dict[str, Any]) -> None:
+    """Each way of opening the dashboard is caught, so a passing check means something."""
+    (job_index,) = [i for i, d in enumerate(rayjob_docs) if d.get("kind") == "RayJob"]
+
+    def broken(change: Callable[[list[dict[str, Any]], dict[str, Any]], None]) -> list[str]:
+        docs, launcher = copy.deepcopy(rayjob_docs), copy.deepcopy(cluster)
+        change(docs, launcher)
+        return dashboard_problems(docs, launcher)
+
+    def head(docs: list[dict[str, Any]]) -> dict[str, Any]:
+        return docs[job_index]["spec"]["rayClusterSpec"]["headGroupSpec"]
+
+    def policy(docs: list[dict[str, Any]]) -> dict[str, Any]:
+        return next(d["spec"] for d in docs if d.get("kind") == "NetworkPolicy")
+
+    def old_file(docs: list[dict[str, Any]], _: dict[str, Any]) -> None:  # before issue 39
+        docs[job_index]["spec"].pop("submissionMode")
+        docs[:] = [d for d in docs if d.get("kind") != "NetworkPolicy"]
+
+    changes: dict[str, Callable[[list[dict[str, Any]], dict[str, Any]], None]] = {
+        "old file": old_file,
+        "launcher on all interfaces": lambda _, c: c.update(
+            head_start_ray_commands=[s.replace("127.0.0.1", ALL_INTERFACES) for s in c["head_start_ray_commands"]]
+        ),
+        "K8sJobMode": lambda d, _: d[job_index]["spec"].update(submissionMode="K8sJobMode"),
+        "LoadBalancer": lambda d, _: head(d).update(serviceType="LoadBalancer"),
+        "Ingress": lambda d, _: head(d).update(enableIngress=True),
+        "rule from everyone": lambda d, _: policy(d)["ingress"].append({"ports": [{"port": 8265}]}),
+        "operator on any port": lambda d, _: [r.pop("ports", None) for r in policy(d)["ingress"]],
+        "other namespaces": lambda d, _: policy(d)["ingress"].append({"from": [{"namespaceSelector": {}}]}),
+        "workers unfenced": lambda d, _: [
+            template_labels(g).clear() for g in d[job_index]["spec"]["rayClusterSpec"]["workerGroupSpecs"]
+        ],
+    }
+    for what, change in changes.items():
+        assert broken(change), f"{what}: the dashboard check found nothing"
+
+
+def env_entries(docs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The ``{name, value | valueFrom}`` mappings (container env entries) of parsed YAML documents."""
+    return [m for m in walk(docs) if "name" in m and ("value" in m or "valueFrom" in m)]
+
+
+def test_no_key_in_env_values_or_runtime_env(rayjob_docs: list[dict[str, Any]], cluster: dict[str, Any]) -> None:
+    """No literal that looks like a key; W&B's key comes from a Secret only, never from a runtime env."""
+    for entry in env_entries([*rayjob_docs, cluster]):
+        if "value" in entry:
+            value = str(entry["value"])
+            assert not SECRET_NAME.search(str(entry["name"])), f"{entry['name']}: a literal value, use secretKeyRef"
+            assert not LOOKS_LIKE_KEY.match(value), f"{entry['name']}={value[:6]}...: looks like a key"
+        if entry["name"] == "WANDB_API_KEY":
+            assert "value" not in entry and list(entry["valueFrom"]) == ["secretKeyRef"], (
+                f"WANDB_API_KEY only from a Secret (valueFrom.secretKeyRef), got {entry}"
+            )
+    for job in (d for d in rayjob_docs if d.get("kind") == "RayJob"):
+        runtime_env = yaml.safe_load(job["spec"].get("runtimeEnvYAML") or "{}")
+        for name, value in (runtime_env.get("env_vars") or {}).items():
+            assert not SECRET_NAME.search(name), f"runtimeEnvYAML env_vars has {name}: anyone on the dashboard reads it"
+            assert not LOOKS_LIKE_KEY.match(str(value)), f"runtimeEnvYAML env_vars {name} looks like a key"
+    commands = [s for m in walk(cluster) for v in m.values() for s in (v if isinstance(v, list) else [v])]
+    for command in (c for c in commands if isinstance(c, str)):
+        assert "WANDB_API_KEY" not in command, f"cluster.yaml passes the W&B key in a command: {command[:60]}"
+    doc = CLUSTER_DOC.read_text(encoding="utf-8")
+    assert not re.search(r"runtime[-_]env\S*[^\n]*WANDB_API_KEY", doc), (
+        f"{CLUSTER_DOC.name} tells to pass WANDB_API_KEY in a job's runtime env (the dashboard shows it)"
+    )
 
 
 def test_cluster_launcher_config(cluster: dict[str, Any], rayjob: dict[str, Any]) -> None:

@@ -146,15 +146,28 @@ def _tuner_pieces(cfg: TrainConfig, use_wandb: bool, name: str) -> tuple[Any, An
 
 def wandb_credentials() -> bool:
     """True when wandb can log in: ``WANDB_API_KEY`` is set, or ``wandb login`` stored a key in the netrc file
-    (``NETRC`` or ``~/.netrc``) for the W&B host (``WANDB_BASE_URL``, default api.wandb.ai)."""
+    (``NETRC``, else ``~/.netrc``, else ``~/_netrc``) for the W&B host (``WANDB_BASE_URL``, default api.wandb.ai).
+
+    The file is read as wandb reads it: by its path, so a ``~/.netrc`` that others may read still counts
+    (Python's ``netrc`` refuses that one when asked for the default file); the machine is ``host:port``, as
+    wandb writes it for a server with a port, or the bare host, as older wandb wrote it.
+    """
     if os.environ.get("WANDB_API_KEY"):
         return True
-    host = urlparse(os.environ.get("WANDB_BASE_URL") or "https://api.wandb.ai").hostname or "api.wandb.ai"
+    url = urlparse(os.environ.get("WANDB_BASE_URL") or "https://api.wandb.ai")
+    homes = (os.path.expanduser("~/.netrc"), os.path.expanduser("~/_netrc"))
+    path = os.environ.get("NETRC") or next((p for p in homes if os.path.exists(p)), None)
+    if path is None:
+        return False
     try:
-        entry = netrc.netrc(os.environ.get("NETRC")).authenticators(host)
+        machines = netrc.netrc(path)
     except (OSError, netrc.NetrcParseError):
         return False
-    return bool(entry and entry[2])
+    for machine in dict.fromkeys(name for name in (url.netloc, url.hostname) if name):
+        entry = machines.authenticators(machine)
+        if entry and entry[2]:
+            return True
+    return False
 
 
 def prepare_wandb() -> str:
@@ -384,7 +397,7 @@ def _say_wandb_mode(mode: str, verbose: bool) -> None:
     if verbose and mode == "offline":
         print(
             "W&B: no credentials (WANDB_API_KEY or `wandb login`), logging offline; the run files go to "
-            "TRIAL_DIR/wandb/offline-run-* "
+            f"{os.environ['WANDB_DIR'] + '/wandb' if os.environ.get('WANDB_DIR') else 'TRIAL_DIR/wandb'}/offline-run-* "
             "(upload them later with `wandb sync DIR`)",
             file=sys.stderr,
             flush=True,
