@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import struct
 import subprocess
@@ -13,6 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap.writer import Writer as McapWriter
 from PIL import Image
 
@@ -20,6 +24,7 @@ from rllib_encircle.cli import main
 from rllib_encircle.episode_log import PART_SUFFIX, read_episode
 from rllib_encircle.episode_log.check import check_file
 from rllib_encircle.episode_log.replay import GAP_PX, LABEL_BAND
+from rllib_encircle.episode_log.schema import TOPIC_METRICS
 from rllib_encircle.policies import make_policy
 from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim import EnvConfig
@@ -169,8 +174,10 @@ def test_mcap_render_draws_a_frame_a_strip_a_gif_and_a_trajectory(files: list[Pa
 
 def test_mcap_render_refuses_a_truncated_file_and_a_bad_out(files: list[Path], tmp_path: Path, capsys) -> None:
     cut = damaged(tmp_path, files[0], "cut.mcap", lambda d: d.__delitem__(slice(len(d) // 2, None)))
-    assert render(cut) == 1
-    assert "cannot read" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # an input error since fe336ac: one line, exit status 2
+        render(cut)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and f"argument FILE: {cut} is not a complete episode file" in err, err
     for out, words in ((tmp_path, "is a folder"), ("/proc/x/strip.png", "cannot write")):
         with pytest.raises(SystemExit) as stop:
             render(files[0], "--out", out)
@@ -223,10 +230,102 @@ def test_rollout_cli_errors_name_the_option(tmp_path: Path, capsys: pytest.Captu
     assert not (tmp_path / "o").exists(), "a refused command must not create the folder"
 
 
+KILL_AT_A_CHUNK = """
+import os, signal, sys
+from pathlib import Path
+from rllib_encircle.episode_log import PART_SUFFIX
+from rllib_encircle.policies import make_policy
+from rllib_encircle.rollout import rollout_episodes
+from rllib_encircle.sim import EnvConfig
+
+out = Path(sys.argv[1])
+config = EnvConfig(n_robots=8, n_obstacles=2)
+finished, sizes = [], []
+
+def check():  # record_episode calls it after every recorded step
+    if not finished:
+        return
+    (part,) = out.glob("*.mcap" + PART_SUFFIX)
+    sizes.append(part.stat().st_size)
+    if sizes[-1] > sizes[0]:  # a chunk of this episode's steps has reached the file
+        print(f"killing {part.name} after step {len(sizes)} at {sizes[-1]} bytes", flush=True)
+        os.kill(os.getpid(), signal.SIGKILL)
+
+rollout_episodes(make_policy("random", config), config, out, 3, run="kill", policy_label="random",
+                 policy_kind="random", on_episode=finished.append, check=check)
+"""
+"""A child that records random-policy episodes (8 robots, 50 steps: two chunks each) with the real
+``rollout_episodes`` and SIGKILLs itself from its ``check`` hook in episode 1, right after that episode's
+first chunk reached the disk: the kill lands mid-episode in every run, with whole chunks on disk before it."""
+
+
+def readable_messages(path: Path) -> list[tuple[str, int, bytes]]:
+    """(topic, log time, data) of every message mcap's stream reader reads, CRCs checked, up to a cut if any."""
+    topics: dict[int, str] = {}
+    found = []
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    found.append((topics[record.channel_id], record.log_time, record.data))
+        except Exception:  # the cut of a killed writer's file
+            pass
+    return found
+
+
+def test_a_sigkill_mid_episode_leaves_complete_files_and_one_truncated_part_with_the_flushed_steps(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = EnvConfig(n_robots=8, n_obstacles=2)
+    policy = make_policy("random", config)
+    reference = rollout_episodes(
+        policy, config, tmp_path / "reference", 2, run="kill", policy_label="random", policy_kind="random"
+    )
+    out = tmp_path / "run"
+    out.mkdir()
+    child = subprocess.run(
+        [sys.executable, "-c", KILL_AT_A_CHUNK, str(out)], capture_output=True, text=True, timeout=120
+    )
+    assert child.returncode == -signal.SIGKILL, f"expected death by SIGKILL, got {child.returncode}: {child.stderr}"
+    said = re.fullmatch(r"killing (\S+) after step (\d+) at (\d+) bytes\n", child.stdout)
+    assert said is not None, f"the child did not reach its kill point: {child.stdout!r} {child.stderr}"
+    part_name, killed_after, size_at_kill = said[1], int(said[2]), int(said[3])
+    names = sorted(p.name for p in out.iterdir())
+    expected = ["kill_s000_e00000000.mcap", "kill_s000_e00000001.mcap" + PART_SUFFIX]
+    assert names == expected and part_name == expected[1], f"expected {expected} (killed in {expected[1]}), got {names}"
+
+    # The episode finished before the kill is complete: the very bytes an uninterrupted run writes.
+    done, part = out / names[0], out / names[1]
+    assert done.read_bytes() == reference[0].path.read_bytes(), "the finished file differs from an uninterrupted run's"
+    episode = read_episode(done)
+    assert episode.outcome is not None and episode.outcome.ended_by == "time_limit" and episode.outcome.length == 50
+    assert len(episode.scenes) == len(episode.metrics) == 51
+    code, printed = info(capsys, done)
+    assert code == 0 and printed.startswith(f"{done}: OK"), printed
+
+    # The killed episode: a .part cut short, which the tool flags and whose flushed steps it still reads.
+    assert 0 < killed_after < 50 and part.stat().st_size == size_at_kill
+    with pytest.raises(McapError):  # no summary or footer: it never reads as a whole episode
+        read_episode(part)
+    code, printed = info(capsys, part)
+    assert code == 1 and printed.startswith(f"{part}: INCOMPLETE"), printed
+    assert "truncated: no footer or closing magic" in printed and "episode=1" in printed, printed
+    readable = re.search(r"(\d+) messages readable before the cut", printed)
+    assert readable is not None, printed
+    prefix = readable_messages(part)
+    assert len(prefix) == int(readable[1]), f"info counts {readable[1]} readable messages, mcap reads {len(prefix)}"
+    whole = readable_messages(reference[1].path)
+    assert prefix == whole[: len(prefix)], "the readable messages are not the first ones of the same episode"
+    metrics_steps = sum(topic == TOPIC_METRICS for topic, _, _ in prefix) - 1  # the reset has metrics too
+    assert 1 <= metrics_steps <= killed_after, f"{metrics_steps} whole steps readable, killed after {killed_after}"
+
+
 def start_rollout(out: Path) -> subprocess.Popen[str]:
     """``encircle rollout`` of many long episodes in a child process."""
     command = [sys.executable, "-m", "rllib_encircle.cli", "rollout", "--policy", "random", "--robots", "8"]
-    command += ["--episodes", "500", "--out", str(out), "--run", "kill"]
+    command += ["--episodes", "500", "--out", str(out), "--run", "term"]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
@@ -242,37 +341,36 @@ def wait_for_files(out: Path, count: int, child: subprocess.Popen[str], timeout:
     pytest.fail(f"fewer than {count} files after {timeout} s")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
-def test_a_killed_rollout_leaves_complete_files_and_a_recognisable_part(
-    tmp_path: Path, sig: signal.Signals, capsys: pytest.CaptureFixture[str]
+def test_a_sigterm_finishes_the_episode_in_progress_as_one_readable_interrupted_part(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    # When the signal lands does not change what is left: the handler only sets a flag, the rollout stops
+    # after the step in progress (or, between two episodes, after the next one's first step), so there is
+    # always exactly one .part, finished on the way out.
     out = tmp_path / "run"
     child = start_rollout(out)
     try:
-        wait_for_files(out, 2, child)
-        os.kill(child.pid, sig)
+        wait_for_files(out, 2, child)  # both exist only once the CLI's signal handlers are in place
+        os.kill(child.pid, signal.SIGTERM)
         code = child.wait(timeout=60)
     finally:
         if child.poll() is None:
             child.kill()
             child.wait()
+    assert code == 128 + signal.SIGTERM
+    assert child.stderr is not None and "interrupted by signal SIGTERM" in child.stderr.read()
     finished = sorted(out.glob("*.mcap"))
     parts = sorted(out.glob("*.mcap" + PART_SUFFIX))
-    assert len(finished) >= 2 and len(parts) <= 1
+    assert len(finished) >= 2 and len(parts) == 1, (finished, parts)
     for path in finished:
         report = check_file(path)
         assert report.ok, f"{path.name}: {report.problems} {report.incomplete}"
-    for path in parts:
-        report = check_file(path)
-        assert report.status == "incomplete", report
-        # SIGTERM: finished on the way out, readable; SIGKILL: cut short, recognised as such.
-        reason = "ended_by=interrupted" if sig == signal.SIGTERM else "truncated"
-        assert any(reason in r for r in report.incomplete), report.incomplete
-    if sig == signal.SIGTERM:
-        assert code == 128 + signal.SIGTERM
-        assert child.stderr is not None and "SIGTERM" in child.stderr.read()
-    else:
-        assert code == -signal.SIGKILL
-    if parts:
-        code, printed = info(capsys, *parts)
-        assert code == 1 and ": INCOMPLETE" in printed, printed
+    (part,) = parts
+    expected = f"term_s000_e{len(finished):08d}.mcap{PART_SUFFIX}"
+    assert part.name == expected, f"expected the episode after the last finished one, {expected}, got {part.name}"
+    episode = read_episode(part)
+    assert episode.outcome is not None and episode.outcome.ended_by == "interrupted"
+    assert 1 <= episode.outcome.length < 50 and len(episode.metrics) == episode.outcome.length + 1
+    code, printed = info(capsys, part)
+    assert code == 1 and ": INCOMPLETE" in printed, printed
+    assert f"ended_by=interrupted after {episode.outcome.length} steps" in printed, printed

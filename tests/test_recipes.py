@@ -4,8 +4,10 @@ Tune run killed mid-curriculum resumes at its stage)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -17,7 +19,8 @@ import yaml
 
 from rllib_encircle.cli import main
 from rllib_encircle.policies.learned import load_policy
-from rllib_encircle.training.config import TrainConfig
+from rllib_encircle.training.algorithm import RESTORED_KEY, optimizer_moments
+from rllib_encircle.training.config import MODULE_ID, TrainConfig
 from rllib_encircle.training.recipe import (
     ImitatePhase,
     RecipeError,
@@ -29,6 +32,7 @@ from rllib_encircle.training.recipe import (
     recipe_from_dict,
     resolve_file,
 )
+from rllib_encircle.training.state_digest import state_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "tune_configs"
@@ -281,6 +285,16 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     (trial,) = (run_dir / "first").glob("trial_*")
     before = _results(trial)
     assert len(before) >= 3 and not (trial / "final_test.json").exists()
+    saved = {}  # iteration -> the digests of the checkpoint Tune made after it, read from the files
+    for checkpoint in trial.glob("checkpoint_*"):  # checkpoint_00000K: after update K + 1 (every update)
+        learner = checkpoint / "learner_group" / "learner"
+        with contextlib.suppress(OSError, EOFError, pickle.UnpicklingError):  # one cut short by the kill
+            module_state = pickle.loads((learner / "rl_module" / MODULE_ID / "module_state.pkl").read_bytes())
+            optimizer_state = pickle.loads((learner / "state.pkl").read_bytes())["optimizer"]
+            saved[int(checkpoint.name.split("_")[1]) + 1] = {
+                "module_sha256": state_digest(module_state),
+                "optimizer_sha256": state_digest(optimizer_moments(optimizer_state)),
+            }
 
     with pytest.raises(SystemExit) as refused:  # in this process: it stops before anything is loaded
         main(["train", "--resume", str(run_dir), "--robots", "3"])
@@ -290,6 +304,14 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     assert "phase 1/3 clone: done before" in done.stdout, done.stdout
     rows = _results(trial)
     assert sorted(rows) == [1, 2, 3, 4, 5, 6], "the first phase resumed and finished its curriculum"
+    lines = [json.loads(line) for line in (trial / "result.json").read_text().splitlines() if line.strip()]
+    iterations = [line["training_iteration"] for line in lines]
+    assert iterations == [1, 2, 3, 4, 5, 6], f"result lines lost or repeated across the kill: {iterations}"
+    restored = [row for row in lines if RESTORED_KEY in row]
+    assert len(restored) == 1, "exactly one result comes right after a restore"
+    resumed_at = restored[0]["training_iteration"]
+    assert restored[0][RESTORED_KEY] == saved[resumed_at - 1], "the learner went on from the checkpoint's state"
+    assert 2 <= resumed_at <= max(before) + 1, f"resumed at {resumed_at}, updates before the kill {sorted(before)}"
     assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
     assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
     assert rows[6]["curriculum"]["done"]

@@ -17,8 +17,8 @@ from rllib_encircle.cli.common import (
     policy_of,
 )
 from rllib_encircle.episode_log.live import DEFAULT_HOST, DEFAULT_PORT, LiveView
-from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, run_name
-from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX
+from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, EpisodeMeta, run_name
+from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX, part_path
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 
 
@@ -127,8 +127,10 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     else:
         kind = default_run = label
     run = run_name(args.run_name if args.run_name is not None else default_run)
+    finished: list[RolloutResult] = []
 
     def report(result: RolloutResult) -> None:
+        finished.append(result)
         o = result.outcome
         verdict = f"encircled in {o.length} steps" if o.success else f"not encircled in {o.length} steps"
         collisions = f", collisions at {o.collision_steps} steps" if o.collided else ""
@@ -159,6 +161,14 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
                 view.drain()
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
         parser.error(f"arguments --robots/--obstacles: {err}")
+    except BrokenPipeError:  # stdout's reader went away: main() stops quietly
+        raise
+    except OSError as err:  # the disk refused a write (full, quota, file-size limit): one line, no traceback
+        # A failed write has no file name: it is the episode in progress, left as its .part (or not yet there).
+        in_progress = EpisodeMeta(run=run, stage=args.stage, episode=len(finished)).file_name
+        name = err.filename if err.filename is not None else part_path(os.path.join(args.out, in_progress))
+        print(f"encircle rollout: error: cannot write {name}: {err.strerror or err}", file=sys.stderr)
+        return 1
     except Interrupted as interrupted:
         print(
             f"encircle rollout: {interrupted}; finished files are complete, the episode in progress is left as "

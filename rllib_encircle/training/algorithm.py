@@ -30,10 +30,13 @@ from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.training.config import MODULE_ID
 from rllib_encircle.training.curriculum import CurriculumState, push_stage
 from rllib_encircle.training.plateau import set_learning_rate
+from rllib_encircle.training.state_digest import state_digest
 from rllib_encircle.training.team_runner import TeamEnvRunner, sample_rollouts, team_batch
 
 STATE_KEY = "encircle_curriculum"
 """Key of the curriculum state in the algorithm's state dict."""
+RESTORED_KEY = "restored"
+"""Key of :func:`restored_digests` in the first result after a restore."""
 
 
 def uses_team_runner(config: Any) -> bool:
@@ -54,6 +57,7 @@ class EncirclePPO(PPO):
     curriculum_state: CurriculumState | None = None
     curriculum_stages: list[EnvConfig] | None = None
     curriculum_rehearsal: float = 0.0
+    _restored_digests: dict[str, str] | None = None
 
     def training_step(self) -> None:
         """RLlib's PPO step; with the team runner (``env_runners.runner: team``): sample one
@@ -94,6 +98,15 @@ class EncirclePPO(PPO):
             )
         return None
 
+    def step(self) -> dict[str, Any]:
+        """RLlib's step; the first result after a restore carries :data:`RESTORED_KEY` (see
+        :func:`restored_digests`), so that a resumed run shows what it continued from."""
+        result = super().step()
+        if self._restored_digests is not None:
+            result[RESTORED_KEY] = self._restored_digests
+            self._restored_digests = None
+        return result
+
     def get_state(self, components: Any = None, *, not_components: Any = None, **kwargs: Any) -> dict[str, Any]:
         """RLlib's state plus the curriculum's."""
         state = super().get_state(components, not_components=not_components, **kwargs)
@@ -106,11 +119,34 @@ class EncirclePPO(PPO):
         give the learners the stage's lowered learning rate if it had one (RLlib would reset it to
         ``ppo.lr`` at the next update)."""
         super().set_state(state)
+        self._restored_digests = restored_digests(self)
         if STATE_KEY in state:
             self.curriculum_state = CurriculumState.from_dict(state[STATE_KEY])
             push_stage(self)
             if self.curriculum_state.lr is not None:
                 set_learning_rate(self, self.curriculum_state.lr)
+
+
+def restored_digests(algorithm: Any) -> dict[str, str]:
+    """Digests of the learner's module weights and optimizer moments as they are now (after a restore).
+
+    Returns:
+        ``{"module_sha256": ..., "optimizer_sha256": ...}``: :func:`~.state_digest.state_digest` of
+        ``learner/rl_module/<MODULE_ID>`` and of each optimizer's ``state`` (moments and step counts; not
+        its ``param_groups``, whose learning rate a stage's plateau rule may lower after the restore).
+        A checkpoint's ``learner_group/learner/rl_module/<MODULE_ID>/module_state.pkl`` and
+        ``learner_group/learner/state.pkl`` give the same digests.
+    """
+    state = algorithm.learner_group.get_state(components=["learner/rl_module", "learner/optimizer"])["learner"]
+    return {
+        "module_sha256": state_digest(state["rl_module"][MODULE_ID]),
+        "optimizer_sha256": state_digest(optimizer_moments(state["optimizer"])),
+    }
+
+
+def optimizer_moments(optimizers: dict[str, Any]) -> dict[str, Any]:
+    """``{optimizer name: its torch state (per-parameter moments, steps)}`` of a learner's optimizer state."""
+    return {name: entry["state"]["state"] for name, entry in optimizers.items()}
 
 
 class WarmStartPPO(EncirclePPO):
