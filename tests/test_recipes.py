@@ -32,6 +32,7 @@ from rllib_encircle.training.recipe import (
     recipe_from_dict,
     resolve_file,
 )
+from rllib_encircle.training.result_rewind import rewind_result_files
 from rllib_encircle.training.state_digest import state_digest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -244,6 +245,8 @@ TINY_TRAIN = {
 """The first train phase: stages pass at updates 2, 4 and 6 (sampled-action evaluations every 2 updates,
 threshold 0), so its stage sequence is known in advance; the second trains one update at n = 4."""
 EXPECTED_STAGES = [0, 0, 1, 1, 2, 2]
+CHECKPOINT_EVERY = 3
+"""Checkpoints of the killed run (after updates 3 and 6): a kill after update 4 or 5 makes updates run again."""
 
 
 def _results(trial: Path) -> dict[int, dict]:
@@ -259,10 +262,11 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_finishes(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """SIGKILL (the driver and its Ray, no clean-up) after 3 updates of the first train phase; --resume skips
-    the clone, continues that phase at its stage from its last checkpoint, then runs the last phase from it."""
+    """SIGKILL (the driver and its Ray, no clean-up) after 4 updates of the first train phase, whose checkpoints
+    come every 3; --resume skips the clone, continues that phase at its stage from its last checkpoint (the
+    updates after it run again, their old result lines gone), then runs the last phase from it."""
     recipe = tmp_path / "tiny.yaml"
-    recipe.write_text(yaml.safe_dump(TINY_TRAIN))
+    recipe.write_text(yaml.safe_dump({**TINY_TRAIN, "checkpoint_interval": CHECKPOINT_EVERY}))
     run_dir = tmp_path / "run"
     log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
     argv = [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(recipe), "--out", str(run_dir)]
@@ -271,11 +275,11 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     try:
         while True:
             results = list((run_dir / "first").glob("trial_*/result.json"))
-            if results and len(results[0].read_text().splitlines()) >= 3:
+            if results and len(results[0].read_text().splitlines()) >= 4:
                 break
             assert proc.poll() is None, (tmp_path / "first.log").read_text()[-3000:]
-            assert time.monotonic() < deadline, "the first train phase made no 3 updates in 300 s"
-            time.sleep(0.5)
+            assert time.monotonic() < deadline, "the first train phase made no 4 updates in 300 s"
+            time.sleep(0.1)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # its own process group: the driver and the Ray it started
         proc.wait(timeout=30)
@@ -284,14 +288,14 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     assert not (run_dir / "first" / "phase.json").exists() and not (run_dir / "second").exists()
     (trial,) = (run_dir / "first").glob("trial_*")
     before = _results(trial)
-    assert len(before) >= 3 and not (trial / "final_test.json").exists()
+    assert len(before) >= 4 and not (trial / "final_test.json").exists()
     saved = {}  # iteration -> the digests of the checkpoint Tune made after it, read from the files
-    for checkpoint in trial.glob("checkpoint_*"):  # checkpoint_00000K: after update K + 1 (every update)
+    for checkpoint in trial.glob("checkpoint_*"):  # checkpoint_00000K: after update 3 (K + 1)
         learner = checkpoint / "learner_group" / "learner"
         with contextlib.suppress(OSError, EOFError, pickle.UnpicklingError):  # one cut short by the kill
             module_state = pickle.loads((learner / "rl_module" / MODULE_ID / "module_state.pkl").read_bytes())
             optimizer_state = pickle.loads((learner / "state.pkl").read_bytes())["optimizer"]
-            saved[int(checkpoint.name.split("_")[1]) + 1] = {
+            saved[CHECKPOINT_EVERY * (int(checkpoint.name.split("_")[1]) + 1)] = {
                 "module_sha256": state_digest(module_state),
                 "optimizer_sha256": state_digest(optimizer_moments(optimizer_state)),
             }
@@ -311,12 +315,13 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     assert len(restored) == 1, "exactly one result comes right after a restore"
     resumed_at = restored[0]["training_iteration"]
     assert restored[0][RESTORED_KEY] == saved[resumed_at - 1], "the learner went on from the checkpoint's state"
-    assert 2 <= resumed_at <= max(before) + 1, f"resumed at {resumed_at}, updates before the kill {sorted(before)}"
+    rerun = sorted(i for i in before if i >= resumed_at)
+    print(f"\nkilled after update {max(before)}, resumed at {resumed_at}: updates {rerun} ran again")
     assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
     assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
     assert rows[6]["curriculum"]["done"]
     for i in before:  # the updates before the last checkpoint were kept, not run again from scratch
-        if i < max(before):
+        if i < resumed_at:
             steps_then = before[i]["env_runners"]["num_env_steps_sampled_lifetime"]
             assert rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] == steps_then
     steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
@@ -345,6 +350,19 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     assert "| second | n = 4, m = 2, v_T = 0 | 1 | 200 |" in table and "| 93.0 |" in table, table  # paper: 93 at n = 4
     assert table.strip() in done.stdout
     assert recipe_from_dict(json.loads((run_dir / "recipe.json").read_text())).phases[2].name == "second"
+
+
+def test_rewinding_the_result_files_keeps_the_updates_before_the_restored_one(tmp_path: Path) -> None:
+    rows = [{"training_iteration": i, "x": i * 10} for i in (1, 2, 3, 4, 5)]
+    (tmp_path / "result.json").write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"training_iter')
+    (tmp_path / "progress.csv").write_text("x,training_iteration\n" + "".join(f"{i * 10},{i}\n" for i in range(1, 6)))
+    with (tmp_path / "result.json").open("a") as logger:  # a logger's handle, as Tune holds it: append mode
+        assert rewind_result_files(tmp_path, 4) == 3, "updates 4 and 5 and the line cut by the kill go"
+        logger.write(json.dumps({"training_iteration": 4, "x": 41}) + "\n")
+    got = [json.loads(line) for line in (tmp_path / "result.json").read_text().splitlines()]
+    assert got == [*rows[:3], {"training_iteration": 4, "x": 41}], "the logger's next line lands after update 3"
+    assert (tmp_path / "progress.csv").read_text() == "x,training_iteration\n10,1\n20,2\n30,3\n"
+    assert rewind_result_files(tmp_path, 9) == 0 and len(got) == 4, "nothing after the restored update: no change"
 
 
 def test_validating_a_recipe_loads_neither_torch_nor_ray() -> None:

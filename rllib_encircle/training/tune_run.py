@@ -21,7 +21,10 @@ could truncate one.
 
 The run stops when the curriculum's last stage passes, or at a ``stop`` limit, whichever is first. Tune
 saves a checkpoint every ``checkpoint_interval`` updates and at the end; a run killed at any point resumes
-with :func:`resume` from its last complete checkpoint, at the curriculum stage that checkpoint holds.
+with :func:`resume` from its last complete checkpoint, at the curriculum stage that checkpoint holds. The
+updates after that checkpoint run again; their old lines leave ``result.json`` and ``progress.csv``
+(:mod:`~rllib_encircle.training.result_rewind`), and the first result after the restore carries the digests
+of the weights and optimizer moments it continued from (``restored``).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from rllib_encircle.training.curriculum import CURRICULUM_KEY, STAGE_CONFIG, pol
 from rllib_encircle.training.ppo_config import build_ppo_config
 from rllib_encircle.training.progress import FINAL_TEST_ROUND, format_row, summarize
 from rllib_encircle.training.recording import eval_round_seed
+from rllib_encircle.training.result_rewind import RewindResultFiles
 
 CONFIG_FILE = "config.json"
 WARM_START_FILE = "warm_start.json"
@@ -135,7 +139,7 @@ def trial_dirname(trial: Any) -> str:
 
 def _tuner_pieces(cfg: TrainConfig, use_wandb: bool, name: str) -> tuple[Any, Any]:
     """The Tune RunConfig pieces shared by a new run and a resumed one: stopper and callbacks."""
-    callbacks: list[Any] = [ConsoleProgress()]
+    callbacks: list[Any] = [RewindResultFiles(), ConsoleProgress()]  # before Tune's loggers (it adds them last)
     if use_wandb:
         # The key is read by wandb itself (WANDB_API_KEY or `wandb login`): never passed, logged or written here.
         project = os.environ.get("WANDB_PROJECT") or WANDB_PROJECT
