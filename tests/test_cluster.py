@@ -1,6 +1,7 @@
-"""Training on a real two-node Ray cluster, and surviving an env runner killed with SIGKILL.
+"""Training on a real two-node Ray cluster, and surviving an env runner killed with SIGKILL and a lost node.
 
-Both tests build the algorithm with ``build_ppo_config`` from a tiny ``TrainConfig`` (200 env steps per
+The last test runs ``encircle train --address`` against a two-node cluster and kills parts of it. The first
+two build the algorithm with ``build_ppo_config`` from a tiny ``TrainConfig`` (200 env steps per
 update) and train it for real. The only addition to our config is an ``on_sample_end`` function that logs
 each runner's sampled env steps under its node id (or pid): RLlib's own ``result["env_runners"]`` sums
 over runners, so without it a test cannot tell which runner sampled what.
@@ -217,3 +218,120 @@ def test_training_survives_an_env_runner_killed_with_sigkill(local_ray: None) ->
             f"expected samples from pids {new_pid} (restarted) and {before[2][0]}, got {by_pid}"
         )
         print(f"\nafter SIGKILL: (s since kill, healthy runners, env steps) per iteration: {history}")
+
+
+# ------------------------------------------------- encircle train --address on a cluster that loses parts
+
+CLUSTER_RUN: dict[str, Any] = {
+    "ppo": {"train_batch_size_per_learner": BATCH, "minibatch_size": 128, "num_epochs": 1},
+    "env_runners": {
+        "num_env_runners": 2,
+        "num_envs_per_env_runner": 2,
+        "num_cpus_per_env_runner": 1,
+        "restart_failed": True,
+        "restart_delay_s": 1.0,
+    },
+    "evaluation": {"interval": 0, "final_episodes": 4},
+    "record": {"enabled": False},
+    "curriculum": {"threshold": 1.0, "stages": [{"n_robots": 2}]},  # never passes: the run goes to its limit
+    "checkpoint_interval": 2,
+    "stop": {"iterations": 16, "env_steps": None, "minutes": None},
+}
+"""A run of 16 updates on 3 CPUs: the trial's driver (1) and two env runners (1 each)."""
+FAST_NODE_DEATH = {"RAY_health_check_period_ms": "500", "RAY_health_check_failure_threshold": "4"}
+"""The head's GCS declares a silent node dead after about 2 s (Ray's default is about 15 s)."""
+
+
+def _actor_pids(class_name: str, ray_tmpdir: Path) -> list[int]:
+    """Pids of the Ray worker processes running an actor of ``class_name`` (by their titles) in the Ray whose
+    temp dir is ``ray_tmpdir`` (their environment says so: another test's Ray on this machine is not ours)."""
+    pids = []
+    mine = f"RAY_TMPDIR={ray_tmpdir}".encode()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            with contextlib.suppress(OSError):
+                title = (entry / "cmdline").read_bytes().split(b"\0")[0].decode(errors="replace")
+                if title.startswith(f"ray::{class_name}") and mine in (entry / "environ").read_bytes().split(b"\0"):
+                    pids.append(int(entry.name))
+    return sorted(pids)
+
+
+def _result_lines(run_dir: Path) -> list[dict[str, Any]]:
+    import json
+
+    files = list(run_dir.glob("*/trial_*/result.json"))
+    if not files:
+        return []
+    lines = files[0].read_text().splitlines()
+    return [json.loads(line) for line in lines if line.strip().endswith("}")]
+
+
+def test_encircle_train_on_two_nodes_survives_a_killed_env_runner_and_a_lost_node(
+    ray_tmpdir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`encircle train --address` on a head (1 CPU) and a worker node (2 CPUs): one env runner SIGKILLed, later
+    the worker node killed (its raylet and every process on it, no clean-up) and a new node added, as an
+    autoscaler would. The run finishes by itself, each update in its result lines once."""
+    import subprocess
+    import sys
+
+    import yaml
+    from ray.cluster_utils import Cluster
+
+    for key, value in FAST_NODE_DEATH.items():
+        monkeypatch.setenv(key, value)
+    config = tmp_path / "cluster.yaml"
+    config.write_text(yaml.safe_dump(CLUSTER_RUN))
+    run_dir = tmp_path / "run"
+    cluster = Cluster()
+    log = open(tmp_path / "train.log", "w")  # noqa: SIM115 (closed below)
+    proc = None
+    try:
+        cluster.add_node(num_cpus=1, include_dashboard=False)
+        worker = cluster.add_node(num_cpus=2)
+        cluster.wait_for_nodes()
+        argv = ["train", "--config", str(config), "--out", str(run_dir), "--address", cluster.address]
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rllib_encircle.cli", *argv], stdout=log, stderr=subprocess.STDOUT, text=True
+        )
+
+        def wait_for(what: str, done: Callable[[list[dict[str, Any]]], bool], timeout: float = 240) -> None:
+            t0 = time.monotonic()
+            while not done(_result_lines(run_dir)):
+                assert proc is not None and proc.poll() is None, (tmp_path / "train.log").read_text()[-3000:]
+                assert time.monotonic() - t0 < timeout, f"no {what} in {timeout} s"
+                time.sleep(0.2)
+
+        wait_for("second update", lambda lines: len(lines) >= 2)
+        runners = _actor_pids("TeamEnvRunner", ray_tmpdir)
+        assert len(runners) == 2, f"expected two env runner processes, found {runners}"
+        os.kill(runners[0], signal.SIGKILL)
+        killed_after = len(_result_lines(run_dir))
+        wait_for("restarted runner", lambda lines: lines[-1]["fault_tolerance"]["num_remote_worker_restarts"] >= 1)
+        restart_line = _result_lines(run_dir)[-1]
+        assert restart_line["fault_tolerance"]["num_healthy_workers"] == 2, restart_line["fault_tolerance"]
+
+        lost_after = len(_result_lines(run_dir))
+        assert lost_after < CLUSTER_RUN["stop"]["iterations"] - 2, "the run ended before the node could be lost"
+        cluster.remove_node(worker, allow_graceful=False)  # SIGKILL to the raylet and everything on the node
+        cluster.add_node(num_cpus=2)
+        rc = proc.wait(timeout=300)
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
+        log.close()
+        cluster.shutdown()
+    text = (tmp_path / "train.log").read_text()
+    assert rc == 0, text[-4000:]
+    lines = _result_lines(run_dir)
+    iterations = [line["training_iteration"] for line in lines]
+    assert iterations == list(range(1, 17)), f"updates lost or repeated: {iterations}"
+    assert (run_dir / "train" / "phase.json").is_file() or list(run_dir.glob("*/phase.json")), "the run finished"
+    steps = [line["env_runners"]["num_env_steps_sampled_lifetime"] for line in lines]
+    assert steps == sorted(steps) and all(line["env_runners"]["num_env_steps_sampled"] >= BATCH for line in lines)
+    restored = [line["training_iteration"] for line in lines if "restored" in line]
+    print(
+        f"\nrunner killed after update {killed_after}, back by update {restart_line['training_iteration']}; "
+        f"node lost after update {lost_after}; trial restored from a checkpoint at updates {restored}"
+    )

@@ -59,6 +59,9 @@ FINAL_TEST_FILE = "final_test.json"
 WANDB_PROJECT = "rllib-encircle"
 """The W&B project unless ``WANDB_PROJECT`` names another (``WANDB_ENTITY`` picks the team or user)."""
 KEEP_CHECKPOINTS = 2
+CLUSTER_TRIAL_RETRIES = 3
+"""On a cluster (``address``), times Tune restarts a trial that failed (its node lost) from its last
+checkpoint. A local run has none: there a failure is a bug or a Ctrl-C, and ``--resume`` continues it."""
 
 
 @dataclass
@@ -257,7 +260,7 @@ def run(
                     num_to_keep=KEEP_CHECKPOINTS,
                 ),
                 sync_config=tune.SyncConfig(sync_artifacts=False),  # persist.py copies each file at once
-                failure_config=tune.FailureConfig(max_failures=0),
+                failure_config=tune.FailureConfig(max_failures=0 if address is None else CLUSTER_TRIAL_RETRIES),
             ),
         )
         return _finish(tuner.fit(), run_dir, cfg, verbose)
