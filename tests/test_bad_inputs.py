@@ -52,7 +52,7 @@ CASES: tuple[Case, ...] = (
     # --- command-line options
     Case("eval_one_robot", "eval --robots 1", ("--robots", "[2, 64]")),
     Case("eval_too_many_robots", "eval --robots 65", ("--robots", "[2, 64]")),
-    Case("eval_robots_that_cannot_spawn", "eval --robots 50 --episodes 1", ("--robots", "overlap-free layout")),
+    Case("eval_robots_that_cannot_spawn", "eval --robots 64 --obstacles 64 --episodes 1", ("--robots", "overlap-free")),
     Case("eval_no_episodes", "eval --episodes 0", ("--episodes",)),
     Case("eval_negative_speed", "eval --target-speed -0.5", ("--target-speed",)),
     Case("eval_negative_seed", "eval --seed -1", ("--seed",)),

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from rllib_encircle.cli.common import MAX_TEAM
 from rllib_encircle.envs.common import action_space, observation_space
 from rllib_encircle.models.encircle_module import EncircleRLModule
 from rllib_encircle.sim.config import EnvConfig
@@ -39,9 +40,9 @@ LAYOUTS: dict[str, Callable[[WorldState, int], None]] = {
 
 
 @pytest.mark.parametrize("layout", sorted(LAYOUTS))
-@pytest.mark.parametrize(("n", "m"), [(2, 0), (2, 4), (8, 0), (8, 4)])
+@pytest.mark.parametrize(("n", "m"), [(2, 0), (2, 4), (8, 0), (8, 4), (MAX_TEAM, 4)])
 def test_simulator_and_module_stay_finite_on_edge_cases(layout: str, n: int, m: int) -> None:
-    config = EnvConfig(n_robots=n, n_obstacles=m, max_robots=8, max_obstacles=4)
+    config = EnvConfig(n_robots=n, n_obstacles=m, max_robots=max(8, n), max_obstacles=4)
     world = EncircleWorld(config, num_worlds=3, seed=n * 10 + m)
     world.reset()
     state = world.state.copy()
@@ -63,3 +64,21 @@ def test_simulator_and_module_stay_finite_on_edge_cases(layout: str, n: int, m: 
         assert np.isfinite(result.reward).all(), f"{layout} n={n} m={m} step {step}: reward"
         assert np.isfinite(world.state.robot_pos).all() and np.isfinite(world.state.robot_vel).all()
         obs = result.obs
+
+
+def test_the_largest_team_allowed_spawns_overlap_free_inside_the_arena() -> None:
+    """Whole-world redraws almost never succeed beyond about 40 robots; spawn then places one at a time."""
+    config = EnvConfig(n_robots=MAX_TEAM, n_obstacles=4, max_robots=MAX_TEAM, max_obstacles=4)
+    world = EncircleWorld(config, num_worlds=4, seed=5)
+    world.reset()
+    s = world.state
+    points = np.concatenate([s.robot_pos, s.target_pos[:, None], s.obstacle_pos], axis=1)
+    radii = np.array([config.robot_radius] * MAX_TEAM + [config.target_radius] + [config.obstacle_radius] * 4)
+    gaps = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) - radii[:, None] - radii[None]
+    gaps[:, np.arange(len(radii)), np.arange(len(radii))] = np.inf
+    assert (gaps >= 0).all(), f"overlap of {-gaps.min():.4f} m"
+    assert (np.abs(points) <= config.arena_half_size - radii[None, :, None] + 1e-12).all(), "outside the arena"
+    assert s.robot_active.sum() == 4 * MAX_TEAM
+    again = EncircleWorld(config, num_worlds=4, seed=5)
+    again.reset()
+    assert np.array_equal(again.state.robot_pos, s.robot_pos), "the same seed spawns the same layouts"

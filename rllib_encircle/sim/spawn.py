@@ -23,7 +23,10 @@ def spawn(
     """Fresh worlds with entities placed uniformly at random, fully inside the arena, none overlapping.
 
     Worlds with an overlap are redrawn whole (rejection sampling), so each layout is uniform among
-    the non-overlapping ones. With ``config.obstacle_on_circle`` p > 0, each world with an obstacle is
+    the non-overlapping ones. A world still overlapping after ``config.max_spawn_tries`` redraws (whole
+    redraws almost never succeed beyond about 40 robots) is placed one entity at a time instead
+    (:func:`_one_at_a_time`): each layout is still overlap-free and inside the arena, but no longer exactly
+    uniform among such layouts. With ``config.obstacle_on_circle`` p > 0, each world with an obstacle is
     chosen with probability p (once, before the redraws) to have its first obstacle's centre at a
     uniform bearing and a uniform distance within ``config.blocking_band`` of the rho circle around the
     target (never overlapping the target). With p = 0 no extra random numbers are drawn, so seeded
@@ -39,7 +42,7 @@ def spawn(
         A state of W worlds, padded to ``max_robots`` / ``max_obstacles``.
 
     Raises:
-        RuntimeError: no layout found in ``max_spawn_tries`` rounds (the arena is too crowded).
+        RuntimeError: not even one entity at a time fits (the arena is too crowded).
     """
     w = len(n_robots)
     n_max, m_max = config.max_robots, config.max_obstacles
@@ -82,12 +85,63 @@ def spawn(
         pending = pending[~ok]
         if len(pending) == 0:
             break
-    else:
-        raise RuntimeError(
-            f"no overlap-free layout in {config.max_spawn_tries} tries: too many robots or obstacles "
-            f"for an arena of half size {config.arena_half_size}"
+    for world in pending:  # crowded worlds (n of about 40 and more): one entity at a time
+        points[world] = _one_at_a_time(
+            rng, radii, present[world], limit, config, world_on_circle=bool(on_circle[world]), near=near, far=far
         )
     state.robot_pos[:] = np.where(state.robot_active[..., None], points[:, :n_max], 0.0)
     state.target_pos[:] = points[:, n_max]
     state.obstacle_pos[:] = np.where(state.obstacle_active[..., None], points[:, n_max + 1 :], 0.0)
     return state
+
+
+def _one_at_a_time(
+    rng: np.random.Generator,
+    radii: np.ndarray,
+    present: np.ndarray,
+    limit: np.ndarray,
+    config: EnvConfig,
+    *,
+    world_on_circle: bool,
+    near: float,
+    far: float,
+) -> np.ndarray:
+    """(E, 2) points of one world, placed in turn: target, obstacles, robots (random sequential placement).
+
+    Each entity is drawn uniformly inside the arena until it overlaps none placed before it, up to
+    ``config.max_spawn_tries`` draws; the first obstacle of an ``on_circle`` world is drawn in the rho band
+    around the target, as :func:`spawn` does.
+
+    Args:
+        radii: (E,) entity radii, in the order robots, target, obstacles.
+        present: (E,) which entities the world has.
+        limit: (E,) largest |coordinate| of each entity's centre.
+
+    Raises:
+        RuntimeError: an entity found no free spot.
+    """
+    n_max = config.max_robots
+    target, first_obstacle = n_max, n_max + 1
+    points = np.zeros((len(radii), 2))
+    order = [target, *range(first_obstacle, len(radii)), *range(n_max)]
+    placed: list[int] = []
+    for entity in (e for e in order if present[e]):
+        for _ in range(config.max_spawn_tries):
+            if entity == first_obstacle and world_on_circle:
+                bearing = rng.uniform(0.0, 2.0 * np.pi)
+                point = points[target] + rng.uniform(near, far) * np.array([np.cos(bearing), np.sin(bearing)])
+                if (np.abs(point) > limit[entity]).any():
+                    continue
+            else:
+                point = rng.uniform(-1.0, 1.0, size=2) * limit[entity]
+            gaps = np.linalg.norm(points[placed] - point, axis=1) - radii[placed] - radii[entity]
+            if (gaps >= 0.0).all():
+                points[entity] = point
+                placed.append(entity)
+                break
+        else:
+            raise RuntimeError(
+                f"no overlap-free layout: too many robots or obstacles for an arena of half size "
+                f"{config.arena_half_size} (one entity found no free spot in {config.max_spawn_tries} draws)"
+            )
+    return points
