@@ -247,6 +247,8 @@ threshold 0), so its stage sequence is known in advance; the second trains one u
 EXPECTED_STAGES = [0, 0, 1, 1, 2, 2]
 CHECKPOINT_EVERY = 3
 """Checkpoints of the killed run (after updates 3 and 6): a kill after update 4 or 5 makes updates run again."""
+SLOW_BATCH = 1000
+"""Env steps per update of the killed phase: its updates take seconds, so the kill lands before update 6."""
 
 
 def _results(trial: Path) -> dict[int, dict]:
@@ -266,7 +268,9 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     come every 3; --resume skips the clone, continues that phase at its stage from its last checkpoint (the
     updates after it run again, their old result lines gone), then runs the last phase from it."""
     recipe = tmp_path / "tiny.yaml"
-    recipe.write_text(yaml.safe_dump({**TINY_TRAIN, "checkpoint_interval": CHECKPOINT_EVERY}))
+    phases = [dict(phase) for phase in TINY_TRAIN["phases"]]
+    phases[1]["train"] = {"ppo": {"train_batch_size_per_learner": SLOW_BATCH}}  # seconds between updates 4 and 6
+    recipe.write_text(yaml.safe_dump({**TINY_TRAIN, "checkpoint_interval": CHECKPOINT_EVERY, "phases": phases}))
     run_dir = tmp_path / "run"
     log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
     argv = [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(recipe), "--out", str(run_dir)]
@@ -316,6 +320,7 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     resumed_at = restored[0]["training_iteration"]
     assert restored[0][RESTORED_KEY] == saved[resumed_at - 1], "the learner went on from the checkpoint's state"
     rerun = sorted(i for i in before if i >= resumed_at)
+    assert resumed_at == CHECKPOINT_EVERY + 1 and rerun, f"killed after {sorted(before)}: no update ran again"
     print(f"\nkilled after update {max(before)}, resumed at {resumed_at}: updates {rerun} ran again")
     assert [rows[i]["curriculum"]["stage"] for i in range(1, 7)] == EXPECTED_STAGES, "resumed at its stage"
     assert [rows[i]["curriculum"]["updates_in_stage"] for i in range(1, 7)] == [1, 2, 1, 2, 1, 2]
@@ -325,7 +330,7 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
             steps_then = before[i]["env_runners"]["num_env_steps_sampled_lifetime"]
             assert rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] == steps_then
     steps = [rows[i]["env_runners"]["num_env_steps_sampled_lifetime"] for i in range(1, 7)]
-    assert steps == sorted(steps) and steps[-1] >= 6 * 200, f"env-step counts continue across the kill: {steps}"
+    assert steps == sorted(steps) and steps[-1] >= 6 * SLOW_BATCH, f"env-step counts continue across the kill: {steps}"
     assert all(rows[i]["eval"]["explore"] is True for i in (2, 4, 6)), "the resumed run keeps its evaluation rule"
     final = json.loads((trial / "final_test.json").read_text())["test"]
     assert final["n_robots"] == 4 and final["explore"] is True
