@@ -69,6 +69,8 @@ CASES: tuple[Case, ...] = (
     Case("rollout_out_is_a_file", "rollout --episodes 1 --out {kit}/notes.txt", ("--out", "not a folder")),
     Case("rollout_no_episodes", "rollout --episodes 0 --out {out}/eps", ("--episodes",)),
     Case("results_json_unwritable", "results grid --paper table3 --json /proc/x.json", ("--json", "/proc")),
+    Case("ceiling_json_unwritable", "results ceiling --layouts 1 --json /proc/x.json", ("--json", "/proc")),
+    Case("ceiling_one_robot", "results ceiling --robots 1", ("--robots", "[2, 16]")),
     Case("plot_not_a_run", "plot {kit}/notes.txt", ("notes.txt",)),
     Case("export_unwritable_onnx", "export {kit}/good --onnx /proc/onnx", ("--onnx", "/proc")),
     Case("export_unwritable_safetensors", "export {kit}/good --safetensors /proc/x.st", ("--safetensors", "/proc")),

@@ -20,7 +20,7 @@ from rllib_encircle.policies.base import Policy
 from rllib_encircle.policies.checkpoint_info import task_config, trained_actions, trained_frame
 from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy, load_policy
 from rllib_encircle.policies.registry import POLICY_NAMES, make_policy
-from rllib_encircle.policies.scripted import ScriptedParams, ScriptedPolicy
+from rllib_encircle.policies.scripted import KEEP_CLEAR, ScriptedParams, ScriptedPolicy
 from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig
 
 MAX_TEAM = 64
@@ -229,15 +229,16 @@ def policy_maker(
         return (lambda _config: learned), label
     name = args.policy or "scripted"
     if args.scripted_param:
-        if name != "scripted":
+        if name not in ("scripted", "scripted_clear"):
             parser.error(f"argument --scripted-param: only the scripted policy has settings, not {name!r}")
         overrides = dict(args.scripted_param)
+        preset = KEEP_CLEAR if name == "scripted_clear" else {}
         try:
-            params = ScriptedParams.from_dict(overrides, "--scripted-param")
+            params = ScriptedParams.from_dict({**preset, **overrides}, "--scripted-param")
         except ValueError as err:
             parser.error(str(err))
         shown = ", ".join(f"{k}={v}" for k, v in overrides.items())
-        return (lambda task: ScriptedPolicy(task, params)), f"scripted ({shown})"
+        return (lambda task: ScriptedPolicy(task, params)), f"{name} ({shown})"
     seed = args.seed
     return (lambda task: make_policy(name, task, seed=seed)), name
 

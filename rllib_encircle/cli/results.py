@@ -1,5 +1,6 @@
-"""``encircle results [run] RUN_DIR``, ``encircle results grid`` and ``encircle results robustness``: a run's tables,
-one policy on a grid of tasks beside the paper's figures, or one policy under faults."""
+"""``encircle results [run] RUN_DIR``, ``encircle results grid``, ``encircle results robustness`` and ``encircle
+results ceiling``: a run's tables, one policy on a grid of tasks beside the paper's figures, one policy under
+faults, or how often a contact-free encirclement exists at all."""
 
 from __future__ import annotations
 
@@ -22,11 +23,13 @@ from rllib_encircle.cli.common import (
     make_parent,
     policy_maker,
 )
+from rllib_encircle.reports.ceiling import layout_ceiling
 from rllib_encircle.reports.grid import GRIDS, grid_heading, grid_json, grid_tables, run_grid
 from rllib_encircle.reports.paper import PAPERS
 from rllib_encircle.reports.robustness import CONDITIONS, robustness_json, robustness_table, run_robustness
 from rllib_encircle.reports.run_log import ResultsError, recipe_paper
 from rllib_encircle.reports.run_tables import NO_PAPER, run_report
+from rllib_encircle.sim.config import EnvConfig
 
 
 def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
@@ -144,6 +147,28 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     add_setting_arguments(robust)
     robust.add_argument("--json", metavar="OUT", default=None, help="write every row's figures to this file")
     robust.set_defaults(run=run_results_robustness, subparser=robust)
+
+    ceiling = inner.add_parser(
+        "ceiling",
+        help="how many fresh layouts admit an encirclement that touches no obstacle: collision-free S%%'s ceiling",
+        description=(
+            "Draw --layouts start layouts of the task (seeded by --seed, as encircle eval draws them) and search "
+            "each for n positions that pass the success test (Definition 1) while no robot touches an obstacle "
+            "or another robot, on a grid of 1 degree and 9 radii across the tolerance band. The share that "
+            "admits one bounds collision-free S%% from above for a target that stands still: the search ignores "
+            "how the robots get there. No policy runs."
+        ),
+    )
+    ceiling.add_argument("--robots", type=bounded(int, 2, 16), default=8, help="team size n, in [2, 16] (default 8)")
+    ceiling.add_argument(
+        "--obstacles", type=bounded(int, 0, MAX_TEAM), default=2, help="obstacles m (default %(default)s)"
+    )
+    ceiling.add_argument(
+        "--layouts", type=bounded(int, 1, 100_000), default=1000, help="layouts drawn (default %(default)s)"
+    )
+    ceiling.add_argument("--seed", type=bounded(int, 0, 2**32 - 1), default=0, help="layout seed (default 0)")
+    ceiling.add_argument("--json", metavar="OUT", default=None, help="write the counts to this file")
+    ceiling.set_defaults(run=run_results_ceiling, subparser=ceiling)
     return results
 
 
@@ -214,4 +239,36 @@ def run_results_robustness(args: argparse.Namespace, parser: argparse.ArgumentPa
                        encoding="utf-8")  # fmt: skip
         tmp.replace(out)
         print(f"\nwrote {out}")
+    return 0
+
+
+def run_results_ceiling(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """Search every layout, print the shares, write the JSON if asked."""
+    check_output_file(parser, "--json", args.json)
+    try:
+        defaults = EnvConfig()
+        task = EnvConfig(
+            n_robots=args.robots,
+            n_obstacles=args.obstacles,
+            max_robots=max(defaults.max_robots, args.robots),
+            max_obstacles=max(defaults.max_obstacles, args.obstacles),
+        )
+        found = layout_ceiling(task, args.layouts, args.seed)
+    except (ValueError, RuntimeError) as err:  # spawn gives up on a layout that does not fit the arena
+        parser.error(f"arguments --robots/--obstacles: {err}")
+    shares = found.as_dict()
+    print(
+        f"n={args.robots} m={args.obstacles}, {args.layouts} layouts of seed {args.seed}: a contact-free "
+        f"encirclement exists in {100 * shares['contact_free_possible_rate']:.1f} % "
+        f"(obstacle on the circle in {100 * shares['obstacle_on_circle_rate']:.1f} %, of those "
+        f"{100 * shares['contact_free_possible_on_circle_rate']:.1f} % possible)"
+    )
+    if args.json is not None:
+        out = Path(args.json)
+        make_parent(out)
+        tmp = out.with_name(f".{out.name}.tmp")
+        data = {"n_robots": args.robots, "n_obstacles": args.obstacles, "seed": args.seed, **shares}
+        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        tmp.replace(out)
+        print(f"wrote {out}")
     return 0

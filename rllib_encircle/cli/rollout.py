@@ -125,7 +125,8 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         # Tune and the trainer name checkpoints checkpoint_00000N inside the run folder: keep the run's name.
         default_run = f"{os.path.basename(folder)}-{base}" if base.startswith("checkpoint") else base
     else:
-        kind = default_run = label
+        default_run = args.policy or "scripted"
+        kind = "random" if default_run == "random" else "scripted"  # scripted_clear is the scripted controller
     run = run_name(args.run_name if args.run_name is not None else default_run)
     finished: list[RolloutResult] = []
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.policies.base import check_observations, hide_obstacles
+from rllib_encircle.policies.straddle import blocking_obstacle, chord_excess, straddling_rings
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import action_table
@@ -39,6 +40,16 @@ SLOT_RULES = ("even", "bisector")
 POSITIVE_FIELDS = ("approach_rate", "max_desired_speed", "robot_clearance", "obstacle_clearance")
 """Settings that must be > 0: the planner divides by them (a clearance of 0 made every plan cost NaN, and the
 controller then always took action 0)."""
+
+
+KEEP_CLEAR: dict[str, Any] = {
+    "straddle": True,
+    "clear_obstacle_weight": 50.0,
+    "clear_slot_slack": 0.0,
+}
+"""The settings of ``--policy scripted_clear``: rings that straddle an obstacle on the circle within the success
+test's tolerances, and paths kept clear of every obstacle that leaves a robot's slot free (made for ``--actions fine``:
+with four actions robots cannot place themselves finely enough beside an obstacle)."""
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -174,8 +185,14 @@ class ScriptedParams:
     """Surface gap to an obstacle below which a planned path is penalised (m)."""
     obstacle_weight: float = 5.0
     """Weight of the obstacle-clearance penalty."""
+    clear_obstacle_weight: float = 5.0
+    """The obstacle weight for an obstacle that leaves the robot's slot clear (where one blocks the slot,
+    ``obstacle_weight`` with ``obstacle_slack``)."""
     obstacle_slack: float = 0.02
     """Where a slot overlaps an obstacle, the robot stops this much short of the slot's depth (m)."""
+    clear_slot_slack: float = 0.02
+    """Where a slot is clear of an obstacle but nearer it than ``obstacle_clearance``, the robot may come this
+    much nearer the obstacle than its slot is (m); 0: no nearer."""
     phase_candidates: int = 25
     """Formation phases tried, spread over +-pi/n around the bearing fit."""
     slot_clearance: float = 0.03
@@ -213,6 +230,21 @@ class ScriptedParams:
     """Predict the target's next move from its escape rule (else assume its last velocity goes on)."""
     horizon: int = 3
     """H: steps of the action-sequence search (n_actions ** H sequences)."""
+    straddle_radius: float = 0.03
+    """How far the two slots bounding a straddling gap may leave the rho circle (m); below ``radius_tolerance``."""
+    straddle_margin: float = 0.015
+    """How much of ``spacing_tolerance`` a ring's chords keep in reserve (m)."""
+    straddle: bool = False
+    """Also try rings whose widest gap straddles the obstacle nearest the circle, its two bounding slots in or
+    out (``policies.straddle.straddling_rings``); not while herding."""
+    straddle_reach: float = 0.2
+    """Straddle an obstacle whose centre lies within this distance of the rho circle (m)."""
+    spacing_weight: float = 100.0
+    """How much more a ring's chords outside the tolerance cost than its slots' intrusion into obstacles."""
+    cross_weight: float = 1.0
+    """Cost of each robot whose way along the circle to its slot passes the straddled obstacle (rad^2)."""
+    straddle_max_angle: float = 0.8
+    """The widest widening of the straddling gap tried (rad)."""
     slot_rule: str = "even"
     """How a robot picks its slot on the rho circle: ``even``, rank k of the n robots it hears gets
     ``phase + 2 pi k / n`` (needs the count n; herding and obstacle-clear phases apply); ``bisector``, the
@@ -329,11 +361,13 @@ class ScriptedPolicy:
         ring = bearing_ring(rel, known)
         if self.params.slot_rule == "bisector":
             slot_angles = bisector_angles(ring)  # (R, N) by rank
+            slot_radii = np.full(slot_angles.shape, self.config.encircle_radius)
         else:
             herd = self._herd(target, ring) if self.params.herd else (None, None)
-            slot_angles = self._slot_angles(ring, *heard_obstacles(obstacles, obstacle_mask), *herd)  # (R, N) by rank
+            slot_angles, slot_radii = self._slot_angles(ring, *heard_obstacles(obstacles, obstacle_mask), *herd)
         team_angle = np.take_along_axis(slot_angles, ring.rank, axis=1)  # (R, N) slot of robot j
-        team_slot = self.config.encircle_radius * np.stack([np.cos(team_angle), np.sin(team_angle)], axis=-1)
+        team_radius = np.take_along_axis(slot_radii, ring.rank, axis=1)[..., None]  # (R, N, 1)
+        team_slot = team_radius * np.stack([np.cos(team_angle), np.sin(team_angle)], axis=-1)
         team_offset = self._slot_offset(rel.reshape(-1, 2), team_slot.reshape(-1, 2)).reshape(rel.shape)  # (R, N, 2)
         slot, offset = team_slot[rows, own], team_offset[rows, own]  # (R, 2)
         target_vel = self._target_velocity(ring, rel, target) if self.params.predict_escape else target[:, 0:2]
@@ -346,7 +380,8 @@ class ScriptedPolicy:
         # Where no phase keeps every slot clear (an obstacle on a crowded circle), a robot may go nearly as
         # close to an obstacle as its slot is: encircling with a touch beats not encircling.
         slot_gap = np.linalg.norm(slot[:, None, :] - own_obstacles, axis=-1) - self._obstacle_contact  # (R, M)
-        allowed = np.minimum(self.params.obstacle_clearance, slot_gap + self.params.obstacle_slack)
+        slack = np.where(slot_gap >= 0.0, self.params.clear_slot_slack, self.params.obstacle_slack)  # (R, M)
+        allowed = np.minimum(self.params.obstacle_clearance, slot_gap + slack)
         return self._sequence_costs(
             rel[rows, own],
             vel[rows, own],
@@ -358,6 +393,7 @@ class ScriptedPolicy:
             own_obstacles,
             own_obstacle_mask,
             allowed,
+            np.where(slot_gap >= 0.0, self.params.clear_obstacle_weight, self.params.obstacle_weight),
         )
 
     def _slot_angles(
@@ -367,8 +403,8 @@ class ScriptedPolicy:
         obstacle_mask: np.ndarray,
         herd: np.ndarray | None,
         extra: np.ndarray | None,
-    ) -> np.ndarray:
-        """(R, N) angle of the slot of each rank on the rho circle.
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(R, N) angle and (R, N) radius of the slot of each rank.
 
         The ring is evenly spaced, rotated by the phase that moves the robots least while keeping slots
         clear of obstacles. When ``herd`` is given, the gap facing the herd direction is widened: the
@@ -405,14 +441,38 @@ class ScriptedPolicy:
             cost += np.where(herding, prm.herd_weight * miss**2, 0.0)
             angles = angles + np.where(herding[:, :, None], shift, 0.0)
 
+        radii = np.full(angles.shape, cfg.encircle_radius)  # (R, C, N)
+        if prm.straddle and obstacle_mask.any():
+            aim, has = blocking_obstacle(obstacles, obstacle_mask, cfg.encircle_radius, prm.straddle_reach)
+            extras = np.linspace(0.0, prm.straddle_max_angle, 5)[1:]
+            rim = np.array([-1.0, -0.6, -0.3, 0.0, 0.5]) * prm.straddle_radius + cfg.encircle_radius
+            wide_a, wide_r, real = straddling_rings(aim, ring.count, n_slots, extras, rim)
+            usable = real & has[:, None]
+            if herd is not None:
+                usable &= ~np.isfinite(herd)[:, None]
+            angles = np.concatenate([angles, wide_a], axis=1)
+            radii = np.concatenate([radii, np.where(np.isnan(wide_r), cfg.encircle_radius, wide_r)], axis=1)
+            cost = np.concatenate([cost, np.where(usable, 0.0, np.inf)], axis=1)
+            # A robot whose way along the circle to its slot passes the obstacle's bearing must get round it.
+            ahead = wrap_angle(angles - ring.sorted_bearing[:, None, :])  # (R, C, N)
+            towards = wrap_angle(aim[:, None, None] - ring.sorted_bearing[:, None, :])
+            crosses = (np.sign(ahead) == np.sign(towards)) & (np.abs(towards) < np.abs(ahead)) & valid[:, None, :]
+            cost += np.where(has[:, None], prm.cross_weight * crosses.sum(-1), 0.0)
+
         cost += (wrap_angle(ring.sorted_bearing[:, None, :] - angles) ** 2 * valid[:, None, :]).sum(2)
-        slots = cfg.encircle_radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (R, C, N, 2)
+        slots = radii[..., None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (R, C, N, 2)
         dist = np.sqrt(((slots[:, :, :, None, :] - obstacles[:, None, None, :, :]) ** 2).sum(-1))  # (R, C, N, M)
         clearance = self._obstacle_contact + prm.slot_clearance
         intrusion = np.maximum(clearance - dist, 0.0) * obstacle_mask[:, None, None, :] * valid[:, None, :, None]
         cost += prm.slot_weight * (intrusion**2).sum(axis=(2, 3)) / clearance**2
+        d = 2.0 * cfg.encircle_radius * np.sin(np.pi / np.maximum(ring.count, 2))  # (R,)
+        reach = cfg.spacing_tolerance - prm.straddle_margin
+        low = np.maximum(d - reach, 2 * cfg.robot_radius + prm.robot_clearance)
+        excess = chord_excess(slots, valid, ring.count, low, d + reach)  # (R, C)
+        cost += prm.slot_weight * prm.spacing_weight * (excess / cfg.spacing_tolerance) ** 2
         best = np.argmin(cost, axis=1)  # (R,)
-        return angles[np.arange(r), best]
+        rows = np.arange(r)
+        return angles[rows, best], radii[rows, best]
 
     def _herd(self, target: np.ndarray, ring: Ring) -> tuple[np.ndarray, np.ndarray]:
         """Where to drive the target, and how much to widen the ring's gap that faces that way.
@@ -529,6 +589,7 @@ class ScriptedPolicy:
         obstacles: np.ndarray,
         obstacle_mask: np.ndarray,
         obstacle_allowed: np.ndarray,
+        obstacle_weight: np.ndarray,
     ) -> np.ndarray:
         """(R, S) cost of each action sequence: how well its predicted path follows the way to the slot.
 
@@ -547,6 +608,7 @@ class ScriptedPolicy:
             obstacles: (R, M, 2) obstacles the robot sees, relative to the target.
             obstacle_mask: (R, M) bool, real obstacle slots.
             obstacle_allowed: (R, M) smallest surface gap to each obstacle that goes unpenalised (m).
+            obstacle_weight: (R, M) weight of coming closer than that.
         """
         cfg, prm = self.config, self.params
         forces = action_table(cfg)  # (A, 2)
@@ -573,7 +635,7 @@ class ScriptedPolicy:
 
             gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - self._obstacle_contact
             close = np.maximum(obstacle_allowed[:, None] - gap, 0.0) / prm.obstacle_clearance * obstacle_mask[:, None]
-            cost += prm.obstacle_weight * (close**2).sum(-1)
+            cost += (obstacle_weight[:, None] * close**2).sum(-1)
         # Arrive moving with the target: a path that ends fast overshoots after the horizon.
         cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
         return cost
