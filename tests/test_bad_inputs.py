@@ -27,12 +27,12 @@ import numpy as np
 import pytest
 import ray
 import yaml
-from mcap.writer import Writer as McapWriter
 
 from rllib_encircle.cli import main
 from rllib_encircle.policies import make_policy
 from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim import EnvConfig
+from tests.mcap_files import write_foreign_mcap
 
 ROOT = Path(__file__).resolve().parents[1]
 MODULE = ROOT / "rllib_encircle" / "pretrained" / "table1_best"
@@ -186,13 +186,7 @@ def kit(tmp_path_factory: pytest.TempPathFactory) -> Path:
     whole = (kit / "good.mcap").read_bytes()
     (kit / "cut.mcap").write_bytes(whole[: len(whole) // 2])
     (kit / "notes.mcap").write_text("not an episode\n")
-    with open(kit / "foreign.mcap", "wb") as stream:
-        writer = McapWriter(stream)
-        writer.start()
-        schema = writer.register_schema("Thing", "jsonschema", b"{}")
-        channel = writer.register_channel("/things", "json", schema)
-        writer.add_message(channel, log_time=1, publish_time=1, data=b"{}")
-        writer.finish()
+    write_foreign_mcap(kit / "foreign.mcap")
     return kit
 
 

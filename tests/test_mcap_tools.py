@@ -17,7 +17,6 @@ import pytest
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
-from mcap.writer import Writer as McapWriter
 from PIL import Image
 
 from rllib_encircle.cli import main
@@ -28,6 +27,7 @@ from rllib_encircle.episode_log.schema import TOPIC_METRICS
 from rllib_encircle.policies import make_policy
 from rllib_encircle.rollout import rollout_episodes
 from rllib_encircle.sim import EnvConfig
+from tests.mcap_files import write_foreign_mcap
 
 FOOTER_BYTES = 1 + 8 + 8 + 8 + 4  # opcode, length, summary_start, summary_offset_start, summary_crc
 MAGIC_BYTES = 8
@@ -90,14 +90,7 @@ def test_mcap_info_rejects_corrupt_bytes(files: list[Path], tmp_path: Path, caps
 
 
 def test_mcap_info_rejects_foreign_and_non_mcap_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    foreign = tmp_path / "foreign.mcap"
-    with open(foreign, "wb") as stream:
-        writer = McapWriter(stream)
-        writer.start()
-        schema = writer.register_schema("Thing", "jsonschema", b"{}")
-        channel = writer.register_channel("/things", "json", schema)
-        writer.add_message(channel, log_time=1, publish_time=1, data=b"{}")
-        writer.finish()
+    foreign = write_foreign_mcap(tmp_path / "foreign.mcap")
     text = tmp_path / "notes.mcap"
     text.write_text("not an mcap file\n")
     code, out = info(capsys, foreign, text)

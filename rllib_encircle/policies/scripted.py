@@ -28,13 +28,19 @@ from typing import Any
 import numpy as np
 
 from rllib_encircle.policies.base import check_observations, hide_obstacles
-from rllib_encircle.policies.straddle import blocking_obstacle, chord_excess, straddling_rings
+from rllib_encircle.policies.ring_shapes import (
+    TWO_PI,
+    blocking_obstacle,
+    chord_excess,
+    straddling_rings,
+    widen_ring,
+    wrap_angle,
+)
 from rllib_encircle.sim.config import EnvConfig, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import action_table
 from rllib_encircle.sim.target import gap_heading
 
-TWO_PI = 2.0 * np.pi
 SLOT_RULES = ("even", "bisector")
 """Values of :attr:`ScriptedParams.slot_rule`."""
 POSITIVE_FIELDS = ("approach_rate", "max_desired_speed", "robot_clearance", "obstacle_clearance")
@@ -50,11 +56,6 @@ KEEP_CLEAR: dict[str, Any] = {
 """The settings of ``--policy scripted_clear``: rings that straddle an obstacle on the circle within the success
 test's tolerances, and paths kept clear of every obstacle that leaves a robot's slot free (made for ``--actions fine``:
 with four actions robots cannot place themselves finely enough beside an obstacle)."""
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """``angle`` wrapped to [-pi, pi), any shape."""
-    return (angle + np.pi) % TWO_PI - np.pi
 
 
 @dataclass
@@ -144,29 +145,6 @@ def heard_obstacles(obstacles: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray
     return np.take_along_axis(flat, first[..., None], axis=1), np.take_along_axis(keep, first, axis=1)
 
 
-def widen_ring(aim: np.ndarray, count: np.ndarray, extra: np.ndarray, n_slots: int) -> tuple[np.ndarray, np.ndarray]:
-    """Deform even rings so that the gap facing ``aim`` is wider by ``extra``, the other n - 1 gaps
-    giving up the same angle evenly.
-
-    Args:
-        aim: (R, C) direction to widen toward, measured from each candidate ring's rank-0 slot (rad).
-        count: (R,) n, robots in the ring.
-        extra: (R,) widening (rad).
-        n_slots: N, rank slots.
-
-    Returns:
-        miss: (R, C) angle from ``aim`` to the widened gap's bisector.
-        shift: (R, C, N) angle to add to each rank's even slot.
-    """
-    n = count[:, None, None].astype(float)  # (R, 1, 1)
-    even = TWO_PI / n[:, :, 0]  # (R, 1)
-    wide = np.floor(np.mod(aim, TWO_PI) / even)  # (R, C) gap (k, k + 1) faces aim
-    # Rank k + 1 + j moves by extra * (1/2 - j / (n - 1)).
-    j = np.mod(np.arange(n_slots)[None, None, :] - wide[:, :, None] - 1, n)  # (R, C, N)
-    shift = extra[:, None, None] * (0.5 - j / np.maximum(n - 1, 1))
-    return wrap_angle(aim - (wide + 0.5) * even), shift
-
-
 @dataclass(frozen=True)
 class ScriptedParams:
     """Gains and margins of :class:`ScriptedPolicy` (defaults tuned on n = 2, 4, 8, v_T = 0 and 0.6)."""
@@ -236,7 +214,7 @@ class ScriptedParams:
     """How much of ``spacing_tolerance`` a ring's chords keep in reserve (m)."""
     straddle: bool = False
     """Also try rings whose widest gap straddles the obstacle nearest the circle, its two bounding slots in or
-    out (``policies.straddle.straddling_rings``); not while herding."""
+    out (``policies.ring_shapes.straddling_rings``); not while herding."""
     straddle_reach: float = 0.2
     """Straddle an obstacle whose centre lies within this distance of the rho circle (m)."""
     spacing_weight: float = 100.0
@@ -465,11 +443,12 @@ class ScriptedPolicy:
         clearance = self._obstacle_contact + prm.slot_clearance
         intrusion = np.maximum(clearance - dist, 0.0) * obstacle_mask[:, None, None, :] * valid[:, None, :, None]
         cost += prm.slot_weight * (intrusion**2).sum(axis=(2, 3)) / clearance**2
-        d = 2.0 * cfg.encircle_radius * np.sin(np.pi / np.maximum(ring.count, 2))  # (R,)
-        reach = cfg.spacing_tolerance - prm.straddle_margin
-        low = np.maximum(d - reach, 2 * cfg.robot_radius + prm.robot_clearance)
-        excess = chord_excess(slots, valid, ring.count, low, d + reach)  # (R, C)
-        cost += prm.slot_weight * prm.spacing_weight * (excess / cfg.spacing_tolerance) ** 2
+        if prm.straddle:  # only straddling rings vary their chords; even or herding candidates share one set of gaps
+            d = 2.0 * cfg.encircle_radius * np.sin(np.pi / np.maximum(ring.count, 2))  # (R,)
+            reach = cfg.spacing_tolerance - prm.straddle_margin
+            low = np.maximum(d - reach, 2 * cfg.robot_radius + prm.robot_clearance)
+            excess = chord_excess(slots, valid, ring.count, low, d + reach)  # (R, C)
+            cost += prm.slot_weight * prm.spacing_weight * (excess / cfg.spacing_tolerance) ** 2
         best = np.argmin(cost, axis=1)  # (R,)
         rows = np.arange(r)
         return angles[rows, best], radii[rows, best]

@@ -1,7 +1,9 @@
-"""Rings that straddle an obstacle on the circle, within the tolerances of the success test.
+"""Shapes of the scripted controller's rings: a gap widened toward a direction, rings that straddle an obstacle
+on the circle, and how far a ring's chords leave the success test's tolerance.
 
-Definition 1 accepts every robot within ``radius_tolerance`` of the rho circle and every bearing-adjacent pair
-within ``spacing_tolerance`` of d. An even ring whose phase cannot keep every slot clear (an obstacle on a
+:func:`widen_ring` widens the gap that faces a direction (the herding horseshoe). Definition 1 accepts every
+robot within ``radius_tolerance`` of the rho circle and every bearing-adjacent pair within ``spacing_tolerance``
+of d. An even ring whose phase cannot keep every slot clear (an obstacle on a
 crowded circle) can often still be encircled without a contact: widen the gap around the obstacle, narrow the
 others, and move the two robots that bound it in or out (:func:`straddling_rings`); :func:`chord_excess` says how
 far a ring's chords leave the tolerance.
@@ -10,6 +12,36 @@ far a ring's chords leave the tolerance.
 from __future__ import annotations
 
 import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """``angle`` wrapped to [-pi, pi), any shape."""
+    return (angle + np.pi) % TWO_PI - np.pi
+
+
+def widen_ring(aim: np.ndarray, count: np.ndarray, extra: np.ndarray, n_slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Deform even rings so that the gap facing ``aim`` is wider by ``extra``, the other n - 1 gaps
+    giving up the same angle evenly.
+
+    Args:
+        aim: (R, C) direction to widen toward, measured from each candidate ring's rank-0 slot (rad).
+        count: (R,) n, robots in the ring.
+        extra: (R,) widening (rad).
+        n_slots: N, rank slots.
+
+    Returns:
+        miss: (R, C) angle from ``aim`` to the widened gap's bisector.
+        shift: (R, C, N) angle to add to each rank's even slot.
+    """
+    n = count[:, None, None].astype(float)  # (R, 1, 1)
+    even = TWO_PI / n[:, :, 0]  # (R, 1)
+    wide = np.floor(np.mod(aim, TWO_PI) / even)  # (R, C) gap (k, k + 1) faces aim
+    # Rank k + 1 + j moves by extra * (1/2 - j / (n - 1)).
+    j = np.mod(np.arange(n_slots)[None, None, :] - wide[:, :, None] - 1, n)  # (R, C, N)
+    shift = extra[:, None, None] * (0.5 - j / np.maximum(n - 1, 1))
+    return wrap_angle(aim - (wide + 0.5) * even), shift
 
 
 def blocking_obstacle(
@@ -54,9 +86,9 @@ def straddling_rings(
     phase = aim[:, None] - (k + 0.5) * even  # (R, K=N)
     rank = np.arange(n_slots)[None, None, :]  # (1, 1, N)
     angles, slot_r = [], []
+    facing = np.broadcast_to((k + 0.5) * even, (r, n_slots))  # (R, K) gap k's centre, seen from rank 0
     for extra in extras:
-        j = np.mod(rank - k[:, :, None] - 1, n[:, :, None])  # (R, K, N) rank k + 1 + j moves by extra (1/2 - j/(n-1))
-        shift = extra * (0.5 - j / np.maximum(n[:, :, None] - 1, 1))
+        _, shift = widen_ring(facing, count, np.full(r, extra), n_slots)  # (R, K, N)
         base = phase[:, :, None] + rank * even[:, :, None] + shift  # (R, K, N)
         bounds = (rank == k[:, :, None]) | (rank == np.mod(k[:, :, None] + 1, n[:, :, None]))  # (R, K, N)
         for q in radii:

@@ -7,8 +7,8 @@ import numpy as np
 
 from rllib_encircle.evaluation import flatten_robots
 from rllib_encircle.policies import make_policy
+from rllib_encircle.policies.ring_shapes import blocking_obstacle, chord_excess, straddling_rings
 from rllib_encircle.policies.scripted import KEEP_CLEAR, ScriptedParams, ScriptedPolicy
-from rllib_encircle.policies.straddle import blocking_obstacle, chord_excess, straddling_rings
 from rllib_encircle.reports.ceiling import RingGrid, contact_free_ring
 from rllib_encircle.sim import EncircleWorld, EnvConfig, WorldState
 
