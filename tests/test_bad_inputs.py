@@ -65,6 +65,8 @@ CASES: tuple[Case, ...] = (
     Case("eval_json_unwritable", "eval --episodes 1 --json /proc/x/y.json", ("--json", "/proc")),
     Case("eval_render_unwritable", "eval --episodes 1 --render /proc/x.png", ("--render", "/proc")),
     Case("eval_unknown_option", "eval --team-size 3", ("--team-size",)),
+    Case("eval_shield_param_without_shield", "eval --shield-param robot_margin=0.02", ("--shield-param", "--shield")),
+    Case("eval_shield_margin_too_wide", "eval --shield --shield-param robot_margin=1", ("robot_margin", "[0.0, 0.1]")),
     Case("rollout_out_unwritable", "rollout --episodes 1 --out /proc/forbidden", ("--out", "/proc")),
     Case("rollout_out_is_a_file", "rollout --episodes 1 --out {kit}/notes.txt", ("--out", "not a folder")),
     Case("rollout_no_episodes", "rollout --episodes 0 --out {out}/eps", ("--episodes",)),

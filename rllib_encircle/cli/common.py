@@ -21,6 +21,7 @@ from rllib_encircle.policies.checkpoint_info import task_config, trained_actions
 from rllib_encircle.policies.learned import LearnedPolicy, SampledPolicy, load_policy
 from rllib_encircle.policies.registry import POLICY_NAMES, make_policy
 from rllib_encircle.policies.scripted import KEEP_CLEAR, ScriptedParams, ScriptedPolicy
+from rllib_encircle.policies.shield import ShieldedPolicy, ShieldParams
 from rllib_encircle.sim.config import ACTION_SETS, FRAMES, EnvConfig
 
 MAX_TEAM = 64
@@ -96,6 +97,46 @@ def add_policy_arguments(sub: argparse.ArgumentParser) -> None:
         help="with --checkpoint: draw each action from the policy's softmax (seeded by --seed) instead of "
         "taking the argmax; the paper, and the curriculum's evaluation, use the argmax",
     )
+
+
+def add_shield_arguments(sub: argparse.ArgumentParser) -> None:
+    """``--shield`` and ``--shield-param``: the optional safety filter over the acting policy (read by
+    :func:`shield_params`)."""
+    sub.add_argument(
+        "--shield",
+        action="store_true",
+        help="run the policy behind the optional safety filter (rllib_encircle/policies/shield.py): each robot "
+        "keeps its action unless its own short prediction of it touches a robot or an obstacle, then takes the "
+        "policy's most preferred safe action; the figures are then the filtered policy's, not the policy's alone",
+    )
+    sub.add_argument(
+        "--shield-param",
+        metavar="KEY=VALUE",
+        type=setting,
+        action="append",
+        default=[],
+        help="with --shield: override one of its settings (repeatable), e.g. robot_margin=0.02; the names are "
+        "the fields of rllib_encircle.policies.shield.ShieldParams",
+    )
+
+
+def shield_params(args: argparse.Namespace, parser: argparse.ArgumentParser) -> ShieldParams | None:
+    """The filter's settings with ``--shield`` (None without); a bad ``--shield-param`` is a usage error."""
+    if args.shield_param and not args.shield:
+        parser.error("argument --shield-param: only with --shield")
+    if not args.shield:
+        return None
+    try:
+        return ShieldParams.from_dict(dict(args.shield_param), "--shield-param")
+    except ValueError as err:
+        parser.error(str(err))
+
+
+def with_shield(make: PolicyMaker, label: str, shield: ShieldParams | None) -> tuple[PolicyMaker, str]:
+    """``make`` and ``label`` behind the filter with ``shield``'s settings; as they are with None."""
+    if shield is None:
+        return make, label
+    return (lambda task: ShieldedPolicy(make(task), task, shield)), f"{label} shield ({shield.label()})"
 
 
 def add_task_arguments(sub: argparse.ArgumentParser) -> None:

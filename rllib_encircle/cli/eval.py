@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import Any
@@ -12,14 +13,18 @@ from rllib_encircle.cli.common import (
     MAX_EPISODES,
     actions_note,
     add_policy_arguments,
+    add_shield_arguments,
     add_task_arguments,
     check_output_file,
     eval_config,
     make_parent,
     policy_maker,
+    shield_params,
+    with_shield,
 )
 from rllib_encircle.evaluation import evaluate
 from rllib_encircle.policies.base import BlindPolicy
+from rllib_encircle.policies.shield import ShieldedPolicy
 from rllib_encircle.reports.failures import MAX_EPISODES as MAX_REPORT_EPISODES
 from rllib_encircle.reports.failures import failure_modes, format_modes
 from rllib_encircle.reports.obstacles import obstacle_report
@@ -62,6 +67,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="every robot observation with its obstacles masked out: a policy that steers around what it "
         "sees collides more blind (the obstacles are still there)",
     )
+    add_shield_arguments(ev)
     faults = ev.add_argument_group(
         "faults (rllib_encircle/sim/disturbance.py; encircle results robustness runs a grid of them)"
     )
@@ -146,6 +152,7 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         )
     if args.report and (disturbance.label() != "clean" or args.comm_range is not None or args.message_loss):
         parser.error("argument --report: the reports run the clean task; leave out the fault options")
+    shield = shield_params(args, parser)
     check_output_file(parser, "--json", args.json)
     check_output_file(parser, "--render", args.render)
     if args.report and args.episodes > MAX_REPORT_EPISODES:
@@ -156,7 +163,7 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             from rllib_encircle.render import render_trajectory
         except ImportError as err:
             parser.error(f"argument --render: rendering is unavailable ({err})")
-    make, label = policy_maker(args, config, parser)
+    make, label = with_shield(*policy_maker(args, config, parser), shield)
     policy = BlindPolicy(make(config)) if args.hide_obstacles else make(config)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     try:
@@ -181,10 +188,16 @@ def run_eval(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         f"v_T={config.target_speed} frame={config.frame} seed={args.seed}{radio}{fault}"
     )
     print(result.format_table())
+    acting = policy.policy if isinstance(policy, BlindPolicy) else policy
+    if isinstance(acting, ShieldedPolicy):
+        print(f"the shield changed {100 * acting.override_rate:.1f}% of {acting.decisions:,} robot decisions")
     if args.json is not None:
         make_parent(args.json)
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(result.to_json_dict(), f, indent=2, allow_nan=False)
+            data = result.to_json_dict()
+            if isinstance(acting, ShieldedPolicy):
+                data["shield"] = {**dataclasses.asdict(acting.shield.params), "override_rate": acting.override_rate}
+            json.dump(data, f, indent=2, allow_nan=False)
             f.write("\n")
         print(f"wrote {args.json}")
     if args.render is not None:

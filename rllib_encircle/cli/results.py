@@ -18,10 +18,13 @@ from rllib_encircle.cli.common import (
     actions_note,
     add_policy_arguments,
     add_setting_arguments,
+    add_shield_arguments,
     check_output_file,
     config_for,
     make_parent,
     policy_maker,
+    shield_params,
+    with_shield,
 )
 from rllib_encircle.reports.ceiling import layout_ceiling
 from rllib_encircle.reports.grid import GRIDS, grid_heading, grid_json, grid_tables, run_grid
@@ -89,6 +92,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         ),
     )
     add_policy_arguments(grid)
+    add_shield_arguments(grid)
     grid.add_argument(
         "--paper", choices=tuple(GRIDS), required=True, help="whose grid and figures: the paper's table2 or table3"
     )
@@ -185,6 +189,7 @@ def run_results(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
 
 def run_results_grid(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Evaluate the policy on every cell, print the heading and the two tables, write the JSON if asked."""
+    shield = shield_params(args, parser)
     check_output_file(parser, "--json", args.json)
     axes = GRIDS[args.paper]
     robots = sorted(set(args.robots or axes.robots))
@@ -194,7 +199,7 @@ def run_results_grid(args: argparse.Namespace, parser: argparse.ArgumentParser) 
         configs = [config_for(args, n, m, v) for v in speeds for m in obstacles for n in robots]
     except ValueError as err:
         parser.error(str(err))
-    make, label = policy_maker(args, configs[0], parser)
+    make, label = with_shield(*policy_maker(args, configs[0], parser), shield)
     try:
         results = run_grid(make, configs, args.episodes, args.seed, progress=True)
     except RuntimeError as err:  # spawn gives up on a layout that does not fit the arena
