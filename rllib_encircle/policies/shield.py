@@ -4,13 +4,13 @@ Optional and separate from the learned policy (the headline figures are the poli
 --shield`` reports a policy with it. It is decentralised, as the policy is: robot i reads only its own
 observation (its own state, the robots it hears and the obstacles it sees) and decides for itself.
 
-For each of its A actions, robot i predicts its own discs over ``horizon`` steps of the simulator's
-double-integrator (:func:`~rllib_encircle.sim.physics.integrate`: damping, force, speed clip): the action for
-one step, then on each later step the action that leaves it slowest (it brakes). The robots it hears are
-predicted to coast (their velocity damped, no force); obstacles stand still. An action is *safe* when the
-smallest predicted surface gap to every robot and obstacle stays at or above ``margin``. The robot takes the
-policy's most preferred safe action (highest logit of a learned policy, lowest plan cost of the scripted
-controller, else the policy's own action first); when no action is safe, the one whose worst gap is largest.
+For each of its A actions, robot i predicts its own disc through the simulator's integration step
+(:func:`~rllib_encircle.sim.physics.integrate`: damping, force, speed clip): the action for one step, then on each
+later step the action that leaves it slowest (it brakes). Against the obstacles it sees (static) it looks
+``obstacle_horizon`` steps ahead; against the robots it hears, which it takes to coast (velocity damped, no
+force), ``robot_horizon`` steps. An action is *safe* when every predicted surface gap stays at or above its margin.
+The robot takes the policy's most preferred safe action (highest logit of a learned policy, lowest plan cost of
+the scripted controller, else the policy's own action first); when no action is safe, the one with the most room.
 """
 
 from __future__ import annotations
