@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from rllib_encircle.cli import main
+from rllib_encircle.episode_log.reader import read_episode, read_metadata
 from rllib_encircle.evaluation import evaluate, flatten_robots
 from rllib_encircle.policies.learned import load_policy
 from rllib_encircle.policies.shield import Shield, ShieldedPolicy, ShieldParams
@@ -115,3 +116,15 @@ def test_shield_params_refuse_unknown_keys_and_bad_values() -> None:
         ShieldParams.from_dict({"horizon": 2}, "--shield-param")
     with pytest.raises(ValueError, match=r"obstacle_margin=-1 is out of range"):
         ShieldParams.from_dict({"obstacle_margin": -1})
+
+
+def test_rollout_shield_records_the_filtered_policy_in_each_mcap_file(tmp_path) -> None:
+    out = tmp_path / "rollouts"
+    argv = ["rollout", "--policy", "scripted", "--robots", "3", "--episodes", "2", "--shield", "--out", str(out)]
+    assert main(argv) == 0
+    files = sorted(out.glob("*.mcap"))
+    assert len(files) == 2
+    for path in files:
+        meta = read_metadata(path)["episode"]
+        assert meta["policy"].startswith("scripted shield (obstacle_horizon=3"), meta["policy"]
+        assert read_episode(path).outcome.length > 0

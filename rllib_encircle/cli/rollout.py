@@ -11,14 +11,17 @@ from rllib_encircle.argtypes import bounded
 from rllib_encircle.cli.common import (
     actions_note,
     add_policy_arguments,
+    add_shield_arguments,
     add_task_arguments,
     check_output_folder,
     eval_config,
     policy_of,
+    shield_params,
 )
 from rllib_encircle.episode_log.live import DEFAULT_HOST, DEFAULT_PORT, LiveView
 from rllib_encircle.episode_log.metadata import MAX_EPISODE, MAX_STAGE, EpisodeMeta, run_name
 from rllib_encircle.episode_log.writer import COMPRESSIONS, PART_SUFFIX, part_path
+from rllib_encircle.policies.shield import ShieldedPolicy
 from rllib_encircle.rollout import Interrupted, RolloutResult, catch_stop_signals, rollout_episodes
 
 
@@ -36,6 +39,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         ),
     )
     add_policy_arguments(ro)
+    add_shield_arguments(ro)
     ro.add_argument("--out", metavar="DIR", required=True, help="folder for the episode files (created if missing)")
     ro.add_argument(
         "--episodes",
@@ -98,6 +102,7 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         config = eval_config(args)
     except ValueError as err:
         parser.error(str(err))
+    shield = shield_params(args, parser)
     check_output_folder(parser, "--out", args.out)
     if not args.live and any(
         getattr(args, name) != default
@@ -110,6 +115,10 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
     ):
         parser.error("the --live-* options need --live")
     policy, label = policy_of(args, config, parser)
+    shown = actions_note(args)
+    if shield is not None:
+        policy = ShieldedPolicy(policy, config, shield)
+        shown += f" shield ({shield.label()})"
     view = None
     if args.live:
         try:
@@ -138,7 +147,7 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
         print(f"wrote {result.path} ({verdict}{collisions})", flush=True)
 
     print(
-        f"policy={label}{actions_note(args)} n={config.n_robots} m={config.n_obstacles} "
+        f"policy={label}{shown} n={config.n_robots} m={config.n_obstacles} "
         f"v_T={config.target_speed} frame={config.frame} seed={args.seed} -> {args.out}"
     )
     try:
@@ -151,7 +160,7 @@ def run_rollout(args: argparse.Namespace, parser: argparse.ArgumentParser) -> in
                 seed=args.seed,
                 run=run,
                 stage=args.stage,
-                policy_label=label + actions_note(args),
+                policy_label=label + shown,
                 policy_kind=kind,
                 compression=args.compression,
                 on_episode=report,
