@@ -107,7 +107,7 @@ def preferences(policy: Policy, obs: dict[str, np.ndarray], n_actions: int) -> t
 
 
 class Shield:
-    """Predicted worst surface gap of every action of every robot, from the robots' own observations."""
+    """The predicted room of every action of every robot (:meth:`slack`), from the robots' own observations."""
 
     def __init__(self, config: EnvConfig, params: ShieldParams | None = None) -> None:
         self.config = config
