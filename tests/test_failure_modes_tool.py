@@ -44,15 +44,16 @@ def test_the_controller_fails_rarely_and_a_clean_run_has_no_failure_figures() ->
         assert math.isnan(modes.best_worst_error) and math.isnan(modes.radius_ok)
 
 
-def test_the_table_iii_student_at_n7_stalls_on_the_circle_with_uneven_gaps() -> None:
-    # Trained on n = 2 ... 5 only. Its few failures at n = 7 sit on the circle with the gaps uneven, and stay so:
-    # the worst error stops falling just above the 0.05 m tolerance.
+def test_the_table_iii_student_at_n7_fails_near_the_circle_not_on_it() -> None:
+    # Trained on n = 2 ... 5 only. At n = 7 a failed team comes within 0.07 m of Definition 1 at its best, then
+    # hovers a robot or more 0.1-0.15 m off the circle (the obstacle-aware student keeps off what it sees), with
+    # uneven gaps, instead of the paper-encoded student's stall on the circle.
     config = task_config(7, 2, 0.4, checkpoint=str(TABLE_III_BEST))
     modes = failure_modes(load_policy(TABLE_III_BEST), config, episodes=200, seed=0)
-    assert 0.9 < modes.success < 1.0, modes
-    assert modes.radius_ok > 0.5 and modes.spacing_ok < 0.1, modes
-    assert modes.best_worst_error < 0.08, modes
-    assert abs(modes.worst_error[30] - modes.worst_error[config.max_steps]) < 0.02, modes.worst_error
+    assert 0.7 < modes.success < 0.95, modes
+    assert modes.radius_ok < 0.3 and modes.spacing_ok < 0.1, modes
+    assert modes.best_worst_error < 0.1 < modes.worst_error[config.max_steps] < 0.2, modes
+    assert modes.worst_error[10] > 0.4 > modes.worst_error[20], modes.worst_error
     assert modes.min_gap_deg < 40 < 360 / 7 < 65 < modes.max_gap_deg, modes
 
 

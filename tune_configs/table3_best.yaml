@@ -1,10 +1,19 @@
 # Paper Table III, our best route: a clone of the count-free (bisector) controller on n = 2 ... 5 at
-# v_T = 0.4, then PPO with it as a soft teacher; tested without fine-tuning on n = 3 ... 7, m = 2, 3, 4
-# (encircle results grid --checkpoint MODULE --paper table3). The protocol is the paper's: the clone, PPO
-# and the teacher see n = 2 ... 5 only.
+# v_T = 0.4 into a module that sees obstacle positions relative to each robot in decimetres (wider encoders),
+# with the controller's avoidance steps weighted 5x, then PPO with it as a soft teacher; tested without
+# fine-tuning on n = 3 ... 7, m = 2, 3, 4 (encircle results grid --checkpoint MODULE --paper table3). The
+# protocol is the paper's: the clone, PPO and the teacher see n = 2 ... 5 only. 36 minutes on 2 cores.
 #   encircle train --config tune_configs/table3_best.yaml --out runs/table3_best
 extends: [table3_paper.yaml, parts/teacher_route.yaml]
-title: Paper Table III, our best route (bisector clone, teacher term, GATv2)
+title: Paper Table III, our best route (obstacle-relative bisector clone, teacher term, GATv2)
+model:
+  obstacles_relative: true      # the obstacle LSTM sees p_k - p_j; the observation stays the paper's
+  obstacle_position_scale: 10.0 # ... in decimetres
+  process_hidden: 128           # wider than the paper's 32, 10 and 20
+  obstacle_hidden: 32
+  target_hidden: 64
+ppo:
+  teacher_obstacle_weight: 5.0  # the teacher term's avoidance rows weigh 5x
 curriculum:
   max_updates: 40      # an unpassed stage ends after 40 updates and the run goes on (not a pass)
 phases:
@@ -15,6 +24,7 @@ phases:
       rounds: 3
       epochs: 4
       label_temperature: 0.3
+      obstacle_weight: 5.0   # the controller's avoidance steps weigh 5x in the fit
       teacher_params: {slot_rule: bisector}
   - name: train
     train: {}
