@@ -25,7 +25,7 @@ import numpy as np
 from rllib_encircle.policies.base import Policy
 from rllib_encircle.policies.learned import LearnedPolicy
 from rllib_encircle.policies.scripted import ScriptedPolicy
-from rllib_encircle.sim.config import EnvConfig, check_range
+from rllib_encircle.sim.config import EnvConfig, check_range, from_mapping
 from rllib_encircle.sim.physics import action_table
 
 
@@ -63,8 +63,8 @@ class ShieldParams:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "shield") -> ShieldParams:
-        """The defaults with ``data``'s overrides; an unknown key or a bad value raises ValueError naming
-        ``where``.
+        """The defaults with ``data``'s overrides; an unknown key raises ValueError naming ``where``, a bad
+        value one naming the field.
 
         Example:
             >>> ShieldParams.from_dict({"robot_margin": 0.02}).robot_margin
@@ -74,14 +74,8 @@ class ShieldParams:
             ...
             ValueError: unknown --shield-param keys: ['horizon']; known: ['obstacle_horizon', ...]
         """
-        known = [spec.name for spec in dataclasses.fields(cls)]
-        unknown = sorted(str(k) for k in data if k not in known)
-        if unknown:
-            raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
-        try:
-            return cls(**data)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{where}: {err}") from None
+        params: ShieldParams = from_mapping(cls, data, where)
+        return params
 
     def label(self) -> str:
         """The settings in one line, e.g. ``obstacle_horizon=3 obstacle_margin=0 robot_horizon=1 robot_margin=0.01``."""

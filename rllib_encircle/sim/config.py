@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, TypedDict
 
@@ -32,6 +33,18 @@ ACTION_SETS: dict[str, ActionFlags] = {
 }
 """Named action sets (the command line's ``--actions``) as EnvConfig fields: the paper's four axis
 accelerations; those and a no-op (5 actions); those, a no-op and four short pushes (9 actions)."""
+
+
+def from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    """Build dataclass ``cls`` from ``data``; a non-mapping or unknown keys raise ``ValueError`` naming ``where``
+    (the fields' own checks then name a bad value)."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
+    known = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(str(k) for k in data if k not in known)
+    if unknown:
+        raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
+    return cls(**data)
 
 
 def check_range(

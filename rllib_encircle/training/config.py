@@ -20,24 +20,13 @@ from typing import Any
 
 from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.policies.scripted import ScriptedParams
-from rllib_encircle.sim.config import EnvConfig
+from rllib_encircle.sim.config import EnvConfig, from_mapping
 from rllib_encircle.sim.config import check_range as _check
 
 MODULE_ID = "shared"
 """The single RLModule id every robot maps to (all parameters shared, paper Sec. III-D)."""
 MAX_RECORD_EPISODES = 100
 """Most episodes recorded per round (``recording.EPISODE_SLOTS``: episode numbers per iteration)."""
-
-
-def _from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """Build dataclass ``cls`` from ``data``; unknown keys raise ``ValueError`` naming ``where``."""
-    if not isinstance(data, Mapping):
-        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
-    known = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(k for k in data if k not in known)
-    if unknown:
-        raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
-    return cls(**data)
 
 
 @dataclass(frozen=True)
@@ -486,7 +475,7 @@ class TrainConfig:
         }
         for name, section in sections.items():
             if name in data and not isinstance(data[name], section):
-                kwargs[name] = _from_mapping(section, data[name], name)
+                kwargs[name] = from_mapping(section, data[name], name)
         return cls(**kwargs)
 
     def to_dict(self) -> dict[str, Any]:
