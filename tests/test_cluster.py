@@ -295,23 +295,24 @@ def test_encircle_train_on_two_nodes_survives_a_killed_env_runner_and_a_lost_nod
             [sys.executable, "-m", "rllib_encircle.cli", *argv], stdout=log, stderr=subprocess.STDOUT, text=True
         )
 
-        def wait_for(what: str, done: Callable[[list[dict[str, Any]]], bool], timeout: float = 240) -> None:
+        def wait_for(what: str, done: Callable[[list[dict[str, Any]]], bool], timeout: float = 240) -> list[dict]:
+            """The result lines once ``done`` holds for them (a read while Tune copies the file sees none)."""
             t0 = time.monotonic()
-            while not done(_result_lines(run_dir)):
+            while not (lines := _result_lines(run_dir)) or not done(lines):
                 assert proc is not None and proc.poll() is None, (tmp_path / "train.log").read_text()[-3000:]
                 assert time.monotonic() - t0 < timeout, f"no {what} in {timeout} s"
                 time.sleep(0.2)
+            return lines
 
-        wait_for("second update", lambda lines: len(lines) >= 2)
+        killed_after = len(wait_for("second update", lambda lines: len(lines) >= 2))
         runners = _actor_pids("TeamEnvRunner", ray_tmpdir)
         assert len(runners) == 2, f"expected two env runner processes, found {runners}"
         os.kill(runners[0], signal.SIGKILL)
-        killed_after = len(_result_lines(run_dir))
-        wait_for("restarted runner", lambda lines: lines[-1]["fault_tolerance"]["num_remote_worker_restarts"] >= 1)
-        restart_line = _result_lines(run_dir)[-1]
+        lines = wait_for("runner restart", lambda seen: seen[-1]["fault_tolerance"]["num_remote_worker_restarts"] >= 1)
+        restart_line = lines[-1]
         assert restart_line["fault_tolerance"]["num_healthy_workers"] == 2, restart_line["fault_tolerance"]
 
-        lost_after = len(_result_lines(run_dir))
+        lost_after = len(lines)
         assert lost_after < CLUSTER_RUN["stop"]["iterations"] - 2, "the run ended before the node could be lost"
         cluster.remove_node(worker, allow_graceful=False)  # SIGKILL to the raylet and everything on the node
         cluster.add_node(num_cpus=2)

@@ -274,7 +274,9 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     run_dir = tmp_path / "run"
     log = open(tmp_path / "first.log", "w")  # noqa: SIM115 (closed below)
     argv = [sys.executable, "-m", "rllib_encircle.cli", "train", "--config", str(recipe), "--out", str(run_dir)]
-    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
+    # Tune records a checkpoint in the state --resume reads within 1 s (10 s by default: update 3's could be missing)
+    env = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "1"}
+    proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, env=env, start_new_session=True)
     deadline = time.monotonic() + 300
     try:
         while True:
@@ -316,7 +318,7 @@ def test_a_recipe_killed_in_its_second_phase_resumes_there_at_its_stage_and_fini
     iterations = [line["training_iteration"] for line in lines]
     assert iterations == [1, 2, 3, 4, 5, 6], f"result lines lost or repeated across the kill: {iterations}"
     restored = [row for row in lines if RESTORED_KEY in row]
-    assert len(restored) == 1, "exactly one result comes right after a restore"
+    assert len(restored) == 1, "exactly one result comes right after a restore (none: Tune's state named no checkpoint)"
     resumed_at = restored[0]["training_iteration"]
     assert restored[0][RESTORED_KEY] == saved[resumed_at - 1], "the learner went on from the checkpoint's state"
     rerun = sorted(i for i in before if i >= resumed_at)

@@ -25,6 +25,12 @@ with :func:`resume` from its last complete checkpoint, at the curriculum stage t
 updates after that checkpoint run again; their old lines leave ``result.json`` and ``progress.csv``
 (:mod:`~rllib_encircle.training.result_rewind`), and the first result after the restore carries the digests
 of the weights and optimizer moments it continued from (``restored``).
+
+"Last checkpoint" is the last one in Tune's experiment state (``experiment_state-*.json``), which Tune
+writes, and copies with the trial's result files into the run folder, at most every 10 s by default
+(``TUNE_GLOBAL_CHECKPOINT_S`` sets the period): a run killed within that time after a checkpoint resumes
+from the one before it, or from the start if it had none. Writing it more often copies the result files
+more often, and a kill during a copy cuts the run folder's ``result.json`` short.
 """
 
 from __future__ import annotations
