@@ -36,7 +36,7 @@ from rllib_encircle.policies.ring_shapes import (
     widen_ring,
     wrap_angle,
 )
-from rllib_encircle.sim.config import EnvConfig, check_range
+from rllib_encircle.sim.config import EnvConfig, check_keys, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
 from rllib_encircle.sim.physics import action_table
 from rllib_encircle.sim.target import gap_heading
@@ -271,12 +271,7 @@ class ScriptedParams:
             >>> ScriptedParams.from_dict({"approach_rate": 8}).approach_rate
             8
         """
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{where} must be a mapping of controller settings, got {type(data).__name__}")
-        known = [spec.name for spec in dataclasses.fields(cls)]
-        unknown = sorted(str(k) for k in data if k not in known)
-        if unknown:
-            raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
+        check_keys(cls, data, where, "a mapping of controller settings")
         specs = {spec.name: spec for spec in dataclasses.fields(cls)}
         for key, value in data.items():
             cls.check_field(specs[key], value, f"{where}.{key}")

@@ -35,15 +35,21 @@ ACTION_SETS: dict[str, ActionFlags] = {
 accelerations; those and a no-op (5 actions); those, a no-op and four short pushes (9 actions)."""
 
 
-def from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
-    """Build dataclass ``cls`` from ``data``; a non-mapping or unknown keys raise ``ValueError`` naming ``where``
-    (the fields' own checks then name a bad value)."""
+def check_keys(cls: type, data: Any, where: str, what: str = "a mapping") -> None:
+    """Raise ``ValueError`` naming ``where`` unless ``data`` is a mapping (``what``) whose keys are all fields of
+    dataclass ``cls`` (the message lists the known ones)."""
     if not isinstance(data, Mapping):
-        raise ValueError(f"{where} must be a mapping, got {type(data).__name__}")
+        raise ValueError(f"{where} must be {what}, got {type(data).__name__}")
     known = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(str(k) for k in data if k not in known)
     if unknown:
         raise ValueError(f"unknown {where} keys: {unknown}; known: {known}")
+
+
+def from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
+    """Build dataclass ``cls`` from ``data`` after :func:`check_keys` (the fields' own checks then name a bad
+    value)."""
+    check_keys(cls, data, where)
     return cls(**data)
 
 
