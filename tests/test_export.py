@@ -48,7 +48,7 @@ def greedy_steps(path: Path, n: int, steps: int, seed: int):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["table1_best", "table2_best"])
+@pytest.mark.parametrize("name", ["table1_paper", "table1_best"])  # GAT, four actions; GATv2, nine, relative obstacles
 def test_exported_graphs_in_onnx_runtime_equal_torch(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
 ) -> None:

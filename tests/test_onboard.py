@@ -31,7 +31,7 @@ from rllib_encircle.sim.state import WorldState
 from rllib_encircle.sim.world import EncircleWorld
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
-MODULES = ("table1_best", "table2_best")  # GAT (the paper's attention) and GATv2, both trained on n <= 8
+MODULES = ("table1_paper", "table1_best")  # the paper's GAT and obstacle encoding; GATv2 with relative obstacles
 TEAM_SIZES = (2, 3, 4, 5, 6, 7, 8, 12)  # 12: beyond the training size
 STEPS = 25
 

@@ -116,9 +116,12 @@ def test_the_best_routes_run_the_papers_curricula_from_a_clone() -> None:
     assert clone.params.env.n_actions == 9 == last.config.env.n_actions, "the clone is the network PPO continues"
     assert last.keep == "best" and last.config.curriculum.keep_best and last.config.curriculum.start_stage == 20
     t1 = load_recipe(CONFIGS / "table1_best.yaml")
-    assert [p.name for p in t1.phases] == ["clone", "ppo", "dagger", "ppo_large", "teacher"]
-    assert len(t1.phases[1].config.curriculum.stages) == 5, "until_stage 4: n = 2 ... 6"
-    assert t1.phases[-1].config.ppo.teacher_coeff == 0.5
+    assert [p.name for p in t1.phases] == ["clone", "curriculum", "n8_best"]
+    clone, last = t1.phases[0], t1.phases[-1]
+    assert isinstance(clone, ImitatePhase) and isinstance(last, TrainPhase)
+    assert clone.params.teacher_params == last.config.ppo.teacher_params, "the clone's controller is PPO's teacher"
+    assert last.config.ppo.teacher_params["straddle"] and last.config.ppo.teacher_coeff == 0.5
+    assert last.keep == "best" and last.config.curriculum.metric == "collision_free_success"
 
 
 def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:

@@ -1,27 +1,36 @@
-# Paper Table I, our best route: clone the scripted controller into the paper's network (DAgger), PPO
-# through the curriculum from that clone, three more DAgger rounds on the largest teams, PPO on n = 7, 8,
-# then 25 minutes at n = 8 with the teacher term (cross-entropy toward the controller's action).
+# Paper Table I, our best route: a clone of the keep-clear controller (scripted_clear: rings that straddle an
+# obstacle on the circle, paths kept clear of obstacles) on n = 2 ... 8 into a module that sees obstacle
+# positions relative to each robot in decimetres (wider encoders, nine actions, GATv2), its avoidance steps
+# weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
+# n = 8 keeping the module with the best collision-free evaluation (300 episodes each).
 #   encircle train --config tune_configs/table1_best.yaml --out runs/table1_best
-extends: table1_paper.yaml
-title: Paper Table I, our best route (clone, PPO, teacher term)
-paper: table1
+extends: [table1_paper.yaml, parts/teacher_route.yaml]
+title: Paper Table I, our best route (obstacle-relative keep-clear clone, teacher term, GATv2)
+model:
+  obstacles_relative: true      # the obstacle LSTM sees p_k - p_j; the observation stays the paper's
+  obstacle_position_scale: 10.0 # ... in decimetres
+  process_hidden: 128           # wider than the paper's 32, 10 and 20
+  obstacle_hidden: 32
+  target_hidden: 64
 ppo:
-  lr: 0.0001           # fine-tuning a module that already acts: small steps
+  teacher_obstacle_weight: 5.0  # the teacher term's avoidance rows weigh 5x
+  teacher_params: &keep_clear {slot_rule: even, straddle: true, clear_obstacle_weight: 50.0, clear_slot_slack: 0.0}
 curriculum:
-  consecutive: 2       # two evaluations in a row at >= 90 %: no lucky pass
-  rehearsal: 0.4       # probability that a training episode takes an earlier stage's task
+  max_updates: 30      # an unpassed stage ends after 30 updates and the run goes on (not a pass)
 phases:
   - name: clone
-    imitate: {team_sizes: [2, 3, 4, 5, 6, 7, 8], episodes: 300, rounds: 3, epochs: 3}
-  - name: ppo
+    imitate:
+      team_sizes: [2, 3, 4, 5, 6, 7, 8]
+      episodes: 150
+      rounds: 3
+      epochs: 4
+      label_temperature: 0.3
+      obstacle_weight: 5.0   # the controller's avoidance steps weigh 5x in the fit
+      teacher_params: *keep_clear
+  - name: curriculum
     train: {}
-    until_stage: 4     # n = 2 ... 6 (at n = 7 PPO from the first clone stalls near 87 %)
-  - name: dagger
-    imitate: {team_sizes: [6, 7, 8], episodes: 300, rounds: 3, epochs: 3}
-  - name: ppo_large
-    train: {curriculum: {start_stage: 5}}
-  - name: teacher
+  - name: n8_best
     train:
-      ppo: {teacher_coeff: 0.5}
-      curriculum: {start_stage: 6, threshold: 0.99}  # out of reach on purpose: train at n = 8 for 25 minutes
-      stop: {minutes: 25}
+      curriculum: {start_stage: 6, consecutive: 1000, max_updates: 60, keep_best: true, metric: collision_free_success}
+      evaluation: {episodes: 300}
+    keep: best
