@@ -4,16 +4,9 @@
 # weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
 # n = 8 keeping the module with the best collision-free evaluation (300 episodes each).
 #   encircle train --config tune_configs/table1_best.yaml --out runs/table1_best
-extends: [table1_paper.yaml, parts/teacher_route.yaml]
+extends: [table1_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
 title: Paper Table I, our best route (obstacle-relative keep-clear clone, teacher term, GATv2)
-model:
-  obstacles_relative: true      # the obstacle LSTM sees p_k - p_j; the observation stays the paper's
-  obstacle_position_scale: 10.0 # ... in decimetres
-  process_hidden: 128           # wider than the paper's 32, 10 and 20
-  obstacle_hidden: 32
-  target_hidden: 64
 ppo:
-  teacher_obstacle_weight: 5.0  # the teacher term's avoidance rows weigh 5x
   teacher_params: &keep_clear {slot_rule: even, straddle: true, clear_obstacle_weight: 50.0, clear_slot_slack: 0.0}
 curriculum:
   max_updates: 30      # an unpassed stage ends after 30 updates and the run goes on (not a pass)

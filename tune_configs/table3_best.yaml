@@ -4,16 +4,8 @@
 # fine-tuning on n = 3 ... 7, m = 2, 3, 4 (encircle results grid --checkpoint MODULE --paper table3). The
 # protocol is the paper's: the clone, PPO and the teacher see n = 2 ... 5 only. 36 minutes on 2 cores.
 #   encircle train --config tune_configs/table3_best.yaml --out runs/table3_best
-extends: [table3_paper.yaml, parts/teacher_route.yaml]
+extends: [table3_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
 title: Paper Table III, our best route (obstacle-relative bisector clone, teacher term, GATv2)
-model:
-  obstacles_relative: true      # the obstacle LSTM sees p_k - p_j; the observation stays the paper's
-  obstacle_position_scale: 10.0 # ... in decimetres
-  process_hidden: 128           # wider than the paper's 32, 10 and 20
-  obstacle_hidden: 32
-  target_hidden: 64
-ppo:
-  teacher_obstacle_weight: 5.0  # the teacher term's avoidance rows weigh 5x
 curriculum:
   max_updates: 40      # an unpassed stage ends after 40 updates and the run goes on (not a pass)
 phases:
