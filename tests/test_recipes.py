@@ -102,26 +102,28 @@ def test_the_paper_recipes_are_the_papers_curricula_with_its_network_and_reward(
     assert t3.restore == "pretrained:table1_paper"
 
 
-def test_the_best_routes_run_the_papers_curricula_from_a_clone() -> None:
+def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
     for table, paper in (("table1_best", "table1_paper"), ("table2_best", "table2_paper")):
         best, base = load_recipe(CONFIGS / f"{table}.yaml"), _train_phases(paper)[0]
         assert isinstance(best.phases[0], ImitatePhase) and best.phases[0].restore == "none"
         assert all(p.restore == "previous" for p in best.phases[1:]), "each phase continues the one before"
         last = [p for p in best.phases if isinstance(p, TrainPhase)][-1]
-        assert last.config.curriculum.stages == base.config.curriculum.stages
-    t2 = load_recipe(CONFIGS / "table2_best.yaml")
-    clone, last = t2.phases[0], t2.phases[-1]
-    assert isinstance(clone, ImitatePhase) and isinstance(last, TrainPhase)
-    assert clone.params.model_config["gacm_attention"] == "gatv2" == last.config.model["gacm_attention"]
-    assert clone.params.env.n_actions == 9 == last.config.env.n_actions, "the clone is the network PPO continues"
-    assert last.keep == "best" and last.config.curriculum.keep_best and last.config.curriculum.start_stage == 20
-    t1 = load_recipe(CONFIGS / "table1_best.yaml")
-    assert [p.name for p in t1.phases] == ["clone", "curriculum", "n8_best"]
-    clone, last = t1.phases[0], t1.phases[-1]
-    assert isinstance(clone, ImitatePhase) and isinstance(last, TrainPhase)
-    assert clone.params.teacher_params == last.config.ppo.teacher_params, "the clone's controller is PPO's teacher"
-    assert last.config.ppo.teacher_params["straddle"] and last.config.ppo.teacher_coeff == 0.5
-    assert last.keep == "best" and last.config.curriculum.metric == "collision_free_success"
+        fastest = max(e.target_speed for e in base.config.stage_envs())
+        paper_stages = [(e.n_robots, e.target_speed) for e in base.config.stage_envs() if e.target_speed == fastest]
+        assert [(e.n_robots, e.target_speed) for e in last.config.stage_envs()] == paper_stages, table
+        assert [p.name for p in best.phases] == ["clone", "curriculum", "n8_best"], table
+        clone = best.phases[0]
+        assert isinstance(clone, ImitatePhase) and isinstance(last, TrainPhase)
+        assert clone.params.teacher_params == last.config.ppo.teacher_params, "the clone's controller is PPO's teacher"
+        assert clone.params.model_config["gacm_attention"] == "gatv2" == last.config.model["gacm_attention"]
+        assert clone.params.env.n_actions == 9 == last.config.env.n_actions, "the clone is the network PPO continues"
+        assert last.config.ppo.teacher_params.get("obstacle_contact_weight", 0) > 0 or table == "table1_best"
+        assert last.keep == "best" and last.config.curriculum.keep_best
+        assert last.config.curriculum.metric == "collision_free_success"
+        assert last.config.curriculum.start_stage == len(paper_stages) - 1, "the last phase trains at n = 8"
+    t1_last = load_recipe(CONFIGS / "table1_best.yaml").phases[-1]
+    assert isinstance(t1_last, TrainPhase)
+    assert t1_last.config.ppo.teacher_params["straddle"] and t1_last.config.ppo.teacher_coeff == 0.5
 
 
 def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:

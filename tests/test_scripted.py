@@ -211,3 +211,37 @@ def test_first_action_costs_rank_the_actions_the_controller_takes() -> None:
     first = policy._sequences[:, 0]
     for a in range(config.n_actions):
         np.testing.assert_allclose(costs[:, a], full[:, first == a].min(axis=1))
+
+
+FINE_ESCAPING = EnvConfig(n_robots=8, n_obstacles=2, target_speed=0.6, noop_action=True, fine_actions=True)
+CONTACT_SETTINGS = {
+    "unpriced": {"slot_rule": "bisector"},
+    "priced": {"slot_rule": "bisector", "obstacle_contact_weight": 100.0},
+    "physical": {"slot_rule": "bisector", "obstacle_contact_weight": 100.0, "team_physics": True},
+}
+
+
+@pytest.fixture(scope="module")
+def contact_rates() -> dict[str, tuple[float, float]]:
+    """(robot-robot, robot-obstacle) share of 80 episodes (n = 8, v_T = 0.6, seed 123) that touch, per setting."""
+    rates = {}
+    for name, settings in CONTACT_SETTINGS.items():
+        result = evaluate(ScriptedPolicy(FINE_ESCAPING, ScriptedParams(**settings)), FINE_ESCAPING, 80, seed=123)
+        breakdown = result.collision_breakdown()
+        rates[name] = (breakdown["robot_robot_rate"], breakdown["robot_obstacle_rate"])
+    return rates
+
+
+def test_pricing_planned_obstacle_contacts_cuts_obstacle_contacts(contact_rates: dict) -> None:
+    # Seed 123, 200 episodes: 21.5 % of episodes touched an obstacle without the price, 7.0 % with it.
+    unpriced, priced = contact_rates["unpriced"][1], contact_rates["priced"][1]
+    assert unpriced >= 0.1, f"the test needs obstacle contacts to remove, got {unpriced}"
+    assert priced <= 0.6 * unpriced, f"pricing contacts should cut obstacle contacts: {unpriced} -> {priced}"
+
+
+def test_predicting_the_team_under_the_dynamics_cuts_robot_contacts(contact_rates: dict) -> None:
+    # Seed 123, 200 episodes: 16.5 % of episodes had a robot-robot contact predicting the planned way, 2.5 %
+    # predicting it under one push per step.
+    planned, physical = contact_rates["priced"][0], contact_rates["physical"][0]
+    assert planned >= 0.08, f"the test needs robot contacts to remove, got {planned}"
+    assert physical <= planned / 3, f"the dynamics should cut robot contacts: {planned} -> {physical}"

@@ -16,7 +16,7 @@ from rllib_encircle.policies.shield import Shield, ShieldedPolicy, ShieldParams
 from rllib_encircle.sim import EncircleWorld, EnvConfig
 from rllib_encircle.sim.physics import action_table
 
-MODULE = "rllib_encircle/pretrained/table2_best"  # v_T = 0.6: 77 % of its episodes collide alone
+MODULE = "rllib_encircle/pretrained/table2_best"  # v_T = 0.6, m = 3: half its episodes collide alone
 
 
 class Constant:
@@ -90,7 +90,7 @@ def test_far_from_everything_the_shield_keeps_every_action_of_the_policy() -> No
 def test_the_shield_cuts_the_contacts_of_a_shipped_module() -> None:
     policy = load_policy(MODULE)
     with open(f"{MODULE}/config.json", encoding="utf-8") as f:
-        config = EnvConfig.from_kwargs(**json.load(f)["env"])
+        config = EnvConfig.from_kwargs(**json.load(f)["env"]).replace(n_obstacles=3)
     alone = evaluate(policy, config, episodes=60, seed=31)
     shielded = ShieldedPolicy(policy, config)
     filtered = evaluate(shielded, config, episodes=60, seed=31)

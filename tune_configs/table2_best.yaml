@@ -1,10 +1,16 @@
-# Paper Table II, our best route: a clone of the count-free (bisector) controller at v_T = 0.6, PPO with it
-# as a soft teacher through all 21 stages, then 240 updates at n = 8, v_T = 0.6 in four phases of 60, the
-# last keeping its best-evaluated module (1,000-episode evaluations).
+# Paper Table II, our best route: a clone of the count-free (bisector) controller that prices every planned step
+# into an obstacle and expects its team under the dynamics (obstacle_contact_weight 100, team_physics) at
+# v_T = 0.6 on n = 2 ... 8, into the module that sees obstacles relative to each robot (its avoidance steps
+# weighted 5x); PPO with the same controller as a soft teacher over n = 2 ... 8 at v_T = 0.6 (the slower targets
+# are tested, not trained), then 60 updates at n = 8 keeping the module with the best collision-free evaluation
+# (300 episodes each).
 #   encircle train --config tune_configs/table2_best.yaml --out runs/table2_best
-extends: [table2_paper.yaml, parts/teacher_route.yaml]
-title: Paper Table II, our best route (bisector clone, teacher term, GATv2)
+extends: [table2_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
+title: Paper Table II, our best route (contact-pricing bisector clone, teacher term, GATv2)
+ppo:
+  teacher_params: &no_touch {slot_rule: bisector, obstacle_contact_weight: 100.0, team_physics: true}
 curriculum:
+  stages: {target_speed: [0.6], n_robots: [2, 3, 4, 5, 6, 7, 8]}
   max_updates: 30      # an unpassed stage ends after 30 updates and the run goes on (not a pass)
 phases:
   - name: clone
@@ -15,23 +21,12 @@ phases:
       rounds: 3
       epochs: 4
       label_temperature: 0.3
-      teacher_params: {slot_rule: bisector}
+      obstacle_weight: 5.0   # the controller's avoidance steps weigh 5x in the fit
+      teacher_params: *no_touch
   - name: curriculum
     train: {}
-  - name: n8_touch
-    train: &n8
-      ppo: {teacher_params: {slot_rule: bisector, obstacle_weight: 0.2}}  # a teacher that touches obstacles more
-      curriculum: {start_stage: 20, consecutive: 1000, max_updates: 60}  # no pass: 60 updates, then the test
-  - name: n8_touch_again
-    train: *n8
-  - name: n8_strong
-    train:
-      <<: *n8
-      ppo: {teacher_coeff: 2.0, teacher_params: {slot_rule: bisector, obstacle_weight: 0.2}}
   - name: n8_best
     train:
-      <<: *n8
-      ppo: {teacher_coeff: 2.0, teacher_params: {slot_rule: bisector, obstacle_weight: 0.2}}
-      curriculum: {start_stage: 20, consecutive: 1000, max_updates: 60, keep_best: true}
-      evaluation: {episodes: 1000}  # the best of 12 evaluations is less of a lucky draw
+      curriculum: {start_stage: 6, consecutive: 1000, max_updates: 60, keep_best: true, metric: collision_free_success}
+      evaluation: {episodes: 300}
     keep: best

@@ -15,7 +15,8 @@ Each robot works from its own observation only (one row of the batch). It
 4. rolls every sequence of H discrete actions through the known MPE dynamics and takes the first action
    of the sequence that best follows a polar path to its slot, moving with the target, while keeping
    clear of the obstacles it sees and of the robots it hears, which it expects on their own way to
-   their slots.
+   their slots (``team_physics``: as fast as one push per step lets them get there from their current
+   velocity); ``obstacle_contact_weight`` prices each planned step into an obstacle above any way.
 """
 
 from __future__ import annotations
@@ -52,10 +53,14 @@ KEEP_CLEAR: dict[str, Any] = {
     "straddle": True,
     "clear_obstacle_weight": 50.0,
     "clear_slot_slack": 0.0,
+    "obstacle_contact_weight": 100.0,
+    "team_physics": True,
 }
 """The settings of ``--policy scripted_clear``: rings that straddle an obstacle on the circle within the success
-test's tolerances, and paths kept clear of every obstacle that leaves a robot's slot free (made for ``--actions fine``:
-with four actions robots cannot place themselves finely enough beside an obstacle)."""
+test's tolerances, paths kept clear of every obstacle that leaves a robot's slot free, no planned step into any
+obstacle, and the team expected under the dynamics (made for ``--actions fine``: with four actions robots cannot
+place themselves finely enough beside an obstacle). n = 8, m = 2, seed 7001: collision-free S% 90.6 stationary, 87.2
+at v_T = 0.6 (docs/results.md, "Where the robots collide")."""
 
 
 @dataclass
@@ -163,6 +168,10 @@ class ScriptedParams:
     """Surface gap to an obstacle below which a planned path is penalised (m)."""
     obstacle_weight: float = 5.0
     """Weight of the obstacle-clearance penalty."""
+    obstacle_contact_weight: float = 0.0
+    """Cost of each planned step whose predicted disc overlaps an obstacle it sees, whatever its slot (0: none,
+    the overlap is priced only by the clearance penalty, which the way to the slot can outweigh). 100 outweighs
+    any way: the plan brakes or turns in time where the horizon allows."""
     clear_obstacle_weight: float = 5.0
     """The obstacle weight for an obstacle that leaves the robot's slot clear (where one blocks the slot,
     ``obstacle_weight`` with ``obstacle_slack``)."""
@@ -204,6 +213,9 @@ class ScriptedParams:
     """Weight of the squared angle between the widened gap and the herd direction (rad^2)."""
     predict_team: bool = True
     """Predict that the other robots follow their own planned way to their slots (else keep station)."""
+    team_physics: bool = False
+    """Predict the others' way under the dynamics: from their current velocity, each step's velocity change no
+    larger than one push (else they are where their planned way says, however fast)."""
     predict_escape: bool = True
     """Predict the target's next move from its escape rule (else assume its last velocity goes on)."""
     horizon: int = 3
@@ -361,6 +373,7 @@ class ScriptedPolicy:
             offset,
             target_vel,
             rel,
+            vel,
             team_offset,
             others,
             own_obstacles,
@@ -558,6 +571,7 @@ class ScriptedPolicy:
         offset: np.ndarray,
         target_vel: np.ndarray,
         rel: np.ndarray,
+        team_vel: np.ndarray,
         team_offset: np.ndarray,
         others: np.ndarray,
         obstacles: np.ndarray,
@@ -577,6 +591,7 @@ class ScriptedPolicy:
             offset: (R, 2) polar way to the slot (see :meth:`_slot_offset`).
             target_vel: (R, 2) predicted target velocity, assumed to hold over the horizon.
             rel: (R, N, 2) heard robots' positions relative to the target.
+            team_vel: (R, N, 2) their velocities.
             team_offset: (R, N, 2) the polar way of each heard robot to its slot (zero: keep station).
             others: (R, N) bool, heard robots other than itself.
             obstacles: (R, M, 2) obstacles the robot sees, relative to the target.
@@ -591,6 +606,8 @@ class ScriptedPolicy:
         pos = np.broadcast_to(own_rel[:, None, :], (r, len(dv), 2))  # (R, S, 2)
         v = own_vel[:, None, :]
         cost = np.zeros((r, len(dv)))
+        others_pos, others_v = rel, team_vel
+        push = cfg.action_force / cfg.robot_mass * cfg.dt  # the largest velocity change of one step
         for t in range(prm.horizon):  # a loop over H time steps, not over robots
             v = v * (1.0 - cfg.damping) + dv[None, :, t]  # (R, S, 2)
             speed = np.sqrt((v**2).sum(-1, keepdims=True))
@@ -603,6 +620,15 @@ class ScriptedPolicy:
             # The others are expected on their own planned way, not extrapolated from their velocity:
             # that is mostly the +-0.3 m/s flutter of the discrete pushes and raises false alarms.
             others_t = self._planned(rel, team_offset, target_vel[:, None, :], lead)  # (R, N, 2)
+            if prm.team_physics:  # they head for that point, one push per step at most
+                coast = others_v * (1.0 - cfg.damping)
+                change = (others_t - others_pos) / cfg.dt - coast
+                size = np.sqrt((change**2).sum(-1, keepdims=True))
+                others_v = coast + change * np.minimum(1.0, push / np.maximum(size, 1e-12))
+                fast = np.sqrt((others_v**2).sum(-1, keepdims=True))
+                others_v = others_v * np.minimum(1.0, cfg.max_speed / np.maximum(fast, 1e-12))
+                others_pos = others_pos + others_v * cfg.dt
+                others_t = others_pos
             gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - 2 * cfg.robot_radius
             close = np.maximum(prm.robot_clearance - gap, 0.0) / prm.robot_clearance * others[:, None, :]
             cost += prm.robot_weight * (close**2).sum(-1)  # (R, S)
@@ -610,6 +636,8 @@ class ScriptedPolicy:
             gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - self._obstacle_contact
             close = np.maximum(obstacle_allowed[:, None] - gap, 0.0) / prm.obstacle_clearance * obstacle_mask[:, None]
             cost += (obstacle_weight[:, None] * close**2).sum(-1)
+            if prm.obstacle_contact_weight > 0.0:
+                cost += prm.obstacle_contact_weight * ((gap < 0.0) & obstacle_mask[:, None]).sum(-1)
         # Arrive moving with the target: a path that ends fast overshoots after the horizon.
         cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
         return cost
