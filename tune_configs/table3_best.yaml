@@ -1,11 +1,14 @@
-# Paper Table III, our best route: a clone of the count-free (bisector) controller on n = 2 ... 5 at
-# v_T = 0.4 into a module that sees obstacle positions relative to each robot in decimetres (wider encoders),
-# with the controller's avoidance steps weighted 5x, then PPO with it as a soft teacher; tested without
+# Paper Table III, our best route: a clone of the count-free (bisector) controller that prices every planned step
+# into an obstacle and expects its team under the dynamics (obstacle_contact_weight 100, team_physics) on
+# n = 2 ... 5 at v_T = 0.4 into a module that sees obstacle positions relative to each robot in decimetres (wider
+# encoders), with the controller's avoidance steps weighted 5x, then PPO with it as a soft teacher; tested without
 # fine-tuning on n = 3 ... 7, m = 2, 3, 4 (encircle results grid --checkpoint MODULE --paper table3). The
-# protocol is the paper's: the clone, PPO and the teacher see n = 2 ... 5 only. 36 minutes on 2 cores.
+# protocol is the paper's: the clone, PPO and the teacher see n = 2 ... 5 only. 21 minutes on 2 cores.
 #   encircle train --config tune_configs/table3_best.yaml --out runs/table3_best
 extends: [table3_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
-title: Paper Table III, our best route (obstacle-relative bisector clone, teacher term, GATv2)
+title: Paper Table III, our best route (obstacle-relative contact-pricing bisector clone, teacher term, GATv2)
+ppo:
+  teacher_params: &no_touch {slot_rule: bisector, obstacle_contact_weight: 100.0, team_physics: true}
 curriculum:
   max_updates: 40      # an unpassed stage ends after 40 updates and the run goes on (not a pass)
 phases:
@@ -17,6 +20,6 @@ phases:
       epochs: 4
       label_temperature: 0.3
       obstacle_weight: 5.0   # the controller's avoidance steps weigh 5x in the fit
-      teacher_params: {slot_rule: bisector}
+      teacher_params: *no_touch
   - name: train
     train: {}
