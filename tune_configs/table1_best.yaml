@@ -1,5 +1,5 @@
-# Paper Table I, our best route: a clone of the keep-clear controller (scripted_clear: rings that straddle an
-# obstacle on the circle, paths kept clear of obstacles) on n = 2 ... 8 into a module that sees obstacle
+# Paper Table I, our best route: a clone of the keep-clear controller (scripted_clear before its contact price and
+# team dynamics: rings that straddle an obstacle on the circle, paths kept clear of obstacles) on n = 2 ... 8 into a module that sees obstacle
 # positions relative to each robot in decimetres (wider encoders, nine actions, GATv2), its avoidance steps
 # weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
 # n = 8 keeping the module with the best collision-free evaluation (300 episodes each).
