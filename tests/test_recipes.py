@@ -117,13 +117,16 @@ def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
         assert clone.params.teacher_params == last.config.ppo.teacher_params, "the clone's controller is PPO's teacher"
         assert clone.params.model_config["gacm_attention"] == "gatv2" == last.config.model["gacm_attention"]
         assert clone.params.env.n_actions == 9 == last.config.env.n_actions, "the clone is the network PPO continues"
-        assert last.config.ppo.teacher_params.get("obstacle_contact_weight", 0) > 0 or table == "table1_best"
         assert last.keep == "best" and last.config.curriculum.keep_best
         assert last.config.curriculum.metric == "collision_free_success"
         assert last.config.curriculum.start_stage == len(paper_stages) - 1, "the last phase trains at n = 8"
     t1_last = load_recipe(CONFIGS / "table1_best.yaml").phases[-1]
     assert isinstance(t1_last, TrainPhase)
     assert t1_last.config.ppo.teacher_params["straddle"] and t1_last.config.ppo.teacher_coeff == 0.5
+    t2_last = load_recipe(CONFIGS / "table2_best.yaml").phases[-1]
+    assert isinstance(t2_last, TrainPhase)
+    teacher = t2_last.config.ppo.teacher_params
+    assert teacher["obstacle_contact_weight"] > 0 and teacher["team_physics"], "the contact-pricing teacher"
 
 
 def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:

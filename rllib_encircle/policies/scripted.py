@@ -39,7 +39,7 @@ from rllib_encircle.policies.ring_shapes import (
 )
 from rllib_encircle.sim.config import EnvConfig, check_keys, check_range
 from rllib_encircle.sim.geometry import bearing_cycle
-from rllib_encircle.sim.physics import action_table
+from rllib_encircle.sim.physics import action_table, integrate
 from rllib_encircle.sim.target import gap_heading
 
 SLOT_RULES = ("even", "bisector")
@@ -606,8 +606,7 @@ class ScriptedPolicy:
         pos = np.broadcast_to(own_rel[:, None, :], (r, len(dv), 2))  # (R, S, 2)
         v = own_vel[:, None, :]
         cost = np.zeros((r, len(dv)))
-        others_pos, others_v = rel, team_vel
-        push = cfg.action_force / cfg.robot_mass * cfg.dt  # the largest velocity change of one step
+        others_pos, others_v = rel, team_vel  # (R, N, 2) under team_physics
         for t in range(prm.horizon):  # a loop over H time steps, not over robots
             v = v * (1.0 - cfg.damping) + dv[None, :, t]  # (R, S, 2)
             speed = np.sqrt((v**2).sum(-1, keepdims=True))
@@ -620,14 +619,11 @@ class ScriptedPolicy:
             # The others are expected on their own planned way, not extrapolated from their velocity:
             # that is mostly the +-0.3 m/s flutter of the discrete pushes and raises false alarms.
             others_t = self._planned(rel, team_offset, target_vel[:, None, :], lead)  # (R, N, 2)
-            if prm.team_physics:  # they head for that point, one push per step at most
-                coast = others_v * (1.0 - cfg.damping)
-                change = (others_t - others_pos) / cfg.dt - coast
-                size = np.sqrt((change**2).sum(-1, keepdims=True))
-                others_v = coast + change * np.minimum(1.0, push / np.maximum(size, 1e-12))
-                fast = np.sqrt((others_v**2).sum(-1, keepdims=True))
-                others_v = others_v * np.minimum(1.0, cfg.max_speed / np.maximum(fast, 1e-12))
-                others_pos = others_pos + others_v * cfg.dt
+            if prm.team_physics:  # they head for that point with at most one full push per step
+                wanted = ((others_t - others_pos) / cfg.dt - others_v * (1.0 - cfg.damping)) * cfg.robot_mass / cfg.dt
+                size = np.sqrt((wanted**2).sum(-1, keepdims=True))  # (R, N, 1) the force that would get there
+                force = wanted * np.minimum(1.0, cfg.action_force / np.maximum(size, 1e-12))
+                others_pos, others_v = integrate(others_pos, others_v, force, cfg)
                 others_t = others_pos
             gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - 2 * cfg.robot_radius
             close = np.maximum(prm.robot_clearance - gap, 0.0) / prm.robot_clearance * others[:, None, :]
