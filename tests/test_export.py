@@ -48,25 +48,28 @@ def greedy_steps(path: Path, n: int, steps: int, seed: int):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["table1_paper", "table1_best"])  # GAT, four actions; GATv2, nine, relative obstacles
+@pytest.mark.parametrize("name", ["table1_paper", "table1_best", "nearby"])
 def test_exported_graphs_in_onnx_runtime_equal_torch(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], request: pytest.FixtureRequest, name: str
 ) -> None:
+    """GAT and four actions; GATv2, nine actions and relative obstacles; and that with the nearby-robot LSTM."""
+    source = request.getfixturevalue("nearby_module_dir") if name == "nearby" else PRETRAINED / name
     out, weights = tmp_path / "onnx", tmp_path / "robot.safetensors"
-    argv = ["export", str(PRETRAINED / name), "--onnx", str(out), "--safetensors", str(weights)]
+    argv = ["export", str(source), "--onnx", str(out), "--safetensors", str(weights)]
     assert main(argv) == 0
     printed = capsys.readouterr().out
     assert "ONNX Runtime vs torch" in printed and "reloaded" in printed
     manifest = json.loads((out / MANIFEST).read_text())
     assert manifest["round_files"] == ["round.onnx", "round.onnx"]  # K = 3, rounds share one layer
+    assert manifest["nearby_slots"] == (4 if name == "nearby" else 0)
     assert sorted(p.name for p in out.iterdir()) == ["decide.onnx", "encode.onnx", "robot.json", "round.onnx"]
     onnx = OnnxPieces(out)
     torch_pieces = TorchPieces(load_robot_policy(weights))  # the torch runtime from the file alone
-    reference = TorchPieces(RobotPolicy.from_module(load_policy(PRETRAINED / name).module))
-    exact = TorchPieces(RobotPolicy.from_module(load_policy(PRETRAINED / name).module).double())
+    reference = TorchPieces(RobotPolicy.from_module(load_policy(source).module))
+    exact = TorchPieces(RobotPolicy.from_module(load_policy(source).module).double())
     worst = 0.0
     for n in (3, 8, 10):
-        for sensing, heard, active in greedy_steps(PRETRAINED / name, n, steps=12, seed=n):
+        for sensing, heard, active in greedy_steps(source, n, steps=12, seed=n):
             slots = len(heard)
             a = team_step([Robot(onnx, i) for i in range(slots)], sensing, heard, active)[active]
             b = team_step([Robot(torch_pieces, i) for i in range(slots)], sensing, heard, active)[active]

@@ -20,6 +20,7 @@ from rllib_encircle.models import gacm as gacm_module
 from rllib_encircle.models.encircle_module import EncircleRLModule, module_spec
 from rllib_encircle.models.fast_forward import padding_extent, team_view_groups
 from rllib_encircle.models.gacm import ATTENTIONS, GACM, GACMLayer, masked_softmax
+from rllib_encircle.models.nearby import nearby_robots
 from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 from rllib_encircle.sim.config import EnvConfig
 from rllib_encircle.sim.observe import OBS_KEYS
@@ -263,9 +264,11 @@ def test_extra_padding_changes_nothing(fast_forward, attention):
     assert_close(logits(module, permute(pad(obs, 12, 4), perm)), reference, "logits with leading padding rows")
 
 
-def test_the_fast_forward_pass_equals_the_papers_pass():
+@pytest.mark.parametrize("nearby_hidden", [0, 16])
+def test_the_fast_forward_pass_equals_the_papers_pass(nearby_hidden):
     obs = env_batch(n_robots=3, n_obstacles=1)
-    fast, paper = make_module(fast_forward=True), make_module(fast_forward=False)
+    fast = make_module(fast_forward=True, nearby_hidden=nearby_hidden)
+    paper = make_module(fast_forward=False, nearby_hidden=nearby_hidden)
     assert_close(logits(fast, obs), logits(paper, obs), "fast_forward on vs the paper's pass")
 
 
@@ -580,6 +583,47 @@ def test_obstacle_position_scale_multiplies_the_lstm_positions_only():
     assert_close(scaled[..., 0:2], plain[..., 0:2], "velocities")
     with pytest.raises(ValueError, match=r"obstacle_position_scale=0 is out of range"):
         make_module(obstacle_position_scale=0)
+
+
+# ---------------------------------------------------------------- the nearby-robot LSTM
+
+
+def test_nearby_robots_are_the_nearest_heard_relative_to_the_robot_and_scaled():
+    own = torch.tensor([[0.1, 0.2, 1.0, 1.0]])
+    others = torch.tensor([[[0.0, 0.0, 1.3, 1.0], [0.5, 0.5, 1.0, 1.1], [9.0, 9.0, 1.0, 1.05], [0.0, 0.0, 1.2, 1.0]]])
+    heard = torch.tensor([[True, True, False, True]])  # the nearest candidate (index 2) is not heard
+    near, mask = nearby_robots(own, others, heard, slots=2, position_scale=10.0)
+    assert mask.tolist() == [[True, True]]
+    expected = torch.tensor([[[0.4, 0.3, 0.0, 1.0], [-0.1, -0.2, 2.0, 0.0]]])  # index 1 (0.1 m), then 3 (0.2 m)
+    assert torch.allclose(near, expected, atol=1e-6), near
+    near, mask = nearby_robots(own, others, heard, slots=6)  # more slots than candidates: padded, masked
+    assert mask.tolist() == [[True, True, True, False, False, False]]
+    assert torch.equal(near[0, 3:], torch.zeros(3, 4))
+    assert torch.allclose(near[0, 2], torch.tensor([-0.1, -0.2, 0.3, 0.0]), atol=1e-6)
+
+
+def test_the_nearby_lstm_sees_the_robots_heard_directly_and_only_their_offsets():
+    """s̃^nb (the last ``nearby_hidden`` columns of s^l) changes when a robot robot 0 hears moves, not when one two
+    hops off does, nor when the whole team moves together; the paper's module has no such columns."""
+    module = make_module(nearby_hidden=16)
+    obs = chain_obs()  # robot 0 hears robot 1 only
+
+    def nearby_state(o: Obs) -> torch.Tensor:
+        with torch.no_grad():
+            return module.forward_train({Columns.OBS: o})[Columns.EMBEDDINGS][:, -16:]
+
+    def moved(rows: slice | int, delta: float) -> Obs:
+        changed = {k: v.clone() for k, v in obs.items()}
+        changed["robots"][0, rows, 2:4] += delta
+        return changed
+
+    reference = nearby_state(obs)
+    assert (nearby_state(moved(1, 0.05)) - reference).abs().max() > 10 * ATOL, "robot 1 is heard: it must count"
+    assert_close(nearby_state(moved(2, 0.5)), reference, "robot 2 is two hops off")
+    assert_close(nearby_state(moved(slice(0, 7), 0.3)), reference, "the whole team moved together")
+    assert make_module().nearby is None and make_module().actor.net[0].in_features == 160
+    with pytest.raises(ValueError, match=r"nearby_hidden=-1 must be an integer in \[0, 4096\]"):
+        make_module(nearby_hidden=-1)
 
 
 def test_loading_a_module_prints_no_deprecation_warning_of_rllibs_own(caplog: pytest.LogCaptureFixture) -> None:

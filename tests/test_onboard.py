@@ -31,7 +31,9 @@ from rllib_encircle.sim.state import WorldState
 from rllib_encircle.sim.world import EncircleWorld
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "rllib_encircle" / "pretrained"
-MODULES = ("table1_paper", "table1_best")  # the paper's GAT and obstacle encoding; GATv2 with relative obstacles
+MODULES = ("table1_paper", "table1_best", "nearby")
+"""The paper's GAT and obstacle encoding; GATv2 with relative obstacles; and that with the nearby-robot LSTM (random
+weights, ``nearby_module_dir``)."""
 TEAM_SIZES = (2, 3, 4, 5, 6, 7, 8, 12)  # 12: beyond the training size
 STEPS = 25
 
@@ -63,7 +65,7 @@ def batched_logits(policy: LearnedPolicy, obs: dict[str, np.ndarray], active: np
 
 @pytest.fixture(scope="module", params=MODULES)
 def module_pair(request: pytest.FixtureRequest) -> tuple[str, LearnedPolicy, LearnedPolicy]:
-    path = PRETRAINED / request.param
+    path = request.getfixturevalue("nearby_module_dir") if request.param == "nearby" else PRETRAINED / request.param
     policy = load_policy(path)
     policy64 = LearnedPolicy(copy.deepcopy(policy.module).double())
     return str(path), policy, policy64
@@ -123,10 +125,12 @@ def test_robot_refuses_calls_out_of_protocol() -> None:
     with pytest.raises(RuntimeError, match="not decided"):
         _ = robot.action
     robot.sense(np.zeros(4), np.zeros(5), np.zeros((1, 4)), np.ones(1))
-    stale = Message(sender=1, round=2, e=np.zeros(128, np.float32), key=np.zeros(1, np.float32))
+    stale = Message(sender=1, round=2, e=np.zeros(128, np.float32), key=np.zeros(1, np.float32), state=np.zeros(4))
     with pytest.raises(ValueError, match="round 1"):
         robot.receive([stale])
-    crowd = [Message(sender=j, round=1, e=np.zeros(128, np.float32), key=np.zeros(1, np.float32)) for j in range(3)]
+    crowd = [
+        Message(j, 1, e=np.zeros(128, np.float32), key=np.zeros(1, np.float32), state=np.zeros(4)) for j in range(3)
+    ]
     with pytest.raises(ValueError, match="2 neighbour slots"):
         robot.receive(crowd)
 

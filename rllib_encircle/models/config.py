@@ -60,6 +60,15 @@ class EncircleModelConfig:
     """Factor on the obstacle positions the LSTM gets (after ``obstacles_relative``): the avoidance
     decisions hinge on gaps of a few centimetres, which metres as inputs make tiny. 1: the paper's."""
 
+    nearby_hidden: int = 0
+    """Size of s̃^nb, the state of a second LSTM over the robots the observing robot hears directly (the paper has
+    none: 0). Fed nearest last, as the obstacles are, their velocities and positions relative to its own (positions
+    times ``obstacle_position_scale``); s̃^nb joins the actor's and critic's input, s^l = [s̃^jn ‖ h̃ ‖ s̃^nb]. GACM's
+    softmax-weighted mean of the others carries no single nearby robot's offset at the centimetres a contact
+    turns on."""
+    nearby_slots: int = 4
+    """How many of the robots it hears (its nearest) that LSTM gets; unused when ``nearby_hidden`` is 0."""
+
     def __post_init__(self) -> None:
         sizes: tuple[str, ...] = ("target_hidden", "obstacle_hidden", "process_hidden", "broadcast_hidden")
         sizes += ("head_hidden", "attention_hidden")
@@ -67,6 +76,11 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
+        for name, high in (("nearby_hidden", 4096), ("nearby_slots", 64)):
+            value = getattr(self, name)
+            low = 0 if name == "nearby_hidden" else 1
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise ValueError(f"{name}={value!r} must be an integer in [{low}, {high}]")
         flags = ("gacm_shared_weights", "fast_forward", "obstacles_relative")
         for name in flags:
             if not isinstance(getattr(self, name), bool):

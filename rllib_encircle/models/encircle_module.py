@@ -25,7 +25,8 @@ from ray.rllib.utils.annotations import override
 
 from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.models.fast_forward import fast_embeddings
-from rllib_encircle.models.parts import build_actor, build_critic, build_encoder, build_gacm
+from rllib_encircle.models.nearby import STATE, nearby_robots
+from rllib_encircle.models.parts import build_actor, build_critic, build_encoder, build_gacm, build_nearby
 from rllib_encircle.sim.observe import OBS_KEYS
 
 
@@ -92,9 +93,9 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
     Positions may be in either env ``frame``: the module only sees features and assumes no origin.
 
     Outputs: ``_forward`` (inference and exploration) gives ``Columns.ACTION_DIST_INPUTS`` (B, n_actions)
-    logits; ``_forward_train`` adds ``Columns.EMBEDDINGS``, s^l = [s̃_i^jn ‖ h̃^i] (B, 160), which PPO passes
-    back to :meth:`compute_values` so the value head reuses the features. Embeddings are left out on
-    env runners: RLlib stores every forward output in the episodes as extra model outputs.
+    logits; ``_forward_train`` adds ``Columns.EMBEDDINGS``, s^l = [s̃_i^jn ‖ h̃^i] (B, 160; ‖ s̃^nb with
+    ``nearby_hidden``), which PPO passes back to :meth:`compute_values` so the value head reuses the features.
+    Embeddings are left out on env runners: RLlib stores every forward output in the episodes as extra model outputs.
 
     Example:
         >>> from rllib_encircle.envs.common import action_space, observation_space
@@ -122,11 +123,12 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         sizes = (_features(obs_space, key) for key in ("robots", "target", "obstacles"))
         self.encoder = build_encoder(cfg, *sizes)
         self.gacm = build_gacm(cfg)
+        self.nearby = build_nearby(cfg)
         self.actor = build_actor(cfg, int(self.action_space.n))
         self.critic = build_critic(cfg)
 
     def _embeddings(self, batch: dict[str, Any]) -> torch.Tensor:
-        """s^l of each observation's own robot: (B, process_hidden + broadcast_hidden)."""
+        """s^l of each observation's own robot: (B, process_hidden + broadcast_hidden [+ nearby_hidden])."""
         obs = batch[Columns.OBS]
         missing = [k for k in OBS_KEYS if k not in obs]
         if missing:
@@ -149,8 +151,29 @@ class EncircleRLModule(TorchRLModule, ValueFunctionAPI):
         obstacles = torch.where(seen[..., None], obs["obstacles"], 0.0)  # (B, N, M, 4)
         parts = (obs["target"], robots, obstacles, real, seen, obs["adjacency"], me)
         if self.encircle_config.fast_forward:
-            return fast_embeddings(self.encoder, self.gacm, *parts)
-        return self._paper_embeddings(*parts)
+            embeddings = fast_embeddings(self.encoder, self.gacm, *parts)
+        else:
+            embeddings = self._paper_embeddings(*parts)
+        if self.nearby is None:
+            return embeddings
+        return torch.cat([embeddings, self._nearby_state(robots, real, obs["adjacency"], me)], dim=-1)
+
+    def _nearby_state(
+        self, robots: torch.Tensor, real: torch.Tensor, adjacency: torch.Tensor, me: torch.Tensor
+    ) -> torch.Tensor:
+        """s̃^nb: (B, nearby_hidden), the nearby-robot LSTM over the robots each own row hears directly.
+
+        Args:
+            robots: (B, N, 5) rows, zero where padding; real: (B, N) bool; adjacency: (B, N, N); me: (B,) own row.
+        """
+        assert self.nearby is not None
+        cfg = self.encircle_config
+        rows = torch.arange(len(me), device=me.device)
+        heard = real & (adjacency[rows, me] > 0.5)  # (B, N): the graph has no self edges
+        near, mask = nearby_robots(
+            robots[rows, me, STATE], robots[..., STATE], heard, cfg.nearby_slots, float(cfg.obstacle_position_scale)
+        )  # (B, S, 4), (B, S)
+        return self.nearby(near, mask)  # (B, nearby_hidden)
 
     def _paper_embeddings(
         self,

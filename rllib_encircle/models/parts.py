@@ -7,6 +7,7 @@ from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.models.encoders import TeamEncoder
 from rllib_encircle.models.gacm import GACM
 from rllib_encircle.models.heads import ActorHead, CriticHead
+from rllib_encircle.models.obstacle_lstm import ObstacleLSTM
 
 
 def build_encoder(
@@ -41,11 +42,21 @@ def build_gacm(cfg: EncircleModelConfig) -> GACM:
     )
 
 
+def build_nearby(cfg: EncircleModelConfig) -> ObstacleLSTM | None:
+    """The LSTM over the nearby robots (4 features each: relative velocity and position), or None (the paper's)."""
+    return ObstacleLSTM(4, cfg.nearby_hidden) if cfg.nearby_hidden else None
+
+
+def embedding_size(cfg: EncircleModelConfig) -> int:
+    """Width of s^l = [s̃^jn ‖ h̃ ‖ s̃^nb] (s̃^nb only with ``nearby_hidden``)."""
+    return cfg.process_hidden + cfg.broadcast_hidden + cfg.nearby_hidden
+
+
 def build_actor(cfg: EncircleModelConfig, n_actions: int) -> ActorHead:
-    """The actor on s^l = [s̃^jn ‖ h̃]."""
-    return ActorHead(cfg.process_hidden + cfg.broadcast_hidden, cfg.head_hidden, n_actions, cfg.activation)
+    """The actor on s^l."""
+    return ActorHead(embedding_size(cfg), cfg.head_hidden, n_actions, cfg.activation)
 
 
 def build_critic(cfg: EncircleModelConfig) -> CriticHead:
-    """The critic on s^l = [s̃^jn ‖ h̃]."""
-    return CriticHead(cfg.process_hidden + cfg.broadcast_hidden, cfg.head_hidden, cfg.activation)
+    """The critic on s^l."""
+    return CriticHead(embedding_size(cfg), cfg.head_hidden, cfg.activation)

@@ -6,7 +6,8 @@ dynamic, at least 1):
 - ``encode.onnx``: target (1, 4), robot (1, 5), obstacles (1, S, 4), obstacle_mask (1, S) → s, h, e, query, key;
 - ``round_k.onnx``: h (1, H), query (1, W), heard_e (1, J, H), heard_key (1, J, W), heard_mask (1, J) → h_next,
   e, query_next, key;
-- ``decide.onnx``: s, h, query, heard_e, heard_key, heard_mask → logits (1, n_actions);
+- ``decide.onnx``: s, h, query, heard_e, heard_key, heard_mask (and, for a module with ``nearby_hidden``, near
+  (1, S_nb, 4) and near_mask (1, S_nb), the nearby robots of round 1's broadcasts) → logits (1, n_actions);
 
 one ``round_k.onnx`` per round k = 1 … K-1 (a module whose rounds share one layer has one ``round.onnx`` used for
 every round), and ``robot.json``, the manifest: the order of the calls, the sizes, the message layout and the
@@ -34,6 +35,7 @@ ENCODE_INPUTS = ("target", "robot", "obstacles", "obstacle_mask")
 HEARD = ("heard_e", "heard_key", "heard_mask")
 ROUND_INPUTS = ("h", "query", *HEARD)
 DECIDE_INPUTS = ("s", "h", "query", *HEARD)
+NEARBY_INPUTS = ("near", "near_mask")
 BROADCAST = ("e", "query", "key")
 ROUND_OUTPUTS = ("h_next", "e", "query_next", "key")
 """A round's outputs: ONNX names must differ from the inputs (h and query go in and come out)."""
@@ -79,8 +81,10 @@ class _Decide(nn.Module):
         heard_e: torch.Tensor,
         heard_key: torch.Tensor,
         heard_mask: torch.Tensor,
+        near: torch.Tensor | None = None,
+        near_mask: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        return self.policy.decide(s, h, query, heard_e, heard_key, heard_mask)
+        return self.policy.decide(s, h, query, heard_e, heard_key, heard_mask, near, near_mask)
 
 
 def round_files(rounds: int, shared: bool) -> list[str]:
@@ -111,15 +115,18 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
         torch.zeros(1, obstacle_slots),
     )
     own = (torch.zeros(1, hid), torch.zeros(1, width))
+    nearby_slots = policy.config.nearby_slots if policy.nearby is not None else 0
+    nearby_example = (torch.zeros(1, nearby_slots, 4), torch.ones(1, nearby_slots)) if nearby_slots else ()
+    decide_inputs = (*DECIDE_INPUTS, *NEARBY_INPUTS) if nearby_slots else DECIDE_INPUTS
     graphs: list[tuple[str, nn.Module, tuple[torch.Tensor, ...], tuple[str, ...], tuple[str, ...], Any]] = [
         ("encode.onnx", _Encode(policy), encode_example, ENCODE_INPUTS, ("s", "h", *BROADCAST), None),
         (
             "decide.onnx",
             _Decide(policy),
-            (torch.zeros(1, s_width), *own, *heard_example),
-            DECIDE_INPUTS,
+            (torch.zeros(1, s_width), *own, *heard_example, *nearby_example),
+            decide_inputs,
             ("logits",),
-            ({}, {}, {}, *heard_shapes),
+            ({}, {}, {}, *heard_shapes, *([{}, {}] if nearby_slots else [])),
         ),
     ]
     files = round_files(policy.rounds, policy.gacm.shared)
@@ -148,6 +155,7 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
         "process_hidden": s_width,
         "n_actions": policy.n_actions,
         "obstacle_slots": obstacle_slots,
+        "nearby_slots": nearby_slots,
         "encode": "encode.onnx",
         "round_files": files,
         "decide": "decide.onnx",
@@ -156,7 +164,9 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
         "protocol": (
             "each step: encode(own sensing) -> (s, h, e, query, key); broadcast (e, key); for k = 1 .. K-1: "
             "round_files[k-1](h, query, heard e/key/mask) -> (h_next, e, query_next, key), broadcast (e, key); then "
-            "decide(s, h, query, heard) -> logits; action = argmax(logits)"
+            "decide(s, h, query, heard[, near, near_mask]) -> logits; action = argmax(logits). near/near_mask "
+            "(nearby_slots > 0 only): the robots heard in round 1, nearest first, as [v_k - v, (p_k - p) * "
+            "model_config.obstacle_position_scale], each broadcast carrying its sender's [v_x, v_y, p_x, p_y]"
         ),
     }
     (folder / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
@@ -188,6 +198,8 @@ class OnnxPieces:
         self.rounds = int(manifest["rounds"])
         self.n_actions = int(manifest["n_actions"])
         self.obstacle_slots = int(manifest["obstacle_slots"])
+        self.nearby_slots = int(manifest.get("nearby_slots", 0))  # graphs exported before it have none
+        self.position_scale = float(manifest["model_config"].get("obstacle_position_scale", 1.0))
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = threads
@@ -223,6 +235,15 @@ class OnnxPieces:
         """(h, e, query, key) of round k (1-based)."""
         return tuple(self._rounds[k - 1].run(None, dict(zip(ROUND_INPUTS, (h, query, *heard), strict=True))))
 
-    def decide(self, s: np.ndarray, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]) -> np.ndarray:
+    def decide(
+        self,
+        s: np.ndarray,
+        h: np.ndarray,
+        query: np.ndarray,
+        heard: tuple[np.ndarray, ...],
+        nearby: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray:
         """(1, n_actions) logits."""
-        return self._decide.run(None, dict(zip(DECIDE_INPUTS, (s, h, query, *heard), strict=True)))[0]
+        names = (*DECIDE_INPUTS, *NEARBY_INPUTS) if self.nearby_slots else DECIDE_INPUTS
+        values = (s, h, query, *heard, *(nearby or ()))
+        return self._decide.run(None, dict(zip(names, values, strict=True)))[0]

@@ -9,26 +9,32 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from rllib_encircle.models.nearby import STATE, nearby_robots
 from rllib_encircle.onboard.robot_policy import RobotPolicy
 
 
 @dataclass(frozen=True)
 class Message:
     """One robot's broadcast of one communication round: E = W h (H,) and its attention key (W,), in the
-    policy's float type (float32 on a robot)."""
+    policy's float type (float32 on a robot), and the sender's [v_x, v_y, p_x, p_y] (4,), which a module with
+    ``nearby_hidden`` reads from round 1's broadcasts."""
 
     sender: int
     round: int
     e: np.ndarray
     key: np.ndarray
+    state: np.ndarray
 
 
 class RobotPieces(Protocol):
     """The three pieces a robot runs (``RobotPolicy`` in torch, ``OnnxPieces`` in ONNX Runtime): numpy in and
-    out, one robot (leading axis 1), J heard broadcasts in (1, J, ...) arrays with a (1, J) mask."""
+    out, one robot (leading axis 1), J heard broadcasts in (1, J, ...) arrays with a (1, J) mask. ``nearby_slots``
+    is S of the nearby-robot input (0: the module has none) and ``position_scale`` its factor on positions."""
 
     rounds: int
     n_actions: int
+    nearby_slots: int
+    position_scale: float
 
     def encode(
         self, target: np.ndarray, robot: np.ndarray, obstacles: np.ndarray, obstacle_mask: np.ndarray
@@ -38,7 +44,14 @@ class RobotPieces(Protocol):
         self, k: int, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]
     ) -> tuple[np.ndarray, ...]: ...
 
-    def decide(self, s: np.ndarray, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]) -> np.ndarray: ...
+    def decide(
+        self,
+        s: np.ndarray,
+        h: np.ndarray,
+        query: np.ndarray,
+        heard: tuple[np.ndarray, ...],
+        nearby: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray: ...
 
 
 class TorchPieces:
@@ -49,6 +62,8 @@ class TorchPieces:
         self.rounds = int(policy.rounds)
         self.n_actions = int(policy.n_actions)
         self.dtype = next(policy.parameters()).dtype  # float32, or float64 for exactness checks
+        self.nearby_slots = policy.config.nearby_slots if policy.config.nearby_hidden else 0
+        self.position_scale = float(policy.config.obstacle_position_scale)
 
     def _tensors(self, *arrays: np.ndarray) -> list[torch.Tensor]:
         return [torch.as_tensor(a).to(self.dtype) for a in arrays]
@@ -67,10 +82,17 @@ class TorchPieces:
             out = self.policy.round(k, *self._tensors(h, query, *heard))
         return tuple(t.numpy() for t in out)
 
-    def decide(self, s: np.ndarray, h: np.ndarray, query: np.ndarray, heard: tuple[np.ndarray, ...]) -> np.ndarray:
+    def decide(
+        self,
+        s: np.ndarray,
+        h: np.ndarray,
+        query: np.ndarray,
+        heard: tuple[np.ndarray, ...],
+        nearby: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray:
         """(1, n_actions) logits of :meth:`RobotPolicy.decide`."""
         with torch.no_grad():
-            return self.policy.decide(*self._tensors(s, h, query, *heard)).numpy()
+            return self.policy.decide(*self._tensors(s, h, query, *heard, *(nearby or ()))).numpy()
 
 
 def heard_arrays(
@@ -92,6 +114,23 @@ def heard_arrays(
     for slot, message in enumerate(messages):
         e[0, slot], key[0, slot], mask[0, slot] = message.e, message.key, 1.0
     return e, key, mask
+
+
+def nearby_arrays(
+    own: np.ndarray, messages: Sequence[Message], slots: int, position_scale: float, dtype: type = np.float32
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nearby-robot input from the states on the broadcasts heard: (1, S, 4) near and a (1, S) mask, as
+    ``models.nearby.nearby_robots`` gives the batched module from the team view (differences taken in float64,
+    which is exact for float32 states)."""
+    others = np.stack([m.state for m in messages]) if messages else np.zeros((0, 4))
+    near, mask = nearby_robots(
+        torch.as_tensor(own, dtype=torch.float64)[None],
+        torch.as_tensor(others, dtype=torch.float64)[None],
+        torch.ones(1, len(messages), dtype=torch.bool),
+        slots,
+        position_scale,
+    )
+    return near.numpy().astype(dtype), mask.numpy().astype(dtype)
 
 
 class Robot:
@@ -126,6 +165,8 @@ class Robot:
         self._s: np.ndarray = np.zeros(0, np.float32)  # (1, 32) s̃^jn, (1, H) h and (1, W) query of this step
         self._h: np.ndarray = np.zeros(0, np.float32)
         self._query: np.ndarray = np.zeros(0, np.float32)
+        self._state: np.ndarray = np.zeros(4, np.float32)  # own [v_x, v_y, p_x, p_y], sent with every broadcast
+        self._nearby: tuple[np.ndarray, np.ndarray] | None = None  # from round 1's broadcasts
 
     @property
     def action(self) -> int:
@@ -149,7 +190,8 @@ class Robot:
             np.asarray(obstacle_mask, f32)[None],
         )
         self._s, self._h, self._query, self._round, self.logits = s, h, query, 1, None
-        return Message(self.index, 1, e[0], key[0])
+        self._state, self._nearby = np.asarray(robot, f32)[STATE].copy(), None
+        return Message(self.index, 1, e[0], key[0], self._state)
 
     def receive(self, messages: Sequence[Message]) -> Message | None:
         """The broadcasts heard in the current round; returns the next round's broadcast, or None after round K."""
@@ -160,10 +202,13 @@ class Robot:
             raise ValueError(f"robot {self.index} is in round {self._round}; messages of senders {wrong} are not")
         hidden, width = self._h.shape[1], self._query.shape[1]
         heard = heard_arrays(messages, self.neighbour_slots, hidden, width, self._h.dtype.type)
+        slots = self.pieces.nearby_slots
+        if self._round == 1 and slots:
+            self._nearby = nearby_arrays(self._state, messages, slots, self.pieces.position_scale, self._h.dtype.type)
         if self._round == self.pieces.rounds:
-            self.logits = self.pieces.decide(self._s, self._h, self._query, heard)[0]
+            self.logits = self.pieces.decide(self._s, self._h, self._query, heard, self._nearby)[0]
             self._round = 0
             return None
         self._h, e, self._query, key = self.pieces.round(self._round, self._h, self._query, heard)
         self._round += 1
-        return Message(self.index, self._round, e[0], key[0])
+        return Message(self.index, self._round, e[0], key[0], self._state)

@@ -8,9 +8,11 @@ slots:
    attention key (W); it keeps its attention query (W) to itself.
 2. ``round`` k = 1 … K-1: from the broadcasts of the neighbours it heard → its updated h and the next round's
    broadcast (eq. (4)).
-3. ``decide``: the last round's update, then the actor: action logits.
+3. ``decide``: the last round's update, then the actor: action logits. A module with ``nearby_hidden`` also
+   folds the robots it heard directly (their states ride on round 1's broadcasts) into s̃^nb here.
 
-A robot never needs a neighbour's raw state, only E and the key: that is the message. Rows are batched
+Beyond E and the key (and, with ``nearby_hidden``, its velocity and position) a robot never needs a neighbour's
+state: that is the message. Rows are batched
 (leading axis R) so that the same pieces serve one robot (R = 1) and tests; no piece mixes rows.
 
 The weights are the module's own, under the same names (``encoder.*``, ``gacm.*``, ``actor.*``), so a module's
@@ -28,7 +30,7 @@ from torch.nn import functional as F  # noqa: N812 (torch's own convention)
 
 from rllib_encircle.models.config import EncircleModelConfig
 from rllib_encircle.models.gacm import GACMLayer, masked_softmax
-from rllib_encircle.models.parts import build_actor, build_encoder, build_gacm
+from rllib_encircle.models.parts import build_actor, build_encoder, build_gacm, build_nearby
 from rllib_encircle.sim.observe import OBSTACLE_FEATURES, ROBOT_FEATURES, TARGET_FEATURES
 
 Broadcast = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
@@ -69,6 +71,7 @@ class RobotPolicy(nn.Module):
         self.n_actions = n_actions
         self.encoder = build_encoder(config, robot_features, target_features, obstacle_features)
         self.gacm = build_gacm(config)
+        self.nearby = build_nearby(config)
         self.actor = build_actor(config, n_actions)
 
     @property
@@ -177,10 +180,21 @@ class RobotPolicy(nn.Module):
         heard_e: torch.Tensor,
         heard_key: torch.Tensor,
         heard_mask: torch.Tensor,
+        near: torch.Tensor | None = None,
+        near_mask: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Round K's update, then the actor on s^l = [s̃^jn ‖ h̃(K)]: (R, n_actions) logits."""
+        """Round K's update, then the actor on s^l = [s̃^jn ‖ h̃(K) (‖ s̃^nb)]: (R, n_actions) logits.
+
+        Args:
+            near: (R, S, 4) and near_mask: (R, S), ``models.nearby.nearby_robots`` of the robots heard in round 1;
+                needed exactly when the module has ``nearby_hidden``.
+        """
         h = self.update(h, query, heard_e, heard_key, heard_mask, self.rounds - 1)
-        return self.actor(torch.cat([s, h], dim=-1))
+        if self.nearby is None:
+            return self.actor(torch.cat([s, h], dim=-1))
+        if near is None or near_mask is None:
+            raise ValueError("this module folds the nearby robots into its decision: pass near and near_mask")
+        return self.actor(torch.cat([s, h, self.nearby.forward_unrolled(near, near_mask)], dim=-1))
 
     @classmethod
     def from_module(cls, module: Any) -> RobotPolicy:
