@@ -76,9 +76,8 @@ class EncircleModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [1, {high}]")
-        for name, high in (("nearby_hidden", 4096), ("nearby_slots", 64)):
+        for name, low, high in (("nearby_hidden", 0, 4096), ("nearby_slots", 1, 64)):
             value = getattr(self, name)
-            low = 0 if name == "nearby_hidden" else 1
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise ValueError(f"{name}={value!r} must be an integer in [{low}, {high}]")
         flags = ("gacm_shared_weights", "fast_forward", "obstacles_relative")

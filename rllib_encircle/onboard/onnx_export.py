@@ -115,7 +115,7 @@ def export_onnx(policy: RobotPolicy, folder: str | Path, obstacle_slots: int = 8
         torch.zeros(1, obstacle_slots),
     )
     own = (torch.zeros(1, hid), torch.zeros(1, width))
-    nearby_slots = policy.config.nearby_slots if policy.nearby is not None else 0
+    nearby_slots = policy.nearby_slots
     nearby_example = (torch.zeros(1, nearby_slots, 4), torch.ones(1, nearby_slots)) if nearby_slots else ()
     decide_inputs = (*DECIDE_INPUTS, *NEARBY_INPUTS) if nearby_slots else DECIDE_INPUTS
     graphs: list[tuple[str, nn.Module, tuple[torch.Tensor, ...], tuple[str, ...], tuple[str, ...], Any]] = [

@@ -62,7 +62,7 @@ class TorchPieces:
         self.rounds = int(policy.rounds)
         self.n_actions = int(policy.n_actions)
         self.dtype = next(policy.parameters()).dtype  # float32, or float64 for exactness checks
-        self.nearby_slots = policy.config.nearby_slots if policy.config.nearby_hidden else 0
+        self.nearby_slots = policy.nearby_slots
         self.position_scale = float(policy.config.obstacle_position_scale)
 
     def _tensors(self, *arrays: np.ndarray) -> list[torch.Tensor]:

@@ -85,6 +85,11 @@ class RobotPolicy(nn.Module):
         return 1 if self.config.gacm_attention == "gat" else self.config.attention_hidden
 
     @property
+    def nearby_slots(self) -> int:
+        """S of the nearby-robot input ``decide`` takes; 0 for a module without the nearby-robot LSTM."""
+        return self.config.nearby_slots if self.nearby is not None else 0
+
+    @property
     def hidden(self) -> int:
         """H, the width of h and of E."""
         return self.config.broadcast_hidden
