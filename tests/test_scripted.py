@@ -7,8 +7,9 @@ import pytest
 
 from rllib_encircle.evaluation import evaluate, flatten_robots
 from rllib_encircle.policies import Policy, RandomPolicy, ScriptedPolicy, make_policy
-from rllib_encircle.policies.scripted import ScriptedParams, bearing_ring
+from rllib_encircle.policies.scripted import ScriptedParams, bearing_ring, prefix_rollout
 from rllib_encircle.sim import EncircleWorld, EnvConfig
+from rllib_encircle.sim.physics import action_table, integrate
 
 
 def rollout_states(config: EnvConfig, steps: int, num_worlds: int = 16, seed: int = 0):
@@ -211,6 +212,27 @@ def test_first_action_costs_rank_the_actions_the_controller_takes() -> None:
     first = policy._sequences[:, 0]
     for a in range(config.n_actions):
         np.testing.assert_allclose(costs[:, a], full[:, first == a].min(axis=1))
+
+
+@pytest.mark.parametrize("fine", [False, True], ids=["four", "nine"])
+def test_the_prefix_tree_rollout_is_each_sequence_rolled_out_on_its_own(fine: bool) -> None:
+    """Step t's row p is prefix p of the planner's sequences (first action slowest), stepped t + 1 times
+    through the simulator's own integration, here sequence by sequence; from fast robots, so the speed clip acts."""
+    config = EnvConfig(n_robots=2, fine_actions=fine)
+    policy = ScriptedPolicy(config)  # horizon 3: its sequences, (A ** 3, 3)
+    rng = np.random.default_rng(5)
+    own_rel, own_vel = rng.uniform(-0.8, 0.8, (7, 2)), rng.uniform(-1.0, 1.0, (7, 2))  # up to 1.4 m/s: clipped
+    steps = list(prefix_rollout(own_rel, own_vel, 3, config))
+    assert [pos.shape for pos, _ in steps] == [(7, config.n_actions ** (t + 1), 2) for t in range(3)]
+    sequences = policy._sequences
+    forces = action_table(config)
+    pos, vel = np.repeat(own_rel[:, None], len(sequences), 1), np.repeat(own_vel[:, None], len(sequences), 1)
+    for t in range(3):
+        pos, vel = integrate(pos, vel, forces[sequences[:, t]][None].repeat(7, 0), config)  # (7, S, 2)
+        prefix = np.unique(sequences[:, : t + 1], axis=0, return_inverse=True)[1].ravel()  # row of each sequence
+        np.testing.assert_allclose(steps[t][0][:, prefix], pos, atol=1e-12)
+        np.testing.assert_allclose(steps[t][1][:, prefix], vel, atol=1e-12)
+    assert np.abs(steps[0][1]).max() > 0.0 and (np.linalg.norm(vel, axis=-1) <= config.max_speed + 1e-12).all()
 
 
 FINE_ESCAPING = EnvConfig(n_robots=8, n_obstacles=2, target_speed=0.6, noop_action=True, fine_actions=True)

@@ -22,7 +22,7 @@ Each robot works from its own observation only (one row of the batch). It
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -428,24 +428,65 @@ class ScriptedPolicy:
             angles = angles + np.where(herding[:, :, None], shift, 0.0)
 
         radii = np.full(angles.shape, cfg.encircle_radius)  # (R, C, N)
-        if prm.straddle and obstacle_mask.any():
-            aim, has = blocking_obstacle(obstacles, obstacle_mask, cfg.encircle_radius, prm.straddle_reach)
-            extras = np.linspace(0.0, prm.straddle_max_angle, 5)[1:]
-            rim = np.array([-1.0, -0.6, -0.3, 0.0, 0.5]) * prm.straddle_radius + cfg.encircle_radius
-            wide_a, wide_r, real = straddling_rings(aim, ring.count, n_slots, extras, rim)
-            usable = real & has[:, None]
-            if herd is not None:
-                usable &= ~np.isfinite(herd)[:, None]
-            angles = np.concatenate([angles, wide_a], axis=1)
-            radii = np.concatenate([radii, np.where(np.isnan(wide_r), cfg.encircle_radius, wide_r)], axis=1)
-            cost = np.concatenate([cost, np.where(usable, 0.0, np.inf)], axis=1)
+        if not (prm.straddle and obstacle_mask.any()):
+            cost = self._ring_costs(angles, radii, cost, ring, obstacles, obstacle_mask, None)
+            best = np.argmin(cost, axis=1)  # (R,)
+            rows = np.arange(r)
+            return angles[rows, best], radii[rows, best]
+        aim, has = blocking_obstacle(obstacles, obstacle_mask, cfg.encircle_radius, prm.straddle_reach)
+        cost = self._ring_costs(angles, radii, cost, ring, obstacles, obstacle_mask, (aim, has))
+        best = np.argmin(cost, axis=1)  # (R,)
+        rows = np.arange(r)
+        angles, radii = angles[rows, best], radii[rows, best]
+        # Rings that straddle the obstacle nearest the circle, only where one is near it and the target is not
+        # herded (elsewhere they are not candidates); one wins only where it costs strictly less.
+        straddling = has if herd is None else has & ~np.isfinite(herd)
+        if not straddling.any():
+            return angles, radii
+        sub = np.flatnonzero(straddling)
+        sub_ring = Ring(*(getattr(ring, f.name)[sub] for f in dataclasses.fields(Ring)))
+        extras = np.linspace(0.0, prm.straddle_max_angle, 5)[1:]
+        rim = np.array([-1.0, -0.6, -0.3, 0.0, 0.5]) * prm.straddle_radius + cfg.encircle_radius
+        wide_a, wide_r, real = straddling_rings(aim[sub], sub_ring.count, n_slots, extras, rim)
+        wide_r = np.where(np.isnan(wide_r), cfg.encircle_radius, wide_r)
+        blocking = (aim[sub], has[sub])
+        wide_cost = self._ring_costs(
+            wide_a, wide_r, np.where(real, 0.0, np.inf), sub_ring, obstacles[sub], obstacle_mask[sub], blocking
+        )
+        wide_best = np.argmin(wide_cost, axis=1)  # (R',)
+        wins = wide_cost[np.arange(len(sub)), wide_best] < cost[sub, best[sub]]
+        angles[sub[wins]] = wide_a[wins, wide_best[wins]]
+        radii[sub[wins]] = wide_r[wins, wide_best[wins]]
+        return angles, radii
+
+    def _ring_costs(
+        self,
+        angles: np.ndarray,
+        radii: np.ndarray,
+        cost: np.ndarray,
+        ring: Ring,
+        obstacles: np.ndarray,
+        obstacle_mask: np.ndarray,
+        blocking: tuple[np.ndarray, np.ndarray] | None,
+    ) -> np.ndarray:
+        """(R, C) the cost of each candidate ring: ``cost`` (R, C) plus, where ``blocking`` (the bearing (R,) of
+        the obstacle nearest the circle and (R,) bool, a row has one) is given, one per robot whose way along
+        the circle passes that obstacle; then the squared bearing change, the slots' intrusion into the
+        obstacles (R, M, 2) and, with ``straddle``, how far its chords leave the tolerance.
+
+        Args:
+            angles, radii: (R, C, N) each rank's slot in each candidate.
+        """
+        cfg, prm = self.config, self.params
+        valid = ring.valid
+        if blocking is not None:
+            aim, has = blocking
             # A robot whose way along the circle to its slot passes the obstacle's bearing must get round it.
             ahead = wrap_angle(angles - ring.sorted_bearing[:, None, :])  # (R, C, N)
             towards = wrap_angle(aim[:, None, None] - ring.sorted_bearing[:, None, :])
             crosses = (np.sign(ahead) == np.sign(towards)) & (np.abs(towards) < np.abs(ahead)) & valid[:, None, :]
-            cost += np.where(has[:, None], prm.cross_weight * crosses.sum(-1), 0.0)
-
-        cost += (wrap_angle(ring.sorted_bearing[:, None, :] - angles) ** 2 * valid[:, None, :]).sum(2)
+            cost = cost + np.where(has[:, None], prm.cross_weight * crosses.sum(-1), 0.0)
+        cost = cost + (wrap_angle(ring.sorted_bearing[:, None, :] - angles) ** 2 * valid[:, None, :]).sum(2)
         slots = radii[..., None] * np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (R, C, N, 2)
         dist = np.sqrt(((slots[:, :, :, None, :] - obstacles[:, None, None, :, :]) ** 2).sum(-1))  # (R, C, N, M)
         clearance = self._obstacle_contact + prm.slot_clearance
@@ -457,9 +498,7 @@ class ScriptedPolicy:
             low = np.maximum(d - reach, 2 * cfg.robot_radius + prm.robot_clearance)
             excess = chord_excess(slots, valid, ring.count, low, d + reach)  # (R, C)
             cost += prm.slot_weight * prm.spacing_weight * (excess / cfg.spacing_tolerance) ** 2
-        best = np.argmin(cost, axis=1)  # (R,)
-        rows = np.arange(r)
-        return angles[rows, best], radii[rows, best]
+        return cost
 
     def _herd(self, target: np.ndarray, ring: Ring) -> tuple[np.ndarray, np.ndarray]:
         """Where to drive the target, and how much to widen the ring's gap that faces that way.
@@ -586,6 +625,9 @@ class ScriptedPolicy:
         velocity tracker falls into a two-step flutter whose mean velocity is zero and stalls short of
         its slot.
 
+        The rollout runs over the tree of action prefixes (:func:`prefix_rollout`): each prefix's running
+        cost is shared by the sequences that start with it.
+
         Args:
             own_rel, own_vel: (R, 2) the robot's position (relative to the target) and velocity.
             offset: (R, 2) polar way to the slot (see :meth:`_slot_offset`).
@@ -600,18 +642,12 @@ class ScriptedPolicy:
             obstacle_weight: (R, M) weight of coming closer than that.
         """
         cfg, prm = self.config, self.params
-        forces = action_table(cfg)  # (A, 2)
-        dv = forces[self._sequences] / cfg.robot_mass * cfg.dt  # (S, H, 2)
-        r = own_rel.shape[0]
-        pos = np.broadcast_to(own_rel[:, None, :], (r, len(dv), 2))  # (R, S, 2)
-        v = own_vel[:, None, :]
-        cost = np.zeros((r, len(dv)))
+        n_actions = cfg.n_actions
+        cost = np.zeros((own_rel.shape[0], 1))  # (R, P) running cost of each prefix (one, empty, before step 0)
         others_pos, others_v = rel, team_vel  # (R, N, 2) under team_physics
-        for t in range(prm.horizon):  # a loop over H time steps, not over robots
-            v = v * (1.0 - cfg.damping) + dv[None, :, t]  # (R, S, 2)
-            speed = np.sqrt((v**2).sum(-1, keepdims=True))
-            v = v * np.minimum(1.0, cfg.max_speed / np.maximum(speed, 1e-12))
-            pos = pos + v * cfg.dt
+        rollout = list(prefix_rollout(own_rel, own_vel, prm.horizon, cfg))  # H steps of (R, A ** (t + 1), 2)
+        for t, (pos, _) in enumerate(rollout):
+            cost = np.repeat(cost, n_actions, axis=1)  # each prefix's cost goes on in its A continuations
             lead = (t + 1) * cfg.dt
             goal = self._planned(own_rel, offset, target_vel, lead)  # (R, 2)
             cost += ((pos - goal[:, None, :]) ** 2).sum(-1) / cfg.dt**2
@@ -627,7 +663,7 @@ class ScriptedPolicy:
                 others_t = others_pos
             gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - 2 * cfg.robot_radius
             close = np.maximum(prm.robot_clearance - gap, 0.0) / prm.robot_clearance * others[:, None, :]
-            cost += prm.robot_weight * (close**2).sum(-1)  # (R, S)
+            cost += prm.robot_weight * (close**2).sum(-1)  # (R, P)
 
             gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - self._obstacle_contact
             close = np.maximum(obstacle_allowed[:, None] - gap, 0.0) / prm.obstacle_clearance * obstacle_mask[:, None]
@@ -635,8 +671,39 @@ class ScriptedPolicy:
             if prm.obstacle_contact_weight > 0.0:
                 cost += prm.obstacle_contact_weight * ((gap < 0.0) & obstacle_mask[:, None]).sum(-1)
         # Arrive moving with the target: a path that ends fast overshoots after the horizon.
+        v = rollout[-1][1]  # (R, S, 2)
         cost += prm.velocity_weight * ((v - target_vel[:, None, :]) ** 2).sum(-1)
-        return cost
+        return cost  # (R, S): after H steps the prefixes are the sequences, in self._sequences' order
+
+
+def prefix_rollout(
+    own_rel: np.ndarray, own_vel: np.ndarray, horizon: int, config: EnvConfig
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Roll one robot out under every sequence of ``horizon`` discrete actions, over the tree of their prefixes.
+
+    Step t has A ** (t + 1) distinct states, not A ** H: A + A ** 2 + A ** 3 for H = 3 instead of 3 A ** 3 (at
+    nine actions 819 rows, not 2,187). The dynamics are the MPE step without contacts: damp, push, clip the
+    speed, move.
+
+    Args:
+        own_rel: (R, 2) the robot's position; own_vel: (R, 2) its velocity.
+
+    Yields:
+        For t = 0 ... H - 1, (R, A ** (t + 1), 2) positions and velocities after step t, one row per prefix
+        of t + 1 actions, first action slowest (the order of ``meshgrid(..., indexing="ij")``); after the last
+        step the rows are the A ** H sequences.
+    """
+    dv = action_table(config) / config.robot_mass * config.dt  # (A, 2) velocity change of each push
+    n_actions = len(dv)
+    r = own_rel.shape[0]
+    pos, v = own_rel[:, None, :], own_vel[:, None, :]  # (R, P, 2), P = 1 before the first step
+    for _ in range(horizon):
+        prefixes = pos.shape[1] * n_actions
+        v = (v[:, :, None, :] * (1.0 - config.damping) + dv[None, None]).reshape(r, prefixes, 2)
+        speed = np.sqrt((v**2).sum(-1, keepdims=True))
+        v = v * np.minimum(1.0, config.max_speed / np.maximum(speed, 1e-12))
+        pos = np.repeat(pos, n_actions, axis=1) + v * config.dt
+        yield pos, v
 
 
 def soft_targets(costs: np.ndarray, temperature: float) -> np.ndarray:
