@@ -170,7 +170,7 @@ COMMANDS = {
 """Every subcommand and a phrase its line in ``encircle --help`` says."""
 NESTED = {
     "mcap": ("info", "render"),
-    "bench": ("env", "model", "train", "robot", "waiting"),
+    "bench": ("env", "model", "train", "robot", "controller", "waiting"),
     "results": ("run", "grid", "robustness"),
 }
 

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from rllib_encircle.cli import main
 from rllib_encircle.evaluation import evaluate, flatten_robots
 from rllib_encircle.policies import Policy, RandomPolicy, ScriptedPolicy, make_policy
 from rllib_encircle.policies.scripted import ScriptedParams, bearing_ring, prefix_rollout
@@ -267,3 +271,18 @@ def test_predicting_the_team_under_the_dynamics_cuts_robot_contacts(contact_rate
     planned, physical = contact_rates["priced"][0], contact_rates["physical"][0]
     assert planned >= 0.08, f"the test needs robot contacts to remove, got {planned}"
     assert physical <= planned / 3, f"the dynamics should cut robot contacts: {planned} -> {physical}"
+
+
+def test_bench_controller_times_each_shipped_setting(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "controller.json"
+    argv = ["bench", "controller", "--robots", "4", "--worlds", "4", "--record", "3", "--repeats", "1"]
+    assert main([*argv, "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert set(data["figures"]) == {"scripted", "scripted_clear", "bisector_clear"}
+    assert [f["actions"] for f in data["figures"].values()] == [4, 9, 9]
+    for figures in data["figures"].values():
+        assert figures["rows"] == 3 * 4 * 4 and figures["rows_per_s"] > 0 and figures["ms_per_batch"] > 0
+    assert "bisector_clear" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as refused:
+        main([*argv, "--json", str(tmp_path)])
+    assert refused.value.code == 2 and "--json" in capsys.readouterr().err

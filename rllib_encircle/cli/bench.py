@@ -1,5 +1,5 @@
-"""``encircle bench env | model | train | robot | waiting``: throughput of the simulator, the model and PPO, and
-one robot's decision latency."""
+"""``encircle bench env | model | train | robot | controller | waiting``: throughput of the simulator, the model
+and PPO, one robot's decision latency and the scripted controller's decisions per second."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from rllib_encircle.argtypes import bounded
+from rllib_encircle.bench import controller as controller_bench
 from rllib_encircle.bench import env as env_bench
 from rllib_encircle.bench import model as model_bench
 from rllib_encircle.bench import train as train_bench
@@ -24,7 +25,7 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     """Add ``encircle bench`` and its subcommands to the subcommands ``sub``."""
     bench = sub.add_parser(
         "bench",
-        help="benchmarks: simulator, model minibatch, PPO iterations, torch's thread waiting",
+        help="benchmarks: simulator, model minibatch, PPO iterations, robot decisions, controller, thread waiting",
         description="Throughput benchmarks; each prints a table and can write its figures as JSON (--json).",
     )
     inner = bench.add_subparsers(dest="bench_command", required=True, metavar="COMMAND")
@@ -170,6 +171,40 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
     robot.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
     robot.set_defaults(run=run_robot, subparser=robot)
 
+    controller = inner.add_parser(
+        "controller",
+        help="robot decisions per second of the scripted controller (the labeller of imitation and the teacher term)",
+        description=(
+            "Robot decisions per second of the scripted controller in its three shipped settings (scripted, "
+            "scripted_clear: Table I's teacher, bisector_clear: that of Tables II and III), each deciding for "
+            "every robot of B worlds at once in one process, on batches recorded from its own episodes; best of "
+            "--repeats rounds."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    controller_defaults = controller_bench.ControllerBenchParams()
+    controller.add_argument(
+        "--robots", type=bounded(int, 2, 64), default=controller_defaults.robots, help="team size n"
+    )
+    controller.add_argument(
+        "--obstacles", type=bounded(int, 0, 64), default=controller_defaults.obstacles, help="obstacles m"
+    )
+    controller.add_argument(
+        "--target-speed", type=bounded(float, 0.0, 10.0), default=controller_defaults.target_speed, help="v_T (m/s)"
+    )
+    controller.add_argument(
+        "--worlds", type=bounded(int, 1, 100_000), default=controller_defaults.worlds, help="B: worlds per batch"
+    )
+    controller.add_argument(
+        "--record", type=bounded(int, 1, 10_000), default=controller_defaults.record, help="recorded steps (batches)"
+    )
+    controller.add_argument(
+        "--repeats", type=bounded(int, 1, 1000), default=controller_defaults.repeats, help="rounds; the best counts"
+    )
+    controller.add_argument("--seed", type=bounded(int, 0, 2**31 - 1), default=0, help="seed of the layouts")
+    controller.add_argument("--json", metavar="OUT", help="also write the figures to this JSON file")
+    controller.set_defaults(run=run_controller, subparser=controller)
+
     waiting = inner.add_parser(
         "waiting",
         help="milliseconds per minibatch with torch's threads waiting passively or spinning, alone and in pairs",
@@ -271,6 +306,27 @@ def run_robot(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     )
     result = robot_bench.run_robot_bench(params)
     print(robot_bench.format_robot_bench(result))
+    if args.json:
+        make_parent(args.json)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def run_controller(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``encircle bench controller``: time the controller's decisions, print, write the JSON."""
+    check_output_file(parser, "--json", args.json)
+    params = controller_bench.ControllerBenchParams(
+        robots=args.robots,
+        obstacles=args.obstacles,
+        target_speed=args.target_speed,
+        worlds=args.worlds,
+        record=args.record,
+        repeats=args.repeats,
+        seed=args.seed,
+    )
+    result = controller_bench.run_controller_bench(params)
+    print(controller_bench.format_controller_bench(result))
     if args.json:
         make_parent(args.json)
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
