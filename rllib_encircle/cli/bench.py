@@ -306,10 +306,7 @@ def run_robot(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     )
     result = robot_bench.run_robot_bench(params)
     print(robot_bench.format_robot_bench(result))
-    if args.json:
-        make_parent(args.json)
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {args.json}")
+    _write_result(args.json, result)
     return 0
 
 
@@ -327,11 +324,16 @@ def run_controller(args: argparse.Namespace, parser: argparse.ArgumentParser) ->
     )
     result = controller_bench.run_controller_bench(params)
     print(controller_bench.format_controller_bench(result))
-    if args.json:
-        make_parent(args.json)
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {args.json}")
+    _write_result(args.json, result)
     return 0
+
+
+def _write_result(path: str | None, result: dict[str, Any]) -> None:
+    """Write a benchmark's figures as JSON to ``path`` (already checked; None: not asked for) and say so."""
+    if path:
+        make_parent(path)
+        Path(path).write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {path}")
 
 
 def run_waiting(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:

@@ -428,19 +428,15 @@ class ScriptedPolicy:
             angles = angles + np.where(herding[:, :, None], shift, 0.0)
 
         radii = np.full(angles.shape, cfg.encircle_radius)  # (R, C, N)
-        if not (prm.straddle and obstacle_mask.any()):
-            cost = self._ring_costs(angles, radii, cost, ring, obstacles, obstacle_mask, None)
-            best = np.argmin(cost, axis=1)  # (R,)
-            rows = np.arange(r)
-            return angles[rows, best], radii[rows, best]
+        straddle = prm.straddle and obstacle_mask.any()
         aim, has = blocking_obstacle(obstacles, obstacle_mask, cfg.encircle_radius, prm.straddle_reach)
-        cost = self._ring_costs(angles, radii, cost, ring, obstacles, obstacle_mask, (aim, has))
+        cost = self._ring_costs(angles, radii, cost, ring, obstacles, obstacle_mask, (aim, has) if straddle else None)
         best = np.argmin(cost, axis=1)  # (R,)
         rows = np.arange(r)
         angles, radii = angles[rows, best], radii[rows, best]
         # Rings that straddle the obstacle nearest the circle, only where one is near it and the target is not
         # herded (elsewhere they are not candidates); one wins only where it costs strictly less.
-        straddling = has if herd is None else has & ~np.isfinite(herd)
+        straddling = has & straddle if herd is None else has & straddle & ~np.isfinite(herd)
         if not straddling.any():
             return angles, radii
         sub = np.flatnonzero(straddling)
