@@ -33,8 +33,8 @@ def _algorithm_logdirs_in_tmp(tmp_path_factory: pytest.TempPathFactory):
 
 @pytest.fixture(scope="session")
 def nearby_module_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A module dir of ``table1_best``'s task and network plus the nearby-robot LSTM (``nearby_hidden`` 16), with
-    random weights: the runtimes must equal the batched module whatever the weights."""
+    """A module dir of ``table1_best``'s task and network with a nearby-robot LSTM of ``nearby_hidden`` 16 (the
+    shipped one's is 32) and random weights: the runtimes must equal the batched module whatever the weights."""
     source = PRETRAINED / "table1_best"
     env = EnvConfig.from_kwargs(**trained_env(str(source)))
     model_config = {**load_policy(source).module.encircle_config.to_dict(), "nearby_hidden": 16}

@@ -52,7 +52,8 @@ def greedy_steps(path: Path, n: int, steps: int, seed: int):
 def test_exported_graphs_in_onnx_runtime_equal_torch(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], request: pytest.FixtureRequest, name: str
 ) -> None:
-    """GAT and four actions; GATv2, nine actions and relative obstacles; and that with the nearby-robot LSTM."""
+    """GAT and four actions; GATv2, nine actions, relative obstacles and the nearby-robot LSTM; that at random
+    weights with an LSTM half as wide."""
     source = request.getfixturevalue("nearby_module_dir") if name == "nearby" else PRETRAINED / name
     out, weights = tmp_path / "onnx", tmp_path / "robot.safetensors"
     argv = ["export", str(source), "--onnx", str(out), "--safetensors", str(weights)]
@@ -61,7 +62,7 @@ def test_exported_graphs_in_onnx_runtime_equal_torch(
     assert "ONNX Runtime vs torch" in printed and "reloaded" in printed
     manifest = json.loads((out / MANIFEST).read_text())
     assert manifest["round_files"] == ["round.onnx", "round.onnx"]  # K = 3, rounds share one layer
-    assert manifest["nearby_slots"] == (4 if name == "nearby" else 0)
+    assert manifest["nearby_slots"] == (0 if name == "table1_paper" else 4)
     assert sorted(p.name for p in out.iterdir()) == ["decide.onnx", "encode.onnx", "robot.json", "round.onnx"]
     onnx = OnnxPieces(out)
     torch_pieces = TorchPieces(load_robot_policy(weights))  # the torch runtime from the file alone

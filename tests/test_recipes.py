@@ -19,6 +19,7 @@ import yaml
 
 from rllib_encircle.cli import main
 from rllib_encircle.policies.learned import load_policy
+from rllib_encircle.policies.scripted import KEEP_CLEAR
 from rllib_encircle.training.algorithm import RESTORED_KEY, optimizer_moments
 from rllib_encircle.training.config import MODULE_ID, TrainConfig
 from rllib_encircle.training.recipe import (
@@ -123,6 +124,11 @@ def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
     t1_last = load_recipe(CONFIGS / "table1_best.yaml").phases[-1]
     assert isinstance(t1_last, TrainPhase)
     assert t1_last.config.ppo.teacher_params["straddle"] and t1_last.config.ppo.teacher_coeff == 0.5
+    t1_teacher = t1_last.config.ppo.teacher_params
+    assert {k: t1_teacher.get(k) for k in KEEP_CLEAR} == KEEP_CLEAR, "the teacher is --policy scripted_clear"
+    t1_clone = load_recipe(CONFIGS / "table1_best.yaml").phases[0]
+    assert isinstance(t1_clone, ImitatePhase)
+    assert t1_clone.params.model_config["nearby_hidden"] == 32 == t1_last.config.model["nearby_hidden"]
     t2_last = load_recipe(CONFIGS / "table2_best.yaml").phases[-1]
     assert isinstance(t2_last, TrainPhase)
     teacher = t2_last.config.ppo.teacher_params

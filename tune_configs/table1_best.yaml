@@ -1,13 +1,18 @@
-# Paper Table I, our best route: a clone of the keep-clear controller (scripted_clear before its contact price and
-# team dynamics: rings that straddle an obstacle on the circle, paths kept clear of obstacles) on n = 2 ... 8 into a module that sees obstacle
-# positions relative to each robot in decimetres (wider encoders, nine actions, GATv2), its avoidance steps
-# weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
+# Paper Table I, our best route: a clone of the keep-clear controller (scripted_clear: rings that straddle an
+# obstacle on the circle, paths kept clear of obstacles, every planned step into an obstacle priced, its team
+# expected under the dynamics) on n = 2 ... 8 into a module that sees obstacle positions relative to each robot in
+# decimetres (wider encoders, nine actions, GATv2) and folds the 4 nearest robots it hears, relative to it, into an
+# LSTM of its own (model.nearby_hidden), its avoidance steps weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
 # n = 8 keeping the module with the best collision-free evaluation (300 episodes each).
 #   encircle train --config tune_configs/table1_best.yaml --out runs/table1_best
 extends: [table1_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
-title: Paper Table I, our best route (obstacle-relative keep-clear clone, teacher term, GATv2)
+title: Paper Table I, our best route (obstacle-relative keep-clear clone, nearby-robot LSTM, teacher term, GATv2)
+model:
+  nearby_hidden: 32    # an LSTM over the 4 nearest robots each robot hears, relative to it in decimetres
+  nearby_slots: 4
 ppo:
-  teacher_params: &keep_clear {slot_rule: even, straddle: true, clear_obstacle_weight: 50.0, clear_slot_slack: 0.0}
+  teacher_params: &keep_clear {slot_rule: even, straddle: true, clear_obstacle_weight: 50.0, clear_slot_slack: 0.0,
+                               obstacle_contact_weight: 100.0, team_physics: true}
 curriculum:
   max_updates: 30      # an unpassed stage ends after 30 updates and the run goes on (not a pass)
 phases:
