@@ -121,13 +121,12 @@ def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
         assert last.keep == "best" and last.config.curriculum.keep_best
         assert last.config.curriculum.metric == "collision_free_success"
         assert last.config.curriculum.start_stage == len(paper_stages) - 1, "the last phase trains at n = 8"
-    t1_last = load_recipe(CONFIGS / "table1_best.yaml").phases[-1]
-    assert isinstance(t1_last, TrainPhase)
-    assert t1_last.config.ppo.teacher_params["straddle"] and t1_last.config.ppo.teacher_coeff == 0.5
-    t1_teacher = t1_last.config.ppo.teacher_params
+    t1 = load_recipe(CONFIGS / "table1_best.yaml")
+    t1_clone, t1_last = t1.phases[0], t1.phases[-1]
+    assert isinstance(t1_clone, ImitatePhase) and isinstance(t1_last, TrainPhase)
+    assert t1_last.config.ppo.teacher_coeff == 0.5
+    t1_teacher = t1_last.config.ppo.teacher_params  # straddling rings included
     assert {k: t1_teacher.get(k) for k in KEEP_CLEAR} == KEEP_CLEAR, "the teacher is --policy scripted_clear"
-    t1_clone = load_recipe(CONFIGS / "table1_best.yaml").phases[0]
-    assert isinstance(t1_clone, ImitatePhase)
     assert t1_clone.params.model_config["nearby_hidden"] == 32 == t1_last.config.model["nearby_hidden"]
     t2_last = load_recipe(CONFIGS / "table2_best.yaml").phases[-1]
     assert isinstance(t2_last, TrainPhase)

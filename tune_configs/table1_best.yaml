@@ -2,8 +2,9 @@
 # obstacle on the circle, paths kept clear of obstacles, every planned step into an obstacle priced, its team
 # expected under the dynamics) on n = 2 ... 8 into a module that sees obstacle positions relative to each robot in
 # decimetres (wider encoders, nine actions, GATv2) and folds the 4 nearest robots it hears, relative to it, into an
-# LSTM of its own (model.nearby_hidden), its avoidance steps weighted 5x; PPO with the same controller as a soft teacher through the curriculum, then 60 updates at
-# n = 8 keeping the module with the best collision-free evaluation (300 episodes each).
+# LSTM of its own (model.nearby_hidden), its avoidance steps weighted 5x; PPO with the same controller as a soft
+# teacher through the curriculum, then 60 updates at n = 8 keeping the module with the best collision-free
+# evaluation (300 episodes each).
 #   encircle train --config tune_configs/table1_best.yaml --out runs/table1_best
 extends: [table1_paper.yaml, parts/teacher_route.yaml, parts/relative_obstacles.yaml]
 title: Paper Table I, our best route (obstacle-relative keep-clear clone, nearby-robot LSTM, teacher term, GATv2)
