@@ -135,6 +135,7 @@ def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
     t2_clone = load_recipe(CONFIGS / "table2_best.yaml").phases[0]
     assert isinstance(t2_clone, ImitatePhase)
     assert t2_clone.params.model_config["nearby_hidden"] == 32 == t2_last.config.model["nearby_hidden"]
+    assert t2_clone.params.teacher_params == teacher and teacher["passing_margin"] == 0.01, "1 cm wide in both"
     t3_clone, t3_train = load_recipe(CONFIGS / "table3_best.yaml").phases
     assert isinstance(t3_clone, ImitatePhase) and isinstance(t3_train, TrainPhase)
     assert t3_clone.params.model_config["nearby_hidden"] == 32 == t3_train.config.model["nearby_hidden"]

@@ -273,6 +273,33 @@ def test_predicting_the_team_under_the_dynamics_cuts_robot_contacts(contact_rate
     assert physical <= planned / 3, f"the dynamics should cut robot contacts: {planned} -> {physical}"
 
 
+def _closest_obstacle_pass(params: ScriptedParams, config: EnvConfig, worlds: int, seed: int) -> np.ndarray:
+    """(worlds,) each episode's smallest surface gap from any robot to any obstacle, over its steps (m)."""
+    policy = ScriptedPolicy(config, params)
+    world = EncircleWorld(config, num_worlds=worlds, seed=seed)
+    obs, live, closest = world.reset(), np.ones(worlds, bool), np.full(worlds, np.inf)
+    for _ in range(config.max_steps):
+        rows = world.state.robot_active
+        actions = np.zeros(rows.shape, np.int64)
+        actions[rows] = policy.compute_actions(flatten_robots(obs, rows))
+        result = world.step(actions)
+        obs = result.obs
+        gap = np.where(result.terms.active, result.terms.obstacle_gap, np.inf).min(axis=1)  # (B,)
+        closest[live] = np.minimum(closest[live], gap[live])
+        live &= ~(result.terminated | result.truncated)
+    return closest
+
+
+def test_a_passing_margin_keeps_robots_that_much_wider_of_obstacles() -> None:
+    # Seed 6, 40 episodes at n = 6: 25 % pass an obstacle closer than 1 cm at margin 0, none at 1 or 2 cm.
+    config = EnvConfig(n_robots=6, n_obstacles=2, noop_action=True, fine_actions=True)
+    base = {"slot_rule": "bisector", "obstacle_contact_weight": 100.0, "team_physics": True}
+    near = {m: _closest_obstacle_pass(ScriptedParams(**base, passing_margin=m), config, 40, 6) for m in (0.0, 0.02)}
+    assert (near[0.0] < 0.01).mean() >= 0.1, f"the test needs close passes to widen, got {near[0.0]}"
+    assert (near[0.02] < 0.01).mean() <= 0.02, f"a 2 cm margin should keep 1 cm clear: {np.sort(near[0.02])[:5]}"
+    assert np.median(np.minimum(near[0.02], 0.1)) > np.median(np.minimum(near[0.0], 0.1))
+
+
 def test_bench_controller_times_each_shipped_setting(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "controller.json"
     argv = ["bench", "controller", "--robots", "4", "--worlds", "4", "--record", "3", "--repeats", "1"]

@@ -235,6 +235,10 @@ class ScriptedParams:
     """Cost of each robot whose way along the circle to its slot passes the straddled obstacle (rad^2)."""
     straddle_max_angle: float = 0.8
     """The widest widening of the straddling gap tried (rad)."""
+    passing_margin: float = 0.0
+    """The planned paths treat two discs as touching once their surface gap falls below this (m), for every
+    clearance penalty and the contact price: the robot passes robots and obstacles this much wider (0: at the
+    discs' edges). Slots and rings are placed as without it."""
     slot_rule: str = "even"
     """How a robot picks its slot on the rho circle: ``even``, rank k of the n robots it hears gets
     ``phase + 2 pi k / n`` (needs the count n; herding and obstacle-clear phases apply); ``bisector``, the
@@ -641,6 +645,8 @@ class ScriptedPolicy:
         n_actions = cfg.n_actions
         cost = np.zeros((own_rel.shape[0], 1))  # (R, P) running cost of each prefix (one, empty, before step 0)
         others_pos, others_v = rel, team_vel  # (R, N, 2) under team_physics
+        robot_touch = 2 * cfg.robot_radius + prm.passing_margin  # centre distances planned as touching
+        obstacle_touch = self._obstacle_contact + prm.passing_margin
         rollout = list(prefix_rollout(own_rel, own_vel, prm.horizon, cfg))  # H steps of (R, A ** (t + 1), 2)
         for t, (pos, _) in enumerate(rollout):
             cost = np.repeat(cost, n_actions, axis=1)  # each prefix's cost goes on in its A continuations
@@ -657,11 +663,11 @@ class ScriptedPolicy:
                 force = wanted * np.minimum(1.0, cfg.action_force / np.maximum(size, 1e-12))
                 others_pos, others_v = integrate(others_pos, others_v, force, cfg)
                 others_t = others_pos
-            gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - 2 * cfg.robot_radius
+            gap = np.sqrt(((pos[:, :, None, :] - others_t[:, None]) ** 2).sum(-1)) - robot_touch
             close = np.maximum(prm.robot_clearance - gap, 0.0) / prm.robot_clearance * others[:, None, :]
             cost += prm.robot_weight * (close**2).sum(-1)  # (R, P)
 
-            gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - self._obstacle_contact
+            gap = np.sqrt(((pos[:, :, None, :] - obstacles[:, None]) ** 2).sum(-1)) - obstacle_touch
             close = np.maximum(obstacle_allowed[:, None] - gap, 0.0) / prm.obstacle_clearance * obstacle_mask[:, None]
             cost += (obstacle_weight[:, None] * close**2).sum(-1)
             if prm.obstacle_contact_weight > 0.0:
