@@ -139,6 +139,8 @@ def test_the_best_routes_run_the_papers_team_sizes_from_a_clone() -> None:
     t3_clone, t3_train = load_recipe(CONFIGS / "table3_best.yaml").phases
     assert isinstance(t3_clone, ImitatePhase) and isinstance(t3_train, TrainPhase)
     assert t3_clone.params.model_config["nearby_hidden"] == 32 == t3_train.config.model["nearby_hidden"]
+    t3_teacher = t3_train.config.ppo.teacher_params
+    assert t3_clone.params.teacher_params == t3_teacher and t3_teacher["passing_margin"] == 0.01, "1 cm wide in both"
 
 
 def test_the_quick_start_is_table_i_cut_to_two_stages() -> None:
