@@ -7,7 +7,7 @@ decision is one row of a batch; the figure is rows per second over all batches, 
 
 The settings are the shipped controllers: ``scripted`` (the default settings, four actions), ``scripted_clear``
 (``KEEP_CLEAR``, nine actions: Table I's teacher) and ``bisector_clear`` (the count-free bisector rule with the
-contact price and the team under the dynamics, nine actions: Table III's teacher; Table II's also plans
+contact price and the team under the dynamics, nine actions: the teacher of Tables II and III, which also plan
 1 cm wide, ``passing_margin``).
 
 Usage:

@@ -176,9 +176,9 @@ def register(sub: argparse._SubParsersAction[Any]) -> argparse.ArgumentParser:
         help="robot decisions per second of the scripted controller (the labeller of imitation and the teacher term)",
         description=(
             "Robot decisions per second of the scripted controller in its three shipped settings (scripted, "
-            "scripted_clear: Table I's teacher, bisector_clear: that of Tables II and III), each deciding for "
-            "every robot of B worlds at once in one process, on batches recorded from its own episodes; best of "
-            "--repeats rounds."
+            "scripted_clear: Table I's teacher, bisector_clear: that of Tables II and III, less their 1 cm "
+            "margin), each deciding for every robot of B worlds at once in one process, on batches recorded from "
+            "its own episodes; best of --repeats rounds."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
